@@ -1,0 +1,1 @@
+//! (owned by the culling work; to be written)

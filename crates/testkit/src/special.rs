@@ -1,0 +1,1 @@
+//! (owned by the BSDF work; to be written)

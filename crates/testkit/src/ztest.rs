@@ -1,0 +1,1 @@
+//! Per-pixel Z-tests against reference images (to be written).
