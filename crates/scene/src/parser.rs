@@ -511,7 +511,9 @@ impl Parser {
             "integer" | "float" | "boolean" | "string" | "point" | "vector" | "rgb"
             | "spectrum" | "transform" => {
                 let prop = self.property(node, tag, &attrs, file, start_tag)?;
-                no_element_children(node, tag, file)?;
+                if tag != "transform" {
+                    no_element_children(node, tag, file)?;
+                }
                 if ctx.included_root {
                     self.error(Diagnostic::warning(
                         format!(
