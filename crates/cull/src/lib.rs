@@ -1,1 +1,29 @@
-//! placeholder
+//! Backward stochastic light culling (Tokuyoshi & Harada, SIGGRAPH 2018 Talks, "Bidirectional Path
+//! Tracing Using Backward Stochastic Light Culling"): hierarchical Russian roulette over cached
+//! light vertices, accelerated by a BVH over their positions. Spec: `algorithm.md` §b.2, b.4–b.7,
+//! §d, §e.
+//!
+//! At a glossy eye vertex z (an [`EyeLobe`]) every cached light vertex y is accepted with the
+//! probability [`accept_prob`] `P(z, y) = min(C q(ω)/‖y − z‖², 1)` — independently per eye
+//! vertex, with marginally uniform ξ_y — and the integrator weights an accepted connection by
+//! `1/P` (and its MIS count factor by `N_L · P`). [`CullBvh::cull`] finds exactly the accepted set
+//! without touching most vertices: a node whose minimum random number is `m` can only hold accepted
+//! vertices inside the spheroid `E(sqrt(C/m))`, which is tested conservatively against its box.
+//!
+//! Conventions: positions and directions are f32 `glam` vectors in world space; directions at z
+//! point away from the surface (`v` toward the eye-side predecessor). Geometry of the lobe, `P`
+//! and the node test are evaluated in f64 internally (see [`lobe`]); `P` and the random numbers
+//! are f32. Every random number is a pure function of `(key, node id)` (see [`traverse`]).
+//!
+//! Glue to the shared SAH builder (crate `bslc-accel`) is left to the integrator: build its
+//! topology, convert it to [`TopoNode`]s, call [`CullBvh::from_topology`].
+
+pub mod bvh;
+pub mod lobe;
+pub mod minofn;
+pub mod traverse;
+
+pub use bvh::{CullBuildError, CullBvh, CullVertex, TopoNode, DEFAULT_COLLAPSE_MAX};
+pub use lobe::{accept_prob, EyeLobe, Spheroid};
+pub use minofn::{min_iid_cdf, min_iid_f32, min_iid_f64, min_stratified};
+pub use traverse::{CullStats, NodeTest, RandomVariant};

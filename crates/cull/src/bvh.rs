@@ -1,0 +1,408 @@
+//! The culling BVH over light-vertex positions (§b.3 item 4–5 of `algorithm.md`).
+//!
+//! The topology (which points go together) comes from the project's shared SAH builder as a list of
+//! [`TopoNode`]s; this module validates it, re-lays it out into a compact depth-first array and
+//! computes tight bounds, subtree counts and (optionally) per-node minima of precomputed numbers
+//! bottom-up.
+//!
+//! Layout conventions (why): nodes are stored in depth-first order with the **smaller** child
+//! (by vertex count) first, at `i + 1`, and the larger child's index stored in the node. The
+//! traversal descends into the smaller child and pushes the larger one, which bounds the pending
+//! stack by log₂(N) + 1 entries (every pending entry's parent is at most half the size of the
+//! previous one), so a fixed 64-entry stack can never overflow. Empty subtrees are dropped, and
+//! inner subtrees with at most `collapse_max` vertices become single multi-vertex leaves (the
+//! traversal splits leaf items one at a time, §b.5, so this is only a speed/memory trade-off).
+//!
+//! Memory: 32 bytes per node (`f32` AABB + two words) and 16 bytes per vertex (position + original
+//! index); plus 4 bytes per vertex and per node when precomputed numbers are stored.
+
+use crate::lobe::EyeLobe;
+use glam::Vec3;
+use std::fmt;
+
+/// One node of the input topology (from the shared SAH builder). The root is node 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TopoNode {
+    /// Inner node with two children (indices into the node list).
+    Inner { left: u32, right: u32 },
+    /// Leaf holding `indices[first .. first + count]`.
+    Leaf { first: u32, count: u32 },
+}
+
+/// Why a topology was rejected by [`CullBvh::from_topology`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CullBuildError {
+    /// A child index is outside the node list.
+    ChildOutOfRange { node: u32 },
+    /// A node is reachable twice (the topology is not a tree).
+    NodeReused { node: u32 },
+    /// A leaf's slot range is outside `indices`.
+    LeafRangeOutOfBounds { node: u32 },
+    /// `indices[slot]` is not a valid point index.
+    PointIndexOutOfRange { slot: u32 },
+    /// A point index appears in two leaf slots.
+    DuplicatePoint { point: u32 },
+    /// A point has a NaN/∞ coordinate.
+    NonFinitePoint { point: u32 },
+    /// `precomputed_xi` is present but its length is not `points.len()`, or holds NaN.
+    BadPrecomputedXi,
+    /// More than 2³¹ − 1 vertices.
+    TooManyVertices,
+}
+
+impl fmt::Display for CullBuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CullBuildError::ChildOutOfRange { node } => {
+                write!(f, "culling BVH topology: child of node {node} out of range")
+            }
+            CullBuildError::NodeReused { node } => {
+                write!(f, "culling BVH topology: node {node} reachable twice")
+            }
+            CullBuildError::LeafRangeOutOfBounds { node } => {
+                write!(f, "culling BVH topology: leaf {node} range out of bounds")
+            }
+            CullBuildError::PointIndexOutOfRange { slot } => {
+                write!(f, "culling BVH topology: index slot {slot} out of range")
+            }
+            CullBuildError::DuplicatePoint { point } => {
+                write!(f, "culling BVH topology: point {point} referenced twice")
+            }
+            CullBuildError::NonFinitePoint { point } => {
+                write!(f, "culling BVH: point {point} is not finite")
+            }
+            CullBuildError::BadPrecomputedXi => {
+                write!(
+                    f,
+                    "culling BVH: precomputed numbers have wrong length or NaN"
+                )
+            }
+            CullBuildError::TooManyVertices => write!(f, "culling BVH: too many vertices"),
+        }
+    }
+}
+
+impl std::error::Error for CullBuildError {}
+
+pub(crate) const LEAF_BIT: u32 = 1 << 31;
+
+/// Compact node: AABB in f32 plus two words.
+/// * inner: `w0` = vertex count of the first (smaller) child at `i + 1`, `w1` = index of the
+///   second child;
+/// * leaf: `w0` = `LEAF_BIT | count`, `w1` = first vertex slot.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Node {
+    pub lo: [f32; 3],
+    pub w0: u32,
+    pub hi: [f32; 3],
+    pub w1: u32,
+}
+
+/// A stored light vertex: its position and its index into the caller's `points` slice.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CullVertex {
+    pub pos: [f32; 3],
+    pub index: u32,
+}
+
+/// Default for `collapse_max` in [`CullBvh::from_topology`]: inner subtrees with at most this many
+/// vertices are stored as one leaf (chosen by `examples/cullbench.rs`).
+pub const DEFAULT_COLLAPSE_MAX: u32 = 4;
+
+/// BVH over light-vertex positions for backward stochastic light culling.
+#[derive(Clone, Debug, Default)]
+pub struct CullBvh {
+    pub(crate) nodes: Vec<Node>,
+    pub(crate) verts: Vec<CullVertex>,
+    /// Per-slot precomputed ξ (only with precomputed numbers).
+    pub(crate) xi: Vec<f32>,
+    /// Per-node minimum of the precomputed ξ in its subtree.
+    pub(crate) node_min: Vec<f32>,
+}
+
+impl CullBvh {
+    /// Builds the culling BVH from a shared-builder topology (root = node 0; `indices` maps leaf
+    /// slots to indices into `points`), collapsing subtrees of ≤ [`DEFAULT_COLLAPSE_MAX`] vertices.
+    /// With `precomputed_xi` (one number per point, indexed like `points`) the per-node minima
+    /// for [`crate::RandomVariant::Precomputed`] are stored too.
+    ///
+    /// An empty `nodes` list, or a topology without vertices, gives an empty BVH. Points not
+    /// referenced by any leaf are simply absent.
+    pub fn from_topology(
+        nodes: &[TopoNode],
+        indices: &[u32],
+        points: &[Vec3],
+        precomputed_xi: Option<&[f32]>,
+    ) -> Result<CullBvh, CullBuildError> {
+        Self::from_topology_with(nodes, indices, points, precomputed_xi, DEFAULT_COLLAPSE_MAX)
+    }
+
+    /// As [`CullBvh::from_topology`] with an explicit collapse threshold (0 or 1 keeps the input
+    /// topology as is).
+    pub fn from_topology_with(
+        nodes: &[TopoNode],
+        indices: &[u32],
+        points: &[Vec3],
+        precomputed_xi: Option<&[f32]>,
+        collapse_max: u32,
+    ) -> Result<CullBvh, CullBuildError> {
+        if let Some(xi) = precomputed_xi {
+            if xi.len() != points.len() || xi.iter().any(|x| x.is_nan()) {
+                return Err(CullBuildError::BadPrecomputedXi);
+            }
+        }
+        let mut bvh = CullBvh::default();
+        if nodes.is_empty() {
+            return Ok(bvh);
+        }
+        let counts = subtree_counts(nodes, indices)?;
+        if counts[0] == 0 {
+            return Ok(bvh);
+        }
+        if counts[0] >= LEAF_BIT as u64 {
+            return Err(CullBuildError::TooManyVertices);
+        }
+        let mut used = vec![false; points.len()];
+        // Pre-order emission; the stack holds (topology node, emitted parent whose w1 to patch).
+        let mut stack: Vec<(u32, u32)> = vec![(0, u32::MAX)];
+        let mut gather: Vec<u32> = Vec::new();
+        while let Some((mut t, parent)) = stack.pop() {
+            // Skip through inner nodes with an empty child.
+            while let TopoNode::Inner { left, right } = nodes[t as usize] {
+                if counts[left as usize] == 0 {
+                    t = right;
+                } else if counts[right as usize] == 0 {
+                    t = left;
+                } else {
+                    break;
+                }
+            }
+            let me = bvh.nodes.len() as u32;
+            if parent != u32::MAX {
+                bvh.nodes[parent as usize].w1 = me;
+            }
+            let cnt = counts[t as usize] as u32;
+            match nodes[t as usize] {
+                TopoNode::Inner { left, right } if cnt > collapse_max => {
+                    let (cl, cr) = (counts[left as usize], counts[right as usize]);
+                    let (small, large) = if cl <= cr {
+                        (left, right)
+                    } else {
+                        (right, left)
+                    };
+                    bvh.nodes.push(Node {
+                        lo: [0.0; 3],
+                        w0: counts[small as usize] as u32,
+                        hi: [0.0; 3],
+                        w1: 0,
+                    });
+                    // The large child is popped after the whole small subtree is emitted.
+                    stack.push((large, me));
+                    stack.push((small, u32::MAX));
+                }
+                _ => {
+                    // Leaf, or a small inner subtree collapsed into one leaf (items in DFS order).
+                    let first = bvh.verts.len() as u32;
+                    gather.clear();
+                    gather.push(t);
+                    while let Some(g) = gather.pop() {
+                        match nodes[g as usize] {
+                            TopoNode::Inner { left, right } => {
+                                gather.push(right);
+                                gather.push(left);
+                            }
+                            TopoNode::Leaf { first, count } => {
+                                for slot in first..first + count {
+                                    let p = indices[slot as usize];
+                                    let pt = points
+                                        .get(p as usize)
+                                        .ok_or(CullBuildError::PointIndexOutOfRange { slot })?;
+                                    if !pt.is_finite() {
+                                        return Err(CullBuildError::NonFinitePoint { point: p });
+                                    }
+                                    if std::mem::replace(&mut used[p as usize], true) {
+                                        return Err(CullBuildError::DuplicatePoint { point: p });
+                                    }
+                                    bvh.verts.push(CullVertex {
+                                        pos: pt.to_array(),
+                                        index: p,
+                                    });
+                                    if let Some(xi) = precomputed_xi {
+                                        bvh.xi.push(xi[p as usize]);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    bvh.nodes.push(Node {
+                        lo: [0.0; 3],
+                        w0: LEAF_BIT | cnt,
+                        hi: [0.0; 3],
+                        w1: first,
+                    });
+                }
+            }
+        }
+        bvh.compute_bounds(precomputed_xi.is_some());
+        Ok(bvh)
+    }
+
+    /// Bottom-up bounds (children have larger indices than their parent in pre-order).
+    fn compute_bounds(&mut self, with_xi: bool) {
+        if with_xi {
+            self.node_min = vec![f32::INFINITY; self.nodes.len()];
+        }
+        for i in (0..self.nodes.len()).rev() {
+            let n = self.nodes[i];
+            let (mut lo, mut hi, mut mn) = (Vec3::INFINITY, Vec3::NEG_INFINITY, f32::INFINITY);
+            if n.w0 & LEAF_BIT != 0 {
+                let first = n.w1 as usize;
+                let cnt = (n.w0 & !LEAF_BIT) as usize;
+                for s in first..first + cnt {
+                    let p = Vec3::from_array(self.verts[s].pos);
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                    if with_xi {
+                        mn = mn.min(self.xi[s]);
+                    }
+                }
+            } else {
+                for c in [i + 1, n.w1 as usize] {
+                    let cn = &self.nodes[c];
+                    lo = lo.min(Vec3::from_array(cn.lo));
+                    hi = hi.max(Vec3::from_array(cn.hi));
+                    if with_xi {
+                        mn = mn.min(self.node_min[c]);
+                    }
+                }
+            }
+            self.nodes[i].lo = lo.to_array();
+            self.nodes[i].hi = hi.to_array();
+            if with_xi {
+                self.node_min[i] = mn;
+            }
+        }
+    }
+
+    /// Number of stored vertices.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.verts.len()
+    }
+
+    /// True when no vertex is stored.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.verts.is_empty()
+    }
+
+    /// Number of stored nodes.
+    #[inline]
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// True when the BVH was built with precomputed numbers.
+    #[inline]
+    pub fn has_precomputed(&self) -> bool {
+        !self.node_min.is_empty()
+    }
+
+    /// Stored vertices in slot order.
+    #[inline]
+    pub fn vertices(&self) -> &[CullVertex] {
+        &self.verts
+    }
+
+    /// Slot range (indices into [`CullBvh::vertices`]) of the vertices under stored node `node`
+    /// (diagnostics/tests: the pre-order layout keeps every subtree contiguous). Empty range for
+    /// an out-of-range node.
+    pub fn node_slots(&self, node: u32) -> std::ops::Range<u32> {
+        if node as usize >= self.nodes.len() {
+            return 0..0;
+        }
+        let mut i = node as usize;
+        while self.nodes[i].w0 & LEAF_BIT == 0 {
+            i += 1;
+        }
+        let first = self.nodes[i].w1;
+        let mut j = node as usize;
+        while self.nodes[j].w0 & LEAF_BIT == 0 {
+            j = self.nodes[j].w1 as usize;
+        }
+        let last = self.nodes[j].w1 + (self.nodes[j].w0 & !LEAF_BIT);
+        first..last
+    }
+
+    /// Heap bytes used by the node, vertex and precomputed-number arrays.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<Node>()
+            + self.verts.len() * std::mem::size_of::<CullVertex>()
+            + (self.xi.len() + self.node_min.len()) * 4
+    }
+
+    /// World AABB of the whole BVH (`None` when empty).
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        self.nodes
+            .first()
+            .map(|n| (Vec3::from_array(n.lo), Vec3::from_array(n.hi)))
+    }
+
+    /// Brute-force reference: calls `f(original_index, P)` for every vertex with `ξ_y < P(z,y)`
+    /// where `ξ_y = xi_of(original_index)`. Test/verification helper.
+    pub fn brute_force(
+        &self,
+        lobe: &EyeLobe,
+        c: f32,
+        mut xi_of: impl FnMut(u32) -> f32,
+        mut f: impl FnMut(u32, f32),
+    ) {
+        for v in &self.verts {
+            let p = crate::lobe::accept_prob(lobe, Vec3::from_array(v.pos), c);
+            if xi_of(v.index) < p {
+                f(v.index, p);
+            }
+        }
+    }
+}
+
+/// Validates the topology and returns the vertex count of every node's subtree (0 for nodes not
+/// reachable from the root).
+fn subtree_counts(nodes: &[TopoNode], indices: &[u32]) -> Result<Vec<u64>, CullBuildError> {
+    let n = nodes.len();
+    let mut seen = vec![false; n];
+    let mut order: Vec<u32> = Vec::with_capacity(n);
+    let mut stack = vec![0u32];
+    seen[0] = true;
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        match nodes[i as usize] {
+            TopoNode::Inner { left, right } => {
+                for c in [left, right] {
+                    if c as usize >= n {
+                        return Err(CullBuildError::ChildOutOfRange { node: i });
+                    }
+                    if std::mem::replace(&mut seen[c as usize], true) {
+                        return Err(CullBuildError::NodeReused { node: c });
+                    }
+                    stack.push(c);
+                }
+            }
+            TopoNode::Leaf { first, count } => {
+                if first as u64 + count as u64 > indices.len() as u64 {
+                    return Err(CullBuildError::LeafRangeOutOfBounds { node: i });
+                }
+            }
+        }
+    }
+    let mut counts = vec![0u64; n];
+    for &i in order.iter().rev() {
+        counts[i as usize] = match nodes[i as usize] {
+            TopoNode::Inner { left, right } => counts[left as usize] + counts[right as usize],
+            TopoNode::Leaf { count, .. } => count as u64,
+        };
+    }
+    Ok(counts)
+}

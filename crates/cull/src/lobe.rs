@@ -1,0 +1,336 @@
+//! The eye-side GGX lobe `q`, the shared culling (acceptance) probability `P(z, y)` and the
+//! analytic bounding prolate spheroid of the lobe's polar plot.
+//!
+//! Spec: `algorithm.md` §b.2 (Tokuyoshi & Harada 2018 talk, "Bidirectional Path Tracing Using
+//! Backward Stochastic Light Culling"; the choice of q and the spheroid are this project's [D]
+//! derivation).
+//!
+//! * `q(ω) = k_s · D(h) / (4 |n·v|)`, `q = 0` when `n·ω ≤ 0`; `D` is the isotropic GGX NDF and
+//!   `h = normalize(v + ω)`.
+//! * `P(z, y) = min(C q(ω) / d², 1)` with `ω = (y − z)/d`, `d = ‖y − z‖`; `P = 1` when `d = 0`.
+//! * The polar plot `ρ(ω) = sqrt(q(ω))` lies inside the prolate spheroid `E₁` with focus `z`, major
+//!   axis along the mirror direction `r = 2(n·v)n − v`, semi-axes
+//!   `A = sqrt(k_s)(1+α²)/(4 sqrt(π) α sqrt(n·v))`, `B = sqrt(k_s)/(2 sqrt(π) sqrt(n·v))`,
+//!   eccentricity `e = (1−α²)/(1+α²)` and radial function `ρ_E(ω) = p / (1 − e ω·r)`, `p = B²/A`.
+//!
+//! Precision choice: everything here is evaluated in **f64** from the f32 inputs. For α = 1e‑4 the
+//! lobe is 1e‑4 rad wide and `D` varies over 16 orders of magnitude; in f32 the half-vector's
+//! tangential components (≈ α) would carry ~1e‑3 relative error from the f32 rounding of `ω`, and
+//! `1 − (n·h)²(1−α²)` would cancel catastrophically. We therefore evaluate the NDF denominator as
+//! `(h_x² + h_y² + α² h_z²)/|h|²` from the components of the *unnormalised* half vector in an
+//! orthonormal frame around `n` (no `1 − cos²` cancellation), so `D` is accurate to a few ulps of
+//! f64 for any α > 0. The result `P` is rounded once to f32; the roulette, the `1/P` weight and
+//! every MIS evaluation must all use this f32 value, which is why [`accept_prob`] is the single
+//! entry point and a pure, deterministic function of its arguments.
+
+use glam::{DVec3, Vec3};
+
+/// Smallest `n·v` (after normalisation) for which a lobe is built. Below it the lobe is not
+/// culling-eligible ([`EyeLobe::new`] returns `None`): `q ∝ 1/(n·v)` and the spheroid degenerate.
+pub const MIN_COS_V: f64 = 1e-6;
+
+/// Orthonormal frame (s, t, n) around a unit f64 normal (Duff et al. 2017 construction, as in
+/// `bslc_math::Frame`, but in f64).
+#[inline]
+fn frame_f64(n: DVec3) -> (DVec3, DVec3) {
+    let sign = 1.0f64.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    let s = DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+    let t = DVec3::new(b, sign + n.y * n.y * a, -n.y);
+    (s, t)
+}
+
+/// The analytic bounding prolate spheroid `E₁` of the lobe's polar plot `sqrt(q)` (§b.2), and the
+/// test frame of §b.6. All quantities are f64.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spheroid {
+    /// Focus (the eye vertex z).
+    pub focus: DVec3,
+    /// Unit major axis: the mirror direction r = 2(n·v)n − v.
+    pub axis: DVec3,
+    /// First unit minor axis of the test frame (§b.6 choice: from the world axis most
+    /// perpendicular to `axis`).
+    pub t1: DVec3,
+    /// Second unit minor axis, `axis × t1`.
+    pub t2: DVec3,
+    /// Semi-major axis A.
+    pub a: f64,
+    /// Semi-minor axis B.
+    pub b: f64,
+    /// Eccentricity e = (1 − α²)/(1 + α²).
+    pub e: f64,
+    /// 1 − e = 2α²/(1 + α²), kept separately to avoid cancellation in `ρ_E` near the axis.
+    pub one_minus_e: f64,
+    /// Semi-latus rectum p = B²/A.
+    pub p: f64,
+}
+
+impl Spheroid {
+    /// Radial function seen from the focus: `ρ_E(ω) = p / (1 − e ω·r)` for a unit direction ω.
+    /// `1 − e cos γ` is evaluated as `(1 − cos γ) + (1 − e) cos γ` with `1 − cos γ = |ω − r|²/2`,
+    /// which stays accurate when both terms are ~α².
+    #[inline]
+    pub fn radial(&self, w: DVec3) -> f64 {
+        let cos_g = w.dot(self.axis);
+        let one_minus_cos = 0.5 * (w - self.axis).length_squared();
+        self.p / (one_minus_cos + self.one_minus_e * cos_g)
+    }
+
+    /// Maps a world point into the test space where `E(s)` is the sphere of radius `s` centred at
+    /// `(s·e, 0, 0)`: `T(x) = diag(1/A, 1/B, 1/B) · [r t1 t2]ᵀ (x − z)`.
+    #[inline]
+    pub fn to_test_space(&self, x: DVec3) -> DVec3 {
+        let d = x - self.focus;
+        DVec3::new(
+            d.dot(self.axis) / self.a,
+            d.dot(self.t1) / self.b,
+            d.dot(self.t2) / self.b,
+        )
+    }
+
+    /// Exact point-in-`E(s)` test (`E(s)` = `E₁` scaled by `s` about the focus). Test oracle.
+    #[inline]
+    pub fn contains(&self, s: f64, x: DVec3) -> bool {
+        let t = self.to_test_space(x);
+        (t - DVec3::new(s * self.e, 0.0, 0.0)).length_squared() <= s * s
+    }
+}
+
+/// The eye-side importance lobe at a glossy eye vertex (§b.2): `q(ω) = k_s D(h)/(4 |n·v|)`.
+///
+/// Built once per eye vertex; everything is stored in f64 (see the module doc).
+#[derive(Clone, Copy, Debug)]
+pub struct EyeLobe {
+    /// Eye vertex position as given (f32).
+    pub z: Vec3,
+    z_d: DVec3,
+    n: DVec3,
+    v: DVec3,
+    s: DVec3,
+    t: DVec3,
+    alpha: f64,
+    alpha2: f64,
+    cos_v: f64,
+    /// `k_s α² / (4 π |n·v|)`: `q = norm · |h|⁴ / (h_x² + h_y² + α² h_z²)²`.
+    norm: f64,
+    spheroid: Spheroid,
+}
+
+impl EyeLobe {
+    /// Lobe at eye vertex `z` with shading normal `n`, view direction `v` (unit, toward the
+    /// eye-side predecessor), GGX roughness `alpha` (the NDF parameter) and specular scale `k_s`.
+    ///
+    /// `n` and `v` are renormalised in f64. Returns `None` — meaning "not culling-eligible", i.e.
+    /// `e_s = 0` in the MIS count factor — unless `0 < alpha ≤ 1`, `k_s > 0` is finite, all inputs
+    /// are finite, and `n·v ≥ MIN_COS_V` (the view direction must be on the side of `n`; flip `n`
+    /// beforehand if the caller's convention differs). The α-range restriction is needed by the
+    /// spheroid bound (its proof needs `1 − α² ≥ 0`); the roughness cap α_max of the integrator is
+    /// the caller's business. Precision is validated down to α = 1e‑4 (and works for smaller α).
+    pub fn new(z: Vec3, n: Vec3, v: Vec3, alpha: f32, k_s: f32) -> Option<EyeLobe> {
+        if !(z.is_finite() && n.is_finite() && v.is_finite()) {
+            return None;
+        }
+        if !(alpha > 0.0 && alpha <= 1.0 && k_s > 0.0 && k_s.is_finite()) {
+            return None;
+        }
+        let n_len = n.as_dvec3().length();
+        let v_len = v.as_dvec3().length();
+        if !(n_len > 0.0 && v_len > 0.0) {
+            return None;
+        }
+        let n_d = n.as_dvec3() / n_len;
+        let v_d = v.as_dvec3() / v_len;
+        let cos_v = n_d.dot(v_d);
+        if !(cos_v >= MIN_COS_V) {
+            return None;
+        }
+        let alpha = alpha as f64;
+        let ks = k_s as f64;
+        let alpha2 = alpha * alpha;
+        let (s, t) = frame_f64(n_d);
+        let norm = ks * alpha2 / (4.0 * std::f64::consts::PI * cos_v);
+        let spheroid = Self::make_spheroid(z.as_dvec3(), n_d, v_d, cos_v, alpha, ks);
+        Some(EyeLobe {
+            z,
+            z_d: z.as_dvec3(),
+            n: n_d,
+            v: v_d,
+            s,
+            t,
+            alpha,
+            alpha2,
+            cos_v,
+            norm,
+            spheroid,
+        })
+    }
+
+    fn make_spheroid(z: DVec3, n: DVec3, v: DVec3, cos_v: f64, alpha: f64, ks: f64) -> Spheroid {
+        let axis = (2.0 * cos_v * n - v).normalize();
+        let sqrt_pi = std::f64::consts::PI.sqrt();
+        let a = ks.sqrt() * (1.0 + alpha * alpha) / (4.0 * sqrt_pi * alpha * cos_v.sqrt());
+        let b = ks.sqrt() / (2.0 * sqrt_pi * cos_v.sqrt());
+        let e = (1.0 - alpha * alpha) / (1.0 + alpha * alpha);
+        let one_minus_e = 2.0 * alpha * alpha / (1.0 + alpha * alpha);
+        // §b.6 frame: t1 from the world axis with the smallest |r_k|, so one family of box edges is
+        // as aligned as possible with the sphere frame.
+        let ar = axis.abs();
+        let ek = if ar.x <= ar.y && ar.x <= ar.z {
+            DVec3::X
+        } else if ar.y <= ar.z {
+            DVec3::Y
+        } else {
+            DVec3::Z
+        };
+        let t1 = (ek - ek.dot(axis) * axis).normalize();
+        let t2 = axis.cross(t1);
+        Spheroid {
+            focus: z,
+            axis,
+            t1,
+            t2,
+            a,
+            b,
+            e,
+            one_minus_e,
+            p: b * b / a,
+        }
+    }
+
+    /// The bounding spheroid `E₁` of `sqrt(q)` (§b.2).
+    #[inline]
+    pub fn spheroid(&self) -> &Spheroid {
+        &self.spheroid
+    }
+
+    /// GGX roughness α.
+    #[inline]
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    /// `n·v` (after normalisation).
+    #[inline]
+    pub fn cos_v(&self) -> f64 {
+        self.cos_v
+    }
+
+    /// The normalised shading normal.
+    #[inline]
+    pub fn normal(&self) -> DVec3 {
+        self.n
+    }
+
+    /// The normalised view direction.
+    #[inline]
+    pub fn view(&self) -> DVec3 {
+        self.v
+    }
+
+    /// The mirror direction `r = 2(n·v)n − v`.
+    #[inline]
+    pub fn mirror(&self) -> DVec3 {
+        self.spheroid.axis
+    }
+
+    /// `q(ω)` for a unit direction ω (f64; ω need not be exactly unit but should be close).
+    #[inline]
+    pub fn q(&self, w: DVec3) -> f64 {
+        if !(w.dot(self.n) > 0.0) {
+            return 0.0;
+        }
+        let h = self.v + w;
+        let hx = h.dot(self.s);
+        let hy = h.dot(self.t);
+        let hz = h.dot(self.n);
+        let h2 = hx * hx + hy * hy + hz * hz;
+        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        // den > 0 here: den = 0 needs h = 0, i.e. ω = −v, which has n·ω = −n·v < 0.
+        self.norm * (h2 * h2) / (den * den)
+    }
+
+    /// The GGX NDF `D(h)` for the normalised half vector of `v` and unit ω (test helper).
+    pub fn ndf(&self, w: DVec3) -> f64 {
+        let h = self.v + w;
+        let hx = h.dot(self.s);
+        let hy = h.dot(self.t);
+        let hz = h.dot(self.n);
+        let h2 = hx * hx + hy * hy + hz * hz;
+        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        self.alpha2 * h2 * h2 / (std::f64::consts::PI * den * den)
+    }
+
+    /// `C q(ω)/d²` in f64, uncapped (∞ at d = 0 when q > 0); the core of [`accept_prob`].
+    #[inline]
+    fn ratio(&self, y: Vec3, c: f32) -> f64 {
+        let d = y.as_dvec3() - self.z_d;
+        let d2 = d.length_squared();
+        if d2 == 0.0 {
+            return f64::INFINITY;
+        }
+        let dist = d2.sqrt();
+        let w = d / dist;
+        let q = self.q(w);
+        if q == 0.0 {
+            return 0.0;
+        }
+        c as f64 * q / d2
+    }
+}
+
+/// THE culling (acceptance) probability `P(z, y) = min(C q(ω)/d², 1)` (§b.2), shared by the roulette,
+/// the `1/P` estimator weight and every MIS evaluation. A pure, deterministic function of its
+/// arguments (f64 internally, one final rounding to f32).
+///
+/// * `d = 0` (y = z) gives 1; `y` on or below the tangent plane of `n` gives 0 (also at d = 0 only if
+///   C ≤ 0).
+/// * `c ≤ 0` or NaN gives 0; `c = +∞` gives 1 wherever `q > 0`.
+#[inline]
+pub fn accept_prob(lobe: &EyeLobe, y: Vec3, c: f32) -> f32 {
+    if !(c > 0.0) {
+        return 0.0;
+    }
+    let x = lobe.ratio(y, c);
+    if x >= 1.0 {
+        1.0
+    } else if x > 0.0 {
+        x as f32
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn q_at_normal_incidence_matches_closed_form_ndf() {
+        let lobe = EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 0.3, 1.0).unwrap();
+        let a2 = 0.09f64;
+        for &th in &[0.0f64, 0.1, 0.4, 0.8, 1.2] {
+            let w = DVec3::new(th.sin(), 0.0, th.cos());
+            // half vector at normal incidence has θ_h = θ/2.
+            let c = (th / 2.0).cos();
+            let d = a2 / (std::f64::consts::PI * (c * c * (a2 - 1.0) + 1.0).powi(2));
+            let q = d / 4.0;
+            assert!(
+                (lobe.q(w) - q).abs() <= 1e-12 * q,
+                "{th}: {} vs {q}",
+                lobe.q(w)
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_ineligible_inputs() {
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::Z, -Vec3::Z, 0.1, 1.0).is_none());
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 0.0, 1.0).is_none());
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 1.5, 1.0).is_none());
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 0.1, 0.0).is_none());
+        assert!(EyeLobe::new(Vec3::NAN, Vec3::Z, Vec3::Z, 0.1, 1.0).is_none());
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::ZERO, Vec3::Z, 0.1, 1.0).is_none());
+        assert!(EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 1e-4, 1.0).is_some());
+    }
+}

@@ -1,0 +1,413 @@
+//! Hierarchical Russian roulette over the culling BVH (§b.5–b.7 of `algorithm.md`; Tokuyoshi &
+//! Harada 2018, "Semi-stratified random number assignment in top-down BVH traversal").
+//!
+//! Each visited node carries `(m, hi)`: `m` is the minimum of the (virtual) random numbers of its
+//! vertices and `hi` the upper bound of the stratum `m` was drawn from. A node is culled iff the
+//! conservative ellipsoid–box test says `E(sqrt(C/m))` misses its box; at a vertex the exact
+//! roulette `ξ_y = m < P(z, y)` decides.
+//!
+//! Random numbers come from a counter-based hash keyed by `(key, node id, purpose)` with
+//! `bslc_math::hash_u64`, never from a sequential stream, so the assignment of every vertex is the
+//! same whether or not other subtrees are culled (the culled and the visit-all traversals accept
+//! identical sets). Node ids are indices in the compact layout; virtual nodes inside a
+//! multi-vertex leaf are `node | (j+1) << 32`; the root draw uses id `u64::MAX`. Purposes: the low
+//! 32 bits of `hash_u64(&[key, id])` choose the inheriting child, the high 32 bits give ξ′ (f32);
+//! the f64 variant takes ξ′ from `hash_u64(&[key, id, 1])`.
+//!
+//! Node test (§b.6): in the space `T(x) = diag(1/A,1/B,1/B)·Rᵀ(x − z)` the spheroid `E(s)` is the
+//! sphere of radius `s` centred at `(s·e, 0, 0)`; the node box maps to a parallelepiped whose AABB
+//! (centre `T(b)`, half-extents `|M| h`) is tested against the sphere with Arvo's distance. It is
+//! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
+//! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
+//! absorb the 4e‑8 slack of the lobe bound and the f32 rounding of `P`.
+
+use crate::bvh::{CullBvh, Node, LEAF_BIT};
+use crate::lobe::{accept_prob, EyeLobe, Spheroid};
+use crate::minofn::{min_iid_f32, min_iid_f64};
+use bslc_math::hash_u64;
+use bslc_math::rng::{u32_to_unit_f32, u64_to_unit_f64};
+use glam::{DVec3, Vec3};
+
+/// Relative inflation of `s²` in the node test (false positives only; see module doc).
+pub const NODE_TEST_MARGIN: f64 = 1e-5;
+
+/// Stack capacity. The layout (smaller child first) bounds the pending entries by log₂(N) + 1 ≤ 32.
+const STACK_SIZE: usize = 64;
+
+const ROOT_ID: u64 = u64::MAX;
+
+/// How the per-vertex random numbers ξ_y are generated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RandomVariant {
+    /// Semi-stratified top-down assignment in f32 (the talk's recommendation; §b.5).
+    #[default]
+    SemiStratified,
+    /// Non-stratified (iid) assignment with the naive f32 inverse CDF (reproduces the talk's
+    /// precision artefact for large N).
+    NonStratifiedF32,
+    /// Non-stratified assignment with `−expm1(log1p(−ξ)/N)` in f64.
+    NonStratifiedF64,
+    /// One fixed number per vertex given at build time; nodes store the minimum (correlated).
+    Precomputed,
+}
+
+/// Traversal counters (accumulated: `cull` adds to them).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CullStats {
+    /// Nodes whose box was tested (or, with culling disabled, visited).
+    pub nodes_visited: u64,
+    /// Vertices for which `P(z, y)` was evaluated.
+    pub vertices_tested: u64,
+    /// Vertices accepted by the roulette.
+    pub accepted: u64,
+}
+
+impl std::ops::AddAssign for CullStats {
+    fn add_assign(&mut self, o: CullStats) {
+        self.nodes_visited += o.nodes_visited;
+        self.vertices_tested += o.vertices_tested;
+        self.accepted += o.accepted;
+    }
+}
+
+/// Per-query precomputation of the conservative ellipsoid–AABB test (§b.6).
+#[derive(Clone, Copy, Debug)]
+pub struct NodeTest {
+    z: DVec3,
+    rows: [DVec3; 3],
+    abs_rows: [DVec3; 3],
+    e: f64,
+    c: f64,
+}
+
+impl NodeTest {
+    /// Test for the spheroid of `lobe` with roulette parameter `c`.
+    pub fn new(sph: &Spheroid, c: f32) -> NodeTest {
+        let rows = [sph.axis / sph.a, sph.t1 / sph.b, sph.t2 / sph.b];
+        NodeTest {
+            z: sph.focus,
+            rows,
+            abs_rows: [rows[0].abs(), rows[1].abs(), rows[2].abs()],
+            e: sph.e,
+            c: c as f64,
+        }
+    }
+
+    /// Conservative: false if the box `[lo, hi]` certainly misses `E(s)` with `s² = C/m`.
+    /// `m ≤ 0` (or `C = ∞`) means an unbounded ellipsoid: always true.
+    #[inline]
+    pub fn intersects(&self, lo: Vec3, hi: Vec3, m: f32) -> bool {
+        let lo = lo.as_dvec3();
+        let hi = hi.as_dvec3();
+        // Exact in f64: sums and differences of two f32 values.
+        let center = (lo + hi) * 0.5 - self.z;
+        let half = (hi - lo) * 0.5;
+        let s2 = self.c / m as f64;
+        // Early accept: z inside the box (z is inside every E(s)); also unbounded / NaN s.
+        if center.abs().cmple(half).all() || !(s2 < 1e300) {
+            return true;
+        }
+        let s = s2.sqrt();
+        let t0 = self.rows[0].dot(center);
+        let t1 = self.rows[1].dot(center);
+        let t2 = self.rows[2].dot(center);
+        let h0 = self.abs_rows[0].dot(half);
+        let h1 = self.abs_rows[1].dot(half);
+        let h2 = self.abs_rows[2].dot(half);
+        let d0 = ((s * self.e - t0).abs() - h0).max(0.0);
+        let d1 = (t1.abs() - h1).max(0.0);
+        let d2 = (t2.abs() - h2).max(0.0);
+        d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)
+    }
+}
+
+const MODE_SEMI: u8 = 0;
+const MODE_F32: u8 = 1;
+const MODE_F64: u8 = 2;
+const MODE_PRE: u8 = 3;
+
+#[derive(Clone, Copy)]
+struct Entry {
+    node: u32,
+    count: u32,
+    m: f32,
+    hi: f32,
+}
+
+/// The other child's `(m', hi')` for a group of `n_o` vertices, given the parent's `(m, hi)`.
+#[inline(always)]
+fn other_child<const MODE: u8>(m: f32, hi: f32, h: u64, key: u64, id: u64, n_o: u32) -> (f32, f32) {
+    let xi = u32_to_unit_f32((h >> 32) as u32);
+    match MODE {
+        MODE_SEMI => {
+            let inv = 1.0 / n_o as f32;
+            let rest = 1.0 - hi;
+            (hi + rest * xi * inv, hi + rest * inv)
+        }
+        MODE_F32 => (m + (1.0 - m) * min_iid_f32(xi, n_o), 0.0),
+        _ => {
+            let xi64 = u64_to_unit_f64(hash_u64(&[key, id, 1]));
+            let m64 = m as f64;
+            // Rounding to nearest keeps m' ≥ m (m is an f32), which the node test relies on.
+            (
+                (m64 + (1.0 - m64) * min_iid_f64(xi64, n_o as f64)) as f32,
+                0.0,
+            )
+        }
+    }
+}
+
+/// True with probability `num/den` (from 32 random bits; exact up to 2⁻³² granularity).
+#[inline(always)]
+fn choose(bits: u32, num: u32, den: u32) -> bool {
+    ((bits as u64 * den as u64) >> 32) < num as u64
+}
+
+impl CullBvh {
+    /// Backward stochastic light culling for one eye vertex (§b.7): calls
+    /// `on_accept(original_index, P)` for every light vertex `y` with `ξ_y < P(z, y)`
+    /// (`P` = [`accept_prob`]`(lobe, y, c)`, bit-identical).
+    ///
+    /// * `variant` chooses how ξ_y are generated; `key` identifies the draw (hash the iteration /
+    ///   seed and the eye-vertex id into it, e.g. `hash_u64(&[iteration, eye_id])`); equal keys give
+    ///   equal results.
+    /// * `cull_enabled = false` visits every node (verification): same accepted set, slower.
+    /// * `stats` is accumulated into.
+    /// * [`RandomVariant::Precomputed`] on a BVH built without numbers accepts nothing.
+    ///
+    /// No allocation; the stack is a fixed array.
+    pub fn cull(
+        &self,
+        lobe: &EyeLobe,
+        c: f32,
+        variant: RandomVariant,
+        key: u64,
+        cull_enabled: bool,
+        stats: &mut CullStats,
+        mut on_accept: impl FnMut(u32, f32),
+    ) {
+        if self.nodes.is_empty() || !(c > 0.0) {
+            return;
+        }
+        let test = NodeTest::new(lobe.spheroid(), c);
+        let mut tested = 0u64;
+        let mut accepted = 0u64;
+        let verts = &self.verts;
+        let mut item = |slot: u32, xi: f32| {
+            tested += 1;
+            let v = &verts[slot as usize];
+            let p = accept_prob(lobe, Vec3::from_array(v.pos), c);
+            if xi < p {
+                accepted += 1;
+                on_accept(v.index, p);
+            }
+        };
+        let node_test = |n: &Node, m: f32| {
+            !cull_enabled || test.intersects(Vec3::from_array(n.lo), Vec3::from_array(n.hi), m)
+        };
+        let visited = match variant {
+            RandomVariant::SemiStratified => {
+                self.walk::<MODE_SEMI>(key, node_test, |_, _| {}, &mut item)
+            }
+            RandomVariant::NonStratifiedF32 => {
+                self.walk::<MODE_F32>(key, node_test, |_, _| {}, &mut item)
+            }
+            RandomVariant::NonStratifiedF64 => {
+                self.walk::<MODE_F64>(key, node_test, |_, _| {}, &mut item)
+            }
+            RandomVariant::Precomputed => {
+                if !self.has_precomputed() {
+                    return;
+                }
+                self.walk::<MODE_PRE>(key, node_test, |_, _| {}, &mut item)
+            }
+        };
+        stats.nodes_visited += visited;
+        stats.vertices_tested += tested;
+        stats.accepted += accepted;
+    }
+
+    /// The full random-number assignment of one draw without culling (verification): calls
+    /// `on_node(node, m)` for every stored node and `on_vertex(original_index, ξ_y)` for every
+    /// vertex. It runs the same traversal code as [`CullBvh::cull`], so `cull` accepts exactly
+    /// `{y : ξ_y < P(z, y)}` for these ξ_y.
+    pub fn assign(
+        &self,
+        variant: RandomVariant,
+        key: u64,
+        mut on_node: impl FnMut(u32, f32),
+        mut on_vertex: impl FnMut(u32, f32),
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let verts = &self.verts;
+        let mut item = |slot: u32, xi: f32| on_vertex(verts[slot as usize].index, xi);
+        let t = |_: &Node, _: f32| true;
+        match variant {
+            RandomVariant::SemiStratified => {
+                self.walk::<MODE_SEMI>(key, t, &mut on_node, &mut item)
+            }
+            RandomVariant::NonStratifiedF32 => {
+                self.walk::<MODE_F32>(key, t, &mut on_node, &mut item)
+            }
+            RandomVariant::NonStratifiedF64 => {
+                self.walk::<MODE_F64>(key, t, &mut on_node, &mut item)
+            }
+            RandomVariant::Precomputed => {
+                if !self.has_precomputed() {
+                    return;
+                }
+                self.walk::<MODE_PRE>(key, t, &mut on_node, &mut item)
+            }
+        };
+    }
+
+    /// Iterative traversal with the semi-stratified (or other) assignment. Returns the number of
+    /// nodes tested. `test(node, m)` decides whether to enter a node; `item(slot, ξ_y)` is called
+    /// for every vertex of an entered leaf.
+    #[inline(always)]
+    fn walk<const MODE: u8>(
+        &self,
+        key: u64,
+        mut test: impl FnMut(&Node, f32) -> bool,
+        mut on_node: impl FnMut(u32, f32),
+        mut item: impl FnMut(u32, f32),
+    ) -> u64 {
+        let total = self.verts.len() as u32;
+        let (m0, hi0) = match MODE {
+            MODE_SEMI => {
+                let h = hash_u64(&[key, ROOT_ID]);
+                let inv = 1.0 / total as f32;
+                (u32_to_unit_f32((h >> 32) as u32) * inv, inv)
+            }
+            MODE_F32 => {
+                let h = hash_u64(&[key, ROOT_ID]);
+                (min_iid_f32(u32_to_unit_f32((h >> 32) as u32), total), 0.0)
+            }
+            MODE_F64 => {
+                let xi = u64_to_unit_f64(hash_u64(&[key, ROOT_ID, 1]));
+                (min_iid_f64(xi, total as f64) as f32, 0.0)
+            }
+            _ => (0.0, 0.0),
+        };
+        let mut stack = [Entry {
+            node: 0,
+            count: 0,
+            m: 0.0,
+            hi: 0.0,
+        }; STACK_SIZE];
+        let mut sp = 0usize;
+        let mut cur = Entry {
+            node: 0,
+            count: total,
+            m: m0,
+            hi: hi0,
+        };
+        let mut visited = 0u64;
+        loop {
+            let node = &self.nodes[cur.node as usize];
+            let m = if MODE == MODE_PRE {
+                self.node_min[cur.node as usize]
+            } else {
+                cur.m
+            };
+            on_node(cur.node, m);
+            visited += 1;
+            let mut descend = false;
+            if test(node, m) {
+                if node.w0 & LEAF_BIT != 0 {
+                    self.leaf::<MODE>(key, cur, node, &mut item);
+                } else {
+                    let n0 = node.w0;
+                    let n1 = cur.count - n0;
+                    let right = node.w1;
+                    if MODE == MODE_PRE {
+                        stack[sp] = Entry {
+                            node: right,
+                            count: n1,
+                            m: 0.0,
+                            hi: 0.0,
+                        };
+                        sp += 1;
+                        cur = Entry {
+                            node: cur.node + 1,
+                            count: n0,
+                            m: 0.0,
+                            hi: 0.0,
+                        };
+                    } else {
+                        let id = cur.node as u64;
+                        let h = hash_u64(&[key, id]);
+                        let inherit0 = choose(h as u32, n0, cur.count);
+                        let n_o = if inherit0 { n1 } else { n0 };
+                        let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, key, id, n_o);
+                        let ((ma, ha), (mb, hb)) = if inherit0 {
+                            ((cur.m, cur.hi), (mo, hio))
+                        } else {
+                            ((mo, hio), (cur.m, cur.hi))
+                        };
+                        stack[sp] = Entry {
+                            node: right,
+                            count: n1,
+                            m: mb,
+                            hi: hb,
+                        };
+                        sp += 1;
+                        cur = Entry {
+                            node: cur.node + 1,
+                            count: n0,
+                            m: ma,
+                            hi: ha,
+                        };
+                    }
+                    descend = true;
+                }
+            }
+            if !descend {
+                if sp == 0 {
+                    break;
+                }
+                sp -= 1;
+                cur = stack[sp];
+            }
+        }
+        visited
+    }
+
+    /// Vertices of an entered leaf: split off one item at a time (§b.5), then call `item`.
+    #[inline(always)]
+    fn leaf<const MODE: u8>(
+        &self,
+        key: u64,
+        cur: Entry,
+        node: &Node,
+        item: &mut impl FnMut(u32, f32),
+    ) {
+        let first = node.w1;
+        let count = node.w0 & !LEAF_BIT;
+        if MODE == MODE_PRE {
+            for s in first..first + count {
+                item(s, self.xi[s as usize]);
+            }
+            return;
+        }
+        let (mut m, mut hi) = (cur.m, cur.hi);
+        for j in 0..count - 1 {
+            let n_rem = count - j;
+            let id = cur.node as u64 | ((j as u64 + 1) << 32);
+            let h = hash_u64(&[key, id]);
+            if choose(h as u32, 1, n_rem) {
+                // Item j inherits (m, hi); the remaining n_rem − 1 items get a new minimum.
+                item(first + j, m);
+                let (mo, hio) = other_child::<MODE>(m, hi, h, key, id, n_rem - 1);
+                m = mo;
+                hi = hio;
+            } else {
+                let (mo, _) = other_child::<MODE>(m, hi, h, key, id, 1);
+                item(first + j, mo);
+            }
+        }
+        item(first + count - 1, m);
+    }
+}
