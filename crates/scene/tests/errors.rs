@@ -412,3 +412,35 @@ fn render_has_source_line_and_caret() {
         )
     );
 }
+
+#[test]
+fn deep_nesting_is_an_error_not_a_stack_overflow() {
+    let n = 100_000;
+    let xml = format!(
+        "<scene version=\"3.0.0\">{}{}</scene>",
+        "<bsdf type=\"a\">".repeat(n),
+        "</bsdf>".repeat(n)
+    );
+    let errs = errors(&xml);
+    assert_eq!(errs.len(), 1, "{errs:?}");
+    assert!(
+        errs[0].ends_with("error: elements nested more than 200 levels deep"),
+        "{errs:?}"
+    );
+}
+
+#[test]
+fn type_span_lets_core_report_unknown_plugin_types() {
+    let xml = scene("  <bsdf type=\"$kind\" id=\"b\"/>");
+    let (s, _) = load_str(&xml, Path::new(V), &[("kind".into(), "velvet".into())]).unwrap();
+    let p = Props::new(&s, s.find_id("b").unwrap());
+    assert_eq!(p.type_name(), "velvet");
+    let d = p.error_at(
+        p.object().type_span,
+        "unknown bsdf type (supported: diffuse, conductor)",
+    );
+    assert_eq!(
+        d.render(&s.sources).lines().next().unwrap(),
+        "/virtual/scene.xml:2:15: error: velvet: unknown bsdf type (supported: diffuse, conductor)"
+    );
+}
