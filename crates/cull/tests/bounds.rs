@@ -1,0 +1,292 @@
+//! algorithm.md §d.5–d.6: the lobe bound `sqrt(q) ≤ ρ_E` (equality at ω = r and in the plane of
+//! incidence, exactness at v = n) and the conservativeness of the stretched-space Arvo node test
+//! against an exact oracle (box-constrained least squares, solved by enumerating the 27 active
+//! sets), plus its false-positive rate (a performance metric, printed).
+
+mod common;
+
+use bslc_cull::{accept_prob, EyeLobe, NodeTest, Spheroid};
+use bslc_math::warp::square_to_uniform_sphere;
+use bslc_math::{Frame, Pcg32};
+use common::{random_lobe, unit_ball};
+use glam::{DVec3, Vec3};
+
+const ALPHAS: [f32; 7] = [1e-4, 1e-3, 1e-2, 0.1, 0.3, 0.7, 1.0];
+const COS_V: [f64; 6] = [1.0, 0.9, 0.5, 0.1, 0.01, 1e-3];
+
+fn lobe_with(alpha: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
+    let n = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+    let f = Frame::from_normal(n);
+    let st = (1.0 - cos_v * cos_v).max(0.0).sqrt();
+    let ph = 2.0 * std::f64::consts::PI * rng.next_f64();
+    let v_loc = DVec3::new(st * ph.cos(), st * ph.sin(), cos_v);
+    let v = f.s.as_dvec3() * v_loc.x + f.t.as_dvec3() * v_loc.y + n.as_dvec3() * v_loc.z;
+    EyeLobe::new(Vec3::ZERO, n, v.as_vec3(), alpha, 0.5 + rng.next_f32()).unwrap()
+}
+
+/// Ratio sqrt(q)/ρ_E for direction ω (unit).
+fn ratio(lobe: &EyeLobe, w: DVec3) -> f64 {
+    lobe.q(w).sqrt() / lobe.spheroid().radial(w)
+}
+
+/// A unit direction at angle `ang` from `axis`, random azimuth.
+fn perturb(axis: DVec3, ang: f64, rng: &mut Pcg32) -> DVec3 {
+    let a = square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
+    let p = (a - a.dot(axis) * axis).normalize();
+    axis * ang.cos() + p * ang.sin()
+}
+
+#[test]
+fn lobe_is_bounded_by_spheroid() {
+    let mut rng = Pcg32::new(61, 1);
+    let mut worst: f64 = 0.0;
+    for &alpha in &ALPHAS {
+        for &cv in &COS_V {
+            for _ in 0..20 {
+                let lobe = lobe_with(alpha, cv, &mut rng);
+                let n = lobe.normal();
+                let r = lobe.mirror();
+                let check = |w: DVec3, worst: &mut f64| {
+                    if w.dot(n) <= 0.0 {
+                        return;
+                    }
+                    let x = ratio(&lobe, w);
+                    assert!(x <= 1.0 + 1e-5, "α={alpha} n·v={cv}: ratio {x} at {w:?}");
+                    *worst = worst.max(x);
+                };
+                for _ in 0..200 {
+                    let w = square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
+                    check(w, &mut worst);
+                }
+                for &k in &[0.1, 1.0, 10.0, 100.0] {
+                    for _ in 0..50 {
+                        let ang = k * alpha as f64 * rng.next_f64();
+                        check(perturb(r, ang, &mut rng), &mut worst);
+                    }
+                }
+                // Peak: equality at ω = r, and ρ_E(r) = A(1+e) = sqrt(k_s/(4π α² n·v)).
+                let sph = lobe.spheroid();
+                let peak = sph.a * (1.0 + sph.e);
+                assert!((lobe.q(r).sqrt() / peak - 1.0).abs() < 1e-9);
+                assert!((sph.radial(r) / peak - 1.0).abs() < 1e-9);
+                // Plane of incidence (n, v): equality.
+                let v = lobe.view();
+                // (Skipped at near-normal incidence, where the plane is ill-defined in f64.)
+                let tang = v - v.dot(n) * n;
+                let (e1, e2) = (n, tang.normalize_or_zero());
+                if tang.length() > 1e-6 {
+                    for _ in 0..50 {
+                        let th = (rng.next_f64() - 0.5) * std::f64::consts::PI * 0.999;
+                        let w = e1 * th.cos() + e2 * th.sin();
+                        let x = ratio(&lobe, w);
+                        assert!(
+                            (x - 1.0).abs() < 1e-7,
+                            "in-plane ratio {x} α={alpha} cv={cv} th={th} w·n={}",
+                            w.dot(n)
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!("max sqrt(q)/ρ_E − 1 = {:e}", worst - 1.0);
+}
+
+#[test]
+fn spheroid_is_exact_at_normal_incidence() {
+    let mut rng = Pcg32::new(62, 1);
+    for &alpha in &ALPHAS {
+        let lobe = lobe_with(alpha, 1.0, &mut rng);
+        for _ in 0..2000 {
+            let w = square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
+            if w.dot(lobe.normal()) <= 0.0 {
+                continue;
+            }
+            let x = ratio(&lobe, w);
+            assert!((x - 1.0).abs() < 1e-7, "α={alpha}: ratio {x}");
+        }
+        // Near the peak too.
+        for _ in 0..500 {
+            let w = perturb(lobe.mirror(), alpha as f64 * 3.0 * rng.next_f64(), &mut rng);
+            if w.dot(lobe.normal()) > 0.0 {
+                assert!((ratio(&lobe, w) - 1.0).abs() < 1e-7);
+            }
+        }
+    }
+}
+
+#[test]
+fn accepted_vertices_lie_in_the_scaled_spheroid() {
+    // Direct check of the consequence used by culling: ξ < P(z, y) ⇒ y ∈ E(sqrt(C/ξ)).
+    let mut rng = Pcg32::new(63, 1);
+    let mut inside_count = 0;
+    for k in 0..2000 {
+        let alpha = ALPHAS[k % 5];
+        let Some(lobe) = random_lobe(&mut rng, Vec3::ZERO, alpha) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let xi = rng.next_f32().max(1e-6);
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let s = (c as f64 / xi as f64).sqrt();
+        for _ in 0..50 {
+            // Points inside 1.2·E(s) and nearby.
+            let u = unit_ball(&mut rng) * 1.2;
+            let y = sph.focus
+                + s * (sph.axis * sph.a * (u.x + sph.e)
+                    + sph.t1 * sph.b * u.y
+                    + sph.t2 * sph.b * u.z);
+            let y = y.as_vec3();
+            if xi < accept_prob(&lobe, y, c) {
+                inside_count += 1;
+                assert!(
+                    sph.contains(s * (1.0 + 1e-6), y.as_dvec3()),
+                    "α={alpha} accepted outside"
+                );
+            }
+        }
+    }
+    assert!(inside_count > 1000, "{inside_count}");
+}
+
+/// Exact squared distance in test space from the sphere centre to the image of the box
+/// (min over u ∈ [-1,1]³ of |g + Mh u|²), by active-set enumeration with QR least squares.
+fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
+    let c = (lo + hi) * 0.5;
+    let h = (hi - lo) * 0.5;
+    let g = sph.to_test_space(c) - DVec3::new(s * sph.e, 0.0, 0.0);
+    let col = |j: usize| {
+        let mut e = DVec3::ZERO;
+        e[j] = h[j];
+        DVec3::new(
+            e.dot(sph.axis) / sph.a,
+            e.dot(sph.t1) / sph.b,
+            e.dot(sph.t2) / sph.b,
+        )
+    };
+    let cols = [col(0), col(1), col(2)];
+    let mut best = f64::INFINITY;
+    for pat in 0..27 {
+        // Each coordinate: 0 → −1, 1 → +1, 2 → free.
+        let code = [pat % 3, (pat / 3) % 3, pat / 9];
+        let mut rhs = -g;
+        let mut free = Vec::new();
+        let mut u = [0.0f64; 3];
+        for j in 0..3 {
+            match code[j] {
+                0 => u[j] = -1.0,
+                1 => u[j] = 1.0,
+                _ => free.push(j),
+            }
+            if code[j] != 2 {
+                rhs -= cols[j] * u[j];
+            }
+        }
+        // Modified Gram–Schmidt QR of the free columns; skip degenerate (zero-extent) ones.
+        let mut q: Vec<DVec3> = Vec::new();
+        let mut rmat = [[0.0f64; 3]; 3];
+        let mut ok = true;
+        for (a, &j) in free.iter().enumerate() {
+            let mut w = cols[j];
+            for (b, qb) in q.iter().enumerate() {
+                rmat[b][a] = qb.dot(w);
+                w -= *qb * rmat[b][a];
+            }
+            let nn = w.length();
+            if !(nn > 1e-300) {
+                ok = false;
+                break;
+            }
+            rmat[a][a] = nn;
+            q.push(w / nn);
+        }
+        if !ok {
+            continue;
+        }
+        let qt: Vec<f64> = q.iter().map(|qb| qb.dot(rhs)).collect();
+        let k = free.len();
+        let mut sol = [0.0f64; 3];
+        for a in (0..k).rev() {
+            let mut t = qt[a];
+            for b in a + 1..k {
+                t -= rmat[a][b] * sol[b];
+            }
+            sol[a] = t / rmat[a][a];
+        }
+        if sol[..k].iter().any(|x| x.abs() > 1.0 + 1e-12) {
+            continue;
+        }
+        for (a, &j) in free.iter().enumerate() {
+            u[j] = sol[a].clamp(-1.0, 1.0);
+        }
+        let r = g + cols[0] * u[0] + cols[1] * u[1] + cols[2] * u[2];
+        best = best.min(r.length_squared());
+    }
+    best
+}
+
+#[test]
+fn node_test_is_conservative_and_reports_false_positives() {
+    let mut rng = Pcg32::new(64, 1);
+    let (mut exact_miss, mut false_pos, mut hits) = (0u64, 0u64, 0u64);
+    for k in 0..6000 {
+        let alpha = ALPHAS[k % 5];
+        let z = (square_to_uniform_sphere(rng.next_f32(), rng.next_f32()) * 5.0).as_dvec3();
+        let Some(lobe) = random_lobe(&mut rng, z.as_vec3(), alpha) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let m = rng.next_f32().max(1e-7);
+        let s = (c as f64 / m as f64).sqrt();
+        let test = NodeTest::new(&sph, c);
+        // A box around a point of the scaled region [−1.5, 1.5]-ball in test space, extents
+        // log-uniform from 1e-4 to 1 of the semi-major axis.
+        let u = unit_ball(&mut rng) * 1.5;
+        let centre = sph.focus
+            + s * (sph.axis * sph.a * (u.x + sph.e) + sph.t1 * sph.b * u.y + sph.t2 * sph.b * u.z);
+        let ext = DVec3::new(
+            10f64.powf(-4.0 * rng.next_f64()),
+            10f64.powf(-4.0 * rng.next_f64()),
+            10f64.powf(-4.0 * rng.next_f64()),
+        ) * (s * sph.a);
+        let lo = (centre - ext).as_vec3();
+        let hi = (centre + ext).as_vec3();
+        let got = test.intersects(lo, hi, m);
+        let d2 = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3());
+        // Sampled-point oracle: corners and random interior points.
+        let mut sampled_inside = false;
+        for i in 0..8 + 24 {
+            let t = if i < 8 {
+                DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
+            } else {
+                DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
+            };
+            let p = lo.as_dvec3() + (hi - lo).as_dvec3() * t;
+            sampled_inside |= sph.contains(s, p);
+        }
+        if sampled_inside {
+            assert!(
+                d2 <= s * s * (1.0 + 1e-9),
+                "oracle disagrees with sampled point"
+            );
+        }
+        if d2 <= s * s || sampled_inside {
+            hits += 1;
+            assert!(got, "false negative: α={alpha} s={s} d²={d2} s²={}", s * s);
+        } else {
+            exact_miss += 1;
+            if got {
+                false_pos += 1;
+            }
+        }
+    }
+    assert!(
+        hits > 1000 && exact_miss > 1000,
+        "hits {hits}, misses {exact_miss}"
+    );
+    let fp = false_pos as f64 / exact_miss as f64;
+    println!("node test: {hits} intersecting, {exact_miss} disjoint, false-positive rate {fp:.4}");
+    // Performance sanity bound, not a correctness property.
+    assert!(fp < 0.5, "false-positive rate {fp}");
+}

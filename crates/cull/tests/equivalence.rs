@@ -1,0 +1,173 @@
+//! algorithm.md §d.3–d.4: hierarchical culling accepts exactly the brute-force set.
+//!
+//! * precomputed numbers: `cull(Precomputed)` = {y : ξ_y < P(z, y)} for random z, v, α (down to
+//!   1e-4, including grazing v) and C;
+//! * on-the-fly numbers (counter-based RNG): the culled traversal, the visit-all traversal and the
+//!   brute force over the numbers reported by `assign` accept identical sets with identical P.
+//!
+//! These are exact (bit-level) comparisons; they also assert that the cases are non-trivial (many
+//! vertices accepted overall) and that culling actually skips nodes.
+
+mod common;
+
+use bslc_cull::{CullBvh, CullStats, EyeLobe, RandomVariant};
+use bslc_math::warp::square_to_uniform_sphere;
+use bslc_math::{hash_u64, Pcg32};
+use common::{c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points};
+use glam::Vec3;
+
+struct Case {
+    lobe: EyeLobe,
+    c: f32,
+}
+
+const ALPHAS: [f32; 5] = [0.3, 1e-1, 1e-2, 1e-3, 1e-4];
+const COS_V: [f64; 5] = [1.0, 0.7, 0.2, 0.02, 1e-3];
+
+fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
+    let mut rng = Pcg32::new(seed, 3);
+    let mut out = Vec::new();
+    while out.len() < count {
+        let k = out.len();
+        let alpha = ALPHAS[k % ALPHAS.len()];
+        let target = points[rng.next_below(points.len() as u32) as usize];
+        let dir = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+        let z = target + dir * (0.5 + 10.0 * rng.next_f32());
+        let lobe = if k % 7 == 6 {
+            // Unaimed random lobe: mostly misses everything.
+            random_lobe(&mut rng, z, alpha)
+        } else {
+            let cos_v = COS_V[(k / ALPHAS.len()) % COS_V.len()];
+            let ks = 0.5 + rng.next_f32();
+            lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks)
+        };
+        let Some(lobe) = lobe else { continue };
+        // P at the target log-uniform in [1e-3, 1e3] (capped at 1 for the target itself).
+        let p_target = 10f64.powf(rng.next_f64() * 6.0 - 3.0);
+        let c = c_for_target(&lobe, target, p_target);
+        if !(c > 0.0 && c.is_finite()) {
+            continue;
+        }
+        out.push(Case { lobe, c });
+    }
+    out
+}
+
+fn build(n: usize, leaf_max: usize, seed: u64, xi: Option<&[f32]>) -> (CullBvh, Vec<Vec3>) {
+    let mut rng = Pcg32::new(seed, 1);
+    let pts = surface_points(n, 5, &mut rng);
+    let (nodes, idx) = median_topology(&pts, leaf_max);
+    (CullBvh::from_topology(&nodes, &idx, &pts, xi).unwrap(), pts)
+}
+
+fn run(
+    bvh: &CullBvh,
+    case: &Case,
+    v: RandomVariant,
+    key: u64,
+    cull: bool,
+) -> (Vec<(u32, u32)>, CullStats) {
+    let mut out = Vec::new();
+    let mut stats = CullStats::default();
+    bvh.cull(&case.lobe, case.c, v, key, cull, &mut stats, |i, p| {
+        out.push((i, p.to_bits()))
+    });
+    (out, stats)
+}
+
+#[test]
+fn precomputed_culling_equals_brute_force() {
+    let n = 3000;
+    let mut rng = Pcg32::new(17, 2);
+    let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let mut total_accepted = 0usize;
+    let mut culled_cases = 0usize;
+    let mut count = 0usize;
+    for (b, leaf_max) in [1usize, 4, 8].into_iter().enumerate() {
+        let (bvh, _pts) = build(n, leaf_max, 100 + b as u64, Some(&xi));
+        let pts: Vec<Vec3> = bvh
+            .vertices()
+            .iter()
+            .map(|v| Vec3::from_array(v.pos))
+            .collect();
+        for case in cases(&pts, 150, 200 + b as u64) {
+            let (mut got, stats) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
+            let mut want = Vec::new();
+            bvh.brute_force(
+                &case.lobe,
+                case.c,
+                |i| xi[i as usize],
+                |i, p| want.push((i, p.to_bits())),
+            );
+            got.sort_unstable();
+            want.sort_unstable();
+            assert_eq!(got, want, "α = {}, C = {}", case.lobe.alpha(), case.c);
+            total_accepted += got.len();
+            count += 1;
+            if (stats.nodes_visited as usize) < bvh.node_count() / 2 {
+                culled_cases += 1;
+            }
+        }
+    }
+    assert!(
+        total_accepted > 2000,
+        "cases too trivial: {total_accepted} accepted"
+    );
+    assert!(
+        culled_cases * 2 > count,
+        "culling rarely skipped nodes: {culled_cases}/{count}"
+    );
+}
+
+#[test]
+fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
+    let n = 3000;
+    let mut total_accepted = 0usize;
+    for (b, leaf_max) in [1usize, 8].into_iter().enumerate() {
+        let (bvh, _) = build(n, leaf_max, 300 + b as u64, None);
+        let pts: Vec<Vec3> = bvh
+            .vertices()
+            .iter()
+            .map(|v| Vec3::from_array(v.pos))
+            .collect();
+        for (k, case) in cases(&pts, 120, 400 + b as u64).iter().enumerate() {
+            for v in [
+                RandomVariant::SemiStratified,
+                RandomVariant::NonStratifiedF32,
+                RandomVariant::NonStratifiedF64,
+            ] {
+                let key = hash_u64(&[b as u64, k as u64]);
+                let (culled, s1) = run(&bvh, case, v, key, true);
+                let (all, s2) = run(&bvh, case, v, key, false);
+                assert_eq!(
+                    culled,
+                    all,
+                    "{v:?} α = {} C = {}",
+                    case.lobe.alpha(),
+                    case.c
+                );
+                assert_eq!(s2.nodes_visited as usize, bvh.node_count());
+                assert_eq!(s2.vertices_tested as usize, n);
+                assert!(s1.nodes_visited <= s2.nodes_visited);
+                let mut xs = vec![f32::NAN; n];
+                bvh.assign(v, key, |_, _| {}, |i, x| xs[i as usize] = x);
+                let mut want = Vec::new();
+                bvh.brute_force(
+                    &case.lobe,
+                    case.c,
+                    |i| xs[i as usize],
+                    |i, p| want.push((i, p.to_bits())),
+                );
+                let mut got = culled.clone();
+                got.sort_unstable();
+                want.sort_unstable();
+                assert_eq!(got, want, "{v:?} vs brute force");
+                total_accepted += got.len();
+            }
+        }
+    }
+    assert!(
+        total_accepted > 2000,
+        "cases too trivial: {total_accepted} accepted"
+    );
+}
