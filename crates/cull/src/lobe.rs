@@ -307,8 +307,8 @@ mod tests {
 
     #[test]
     fn q_at_normal_incidence_matches_closed_form_ndf() {
-        let lobe = EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 0.3, 1.0).unwrap();
-        let a2 = 0.09f64;
+        let lobe = EyeLobe::new(Vec3::ZERO, Vec3::Z, Vec3::Z, 0.5, 1.0).unwrap();
+        let a2 = 0.25f64;
         for &th in &[0.0f64, 0.1, 0.4, 0.8, 1.2] {
             let w = DVec3::new(th.sin(), 0.0, th.cos());
             // half vector at normal incidence has θ_h = θ/2.
