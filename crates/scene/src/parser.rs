@@ -865,12 +865,19 @@ impl Parser {
                 let v = get(attrs, "value").ok_or_else(|| missing("value", tag, start_tag))?;
                 let s = v.value.as_str();
                 let value = match tag {
-                    "integer" => Value::Integer(s.trim().parse::<i64>().map_err(|_| {
-                        Diagnostic::error(
-                            format!("could not parse integer value \"{s}\""),
-                            Some(v.value_span),
-                        )
-                    })?),
+                    // Like Mitsuba (`std::from_chars`), a leading '+' is rejected.
+                    "integer" => Value::Integer(
+                        s.trim()
+                            .parse::<i64>()
+                            .ok()
+                            .filter(|_| !s.trim().starts_with('+'))
+                            .ok_or_else(|| {
+                                Diagnostic::error(
+                                    format!("could not parse integer value \"{s}\""),
+                                    Some(v.value_span),
+                                )
+                            })?,
+                    ),
                     "float" => Value::Float(parse_f64(s).ok_or_else(|| {
                         Diagnostic::error(
                             format!("could not parse float value \"{s}\""),

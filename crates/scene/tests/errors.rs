@@ -122,6 +122,10 @@ fn wrong_value_types() {
         "/virtual/scene.xml:2:28: error: could not parse integer value \"1.5\""
     );
     assert_eq!(
+        first(&scene("  <integer name=\"n\" value=\"+5\"/>")),
+        "/virtual/scene.xml:2:28: error: could not parse integer value \"+5\""
+    );
+    assert_eq!(
         first(&scene("  <boolean name=\"b\" value=\"yes\"/>")),
         "/virtual/scene.xml:2:28: error: could not parse boolean value \"yes\": must be \"true\" or \"false\""
     );
