@@ -5,6 +5,7 @@
 use crate::source::{FileId, SourceMap, Span};
 use crate::spectrum::Spectrum;
 use glam::{DMat4, DVec3};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// The kind of a plugin object, i.e. its XML tag.
@@ -177,6 +178,8 @@ pub struct SceneDesc {
     pub root: ObjectId,
     pub sources: SourceMap,
     pub(crate) search: Vec<FileSearch>,
+    /// `id` attributes and `<alias>` names.
+    pub(crate) ids: HashMap<String, ObjectId>,
 }
 
 impl SceneDesc {
@@ -184,12 +187,9 @@ impl SceneDesc {
         &self.objects[id.0 as usize]
     }
 
-    /// Looks an object up by its `id` attribute.
+    /// Looks an object up by its `id` attribute or an `<alias>` of it.
     pub fn find_id(&self, id: &str) -> Option<ObjectId> {
-        self.objects
-            .iter()
-            .position(|o| o.id.as_deref() == Some(id))
-            .map(|i| ObjectId(i as u32))
+        self.ids.get(id).copied()
     }
 
     /// The directories searched for relative paths mentioned in `file`, in priority order.

@@ -1168,6 +1168,7 @@ impl Parser {
                     root,
                     sources: self.sources,
                     search: self.search,
+                    ids: self.ids.into_iter().map(|(k, (o, _))| (k, o)).collect(),
                 },
                 self.diags,
             )),

@@ -219,6 +219,8 @@ fn ids_and_references() {
     let b = s.find_id("later").unwrap();
     let p = Props::new(&s, s.find_id("s").unwrap());
     assert_eq!(p.child("bsdf"), Some(b));
+    assert_eq!(s.find_id("other"), Some(b));
+    assert_eq!(s.find_id("nobody"), None);
     let t = Props::new(&s, s.find_id("t").unwrap());
     assert_eq!(t.children_of_class(PluginClass::Bsdf), vec![b]);
     assert_eq!(
