@@ -21,7 +21,7 @@
 //!   depth [`MAX_SAH_DEPTH`], so the depth is at most `MAX_SAH_DEPTH + 32`.
 
 use crate::geom::Aabb;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 /// Builder parameters.
@@ -122,10 +122,36 @@ impl BinaryBvh {
 /// Working copy of an item: bounds, centroid and id, partitioned in place.
 #[derive(Clone, Copy)]
 struct Ref {
-    min: Vec3,
-    max: Vec3,
-    c: Vec3,
+    min: Vec3A,
+    max: Vec3A,
+    c: Vec3A,
     id: u32,
+}
+
+/// SIMD-friendly box for the hot binning loops.
+#[derive(Clone, Copy)]
+struct BoxA {
+    min: Vec3A,
+    max: Vec3A,
+}
+
+impl BoxA {
+    const EMPTY: BoxA = BoxA {
+        min: Vec3A::splat(f32::INFINITY),
+        max: Vec3A::splat(f32::NEG_INFINITY),
+    };
+    #[inline(always)]
+    fn union(self, o: BoxA) -> BoxA {
+        BoxA {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+    #[inline(always)]
+    fn area(self) -> f32 {
+        let e = (self.max - self.min).max(Vec3A::ZERO);
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -148,10 +174,10 @@ impl Bounds2 {
 }
 
 fn bounds_of(refs: &[Ref]) -> Bounds2 {
-    let mut bmin = Vec3::INFINITY;
-    let mut bmax = Vec3::NEG_INFINITY;
-    let mut cmin = Vec3::INFINITY;
-    let mut cmax = Vec3::NEG_INFINITY;
+    let mut bmin = Vec3A::INFINITY;
+    let mut bmax = Vec3A::NEG_INFINITY;
+    let mut cmin = Vec3A::INFINITY;
+    let mut cmax = Vec3A::NEG_INFINITY;
     for r in refs {
         bmin = bmin.min(r.min);
         bmax = bmax.max(r.max);
@@ -159,8 +185,8 @@ fn bounds_of(refs: &[Ref]) -> Bounds2 {
         cmax = cmax.max(r.c);
     }
     Bounds2 {
-        b: Aabb::new(bmin, bmax),
-        c: Aabb::new(cmin, cmax),
+        b: Aabb::new(bmin.into(), bmax.into()),
+        c: Aabb::new(cmin.into(), cmax.into()),
     }
 }
 
@@ -174,7 +200,7 @@ fn bounds_par(refs: &[Ref], cfg: &BuildConfig) -> Bounds2 {
     }
 }
 
-const MAX_BINS: usize = 64;
+const MAX_BINS: usize = 32;
 
 /// Below this depth the SAH decides; deeper nodes (pathological inputs only) use median splits,
 /// which bounds the tree depth by `MAX_SAH_DEPTH + log2(n)` (traversal stacks rely on this).
@@ -184,21 +210,21 @@ pub const MAX_SAH_DEPTH: usize = 48;
 #[derive(Clone)]
 struct Bins {
     count: [[u32; MAX_BINS]; 3],
-    bounds: [[Aabb; MAX_BINS]; 3],
+    bounds: [[BoxA; MAX_BINS]; 3],
 }
 
 impl Bins {
     fn new() -> Bins {
         Bins {
             count: [[0; MAX_BINS]; 3],
-            bounds: [[Aabb::EMPTY; MAX_BINS]; 3],
+            bounds: [[BoxA::EMPTY; MAX_BINS]; 3],
         }
     }
     fn merge(mut self, o: Bins) -> Bins {
         for a in 0..3 {
             for i in 0..MAX_BINS {
                 self.count[a][i] += o.count[a][i];
-                self.bounds[a][i] = self.bounds[a][i].union(&o.bounds[a][i]);
+                self.bounds[a][i] = self.bounds[a][i].union(o.bounds[a][i]);
             }
         }
         self
@@ -209,14 +235,14 @@ impl Bins {
 /// partition matches the counts exactly.
 #[derive(Clone, Copy)]
 struct Binner {
-    base: Vec3,
-    scale: Vec3,
+    base: Vec3A,
+    scale: Vec3A,
     nb: usize,
 }
 
 impl Binner {
-    #[inline]
-    fn bin(&self, c: Vec3, axis: usize) -> usize {
+    #[inline(always)]
+    fn bin(&self, c: Vec3A, axis: usize) -> usize {
         let f = (c[axis] - self.base[axis]) * self.scale[axis];
         // `as usize` saturates and maps NaN to 0.
         (f as usize).min(self.nb - 1)
@@ -225,12 +251,22 @@ impl Binner {
 
 fn bin_refs(refs: &[Ref], bn: &Binner) -> Bins {
     let mut bins = Bins::new();
+    let nb = bn.nb;
     for r in refs {
-        let rb = Aabb::new(r.min, r.max);
-        for a in 0..3 {
-            let i = bn.bin(r.c, a);
+        let rb = BoxA {
+            min: r.min,
+            max: r.max,
+        };
+        let f = (r.c - bn.base) * bn.scale;
+        // `as usize` saturates and maps NaN to 0; same mapping as `Binner::bin`.
+        let idx = [
+            (f.x as usize).min(nb - 1),
+            (f.y as usize).min(nb - 1),
+            (f.z as usize).min(nb - 1),
+        ];
+        for (a, &i) in idx.iter().enumerate() {
             bins.count[a][i] += 1;
-            bins.bounds[a][i] = bins.bounds[a][i].union(&rb);
+            bins.bounds[a][i] = bins.bounds[a][i].union(rb);
         }
     }
     bins
@@ -361,8 +397,8 @@ impl Ctx<'_> {
             Vec3::ZERO,
         );
         let bn = Binner {
-            base: bnd.c.min,
-            scale,
+            base: bnd.c.min.into(),
+            scale: scale.into(),
             nb,
         };
         let bins = if n >= self.cfg.parallel_threshold * 4 {
@@ -379,22 +415,22 @@ impl Ctx<'_> {
                 continue;
             }
             let mut right_area = [0f32; MAX_BINS];
-            let mut rb = Aabb::EMPTY;
+            let mut rb = BoxA::EMPTY;
             let mut rc = 0usize;
             for i in (1..nb).rev() {
-                rb = rb.union(&bins.bounds[a][i]);
+                rb = rb.union(bins.bounds[a][i]);
                 rc += bins.count[a][i] as usize;
-                right_area[i] = rb.surface_area() * self.blocks(rc);
+                right_area[i] = rb.area() * self.blocks(rc);
             }
-            let mut lb = Aabb::EMPTY;
+            let mut lb = BoxA::EMPTY;
             let mut lc = 0usize;
             for i in 0..nb - 1 {
-                lb = lb.union(&bins.bounds[a][i]);
+                lb = lb.union(bins.bounds[a][i]);
                 lc += bins.count[a][i] as usize;
                 if lc == 0 || lc == n {
                     continue;
                 }
-                let cost = lb.surface_area() * self.blocks(lc) + right_area[i + 1];
+                let cost = lb.area() * self.blocks(lc) + right_area[i + 1];
                 if cost < best.0 {
                     best = (cost, a, i);
                 }
@@ -431,9 +467,9 @@ pub fn build_binary(bounds: &[Aabb], centroids: &[Vec3], cfg: &BuildConfig) -> B
         .into_par_iter()
         .with_min_len(4096)
         .map(|i| Ref {
-            min: bounds[i].min,
-            max: bounds[i].max,
-            c: centroids[i],
+            min: bounds[i].min.into(),
+            max: bounds[i].max.into(),
+            c: centroids[i].into(),
             id: i as u32,
         })
         .collect();

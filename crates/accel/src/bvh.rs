@@ -28,20 +28,160 @@ use crate::prim::{intersect_sphere, intersect_triangle, Sphere, TriRay};
 use crate::simd::F4;
 use glam::Vec3;
 
+/// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
+/// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
+macro_rules! closest_loop {
+    ($self:ident, $ray:ident, $mk:path, $test:path, $arr:path) => {{
+        let vr = $mk(&BoxRay::new($ray));
+        let tr = TriRay::new($ray.d);
+        let pr = PacketRay::new($ray, &tr);
+        let mut tmax = $ray.tmax;
+        let mut best: Option<Hit> = None;
+        let mut stack = Stack::new((0u32, 0f32));
+        let mut cur = 0u32;
+        'outer: loop {
+            if cur & LEAF == 0 {
+                let node = &$self.nodes[cur as usize];
+                let (tn, mut bits) = $test(node, &vr, tmax);
+                if bits != 0 {
+                    let first = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if bits == 0 {
+                        cur = node.child[first];
+                        continue;
+                    }
+                    // Two or more children: order by entry distance, push the farther ones.
+                    let ta = $arr(tn);
+                    let mut c = [(0u32, 0f32); W];
+                    c[0] = (node.child[first], ta[first]);
+                    let mut n = 1;
+                    while bits != 0 {
+                        let i = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        let e = (node.child[i], ta[i]);
+                        // Insertion into descending order (nearest last).
+                        let mut j = n;
+                        while j > 0 && c[j - 1].1 < e.1 {
+                            c[j] = c[j - 1];
+                            j -= 1;
+                        }
+                        c[j] = e;
+                        n += 1;
+                    }
+                    for &e in &c[..n - 1] {
+                        stack.push(e);
+                    }
+                    cur = c[n - 1].0;
+                    continue;
+                }
+            } else {
+                $self.leaf_closest(cur & !LEAF, $ray, &tr, &pr, &mut tmax, &mut best);
+            }
+            loop {
+                match stack.pop() {
+                    None => break 'outer,
+                    Some((c, d)) => {
+                        if d < tmax {
+                            cur = c;
+                            continue 'outer;
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }};
+}
+
+/// Any-hit traversal loop (no ordering, exit at the first hit).
+macro_rules! any_loop {
+    ($self:ident, $ray:ident, $mk:path, $test:path) => {{
+        let vr = $mk(&BoxRay::new($ray));
+        let tr = TriRay::new($ray.d);
+        let pr = PacketRay::new($ray, &tr);
+        let tmax = $ray.tmax;
+        let mut stack = Stack::new(0u32);
+        let mut cur = 0u32;
+        loop {
+            if cur & LEAF == 0 {
+                let node = &$self.nodes[cur as usize];
+                let (_, mut bits) = $test(node, &vr, tmax);
+                if bits != 0 {
+                    let first = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    while bits != 0 {
+                        let i = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        stack.push(node.child[i]);
+                    }
+                    cur = node.child[first];
+                    continue;
+                }
+            } else if $self.leaf_any(cur & !LEAF, $ray, &tr, &pr) {
+                return true;
+            }
+            match stack.pop() {
+                None => return false,
+                Some(c) => cur = c,
+            }
+        }
+    }};
+}
+
 const LEAF: u32 = 1 << 31;
 /// Empty child slot: refers to the reserved empty leaf 0, so even a spurious box hit is harmless.
 const EMPTY: u32 = LEAF;
-/// Traversal stack size: the binary depth is at most `MAX_SAH_DEPTH + 32` = 80 and each 4-wide
-/// level pushes at most 3 entries.
-const STACK: usize = 256;
+/// Inline traversal stack entries; deeper stacks (pathological trees only) spill to the heap.
+const STACK: usize = 64;
+/// Branching factor.
+const W: usize = 8;
 
-/// 4-wide node: SoA bounds `[min x, min y, min z, max x, max y, max z]` and 4 child references
-/// (inner node index, `LEAF | leaf index`, or `EMPTY`).
+/// 8-wide node: SoA bounds rows `[min x, min y, min z, max x, max y, max z]` of 8 lanes each and 8
+/// child references (inner node index, `LEAF | leaf index`; empty slots are `EMPTY` with inverted
+/// bounds). 256 bytes, 64-byte aligned, so every row is 32-byte aligned.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Node4 {
-    b: [F4; 6],
-    child: [u32; 4],
+struct Node8 {
+    b: [[f32; W]; 6],
+    child: [u32; W],
+}
+
+/// LIFO stack with an inline part and a heap spill (allocated only on overflow).
+struct Stack<T: Copy> {
+    a: [T; STACK],
+    n: usize,
+    spill: Vec<T>,
+}
+
+impl<T: Copy> Stack<T> {
+    #[inline(always)]
+    fn new(z: T) -> Self {
+        Stack {
+            a: [z; STACK],
+            n: 0,
+            spill: Vec::new(),
+        }
+    }
+    #[inline(always)]
+    fn push(&mut self, x: T) {
+        if self.n < STACK {
+            self.a[self.n] = x;
+            self.n += 1;
+        } else {
+            self.spill.push(x);
+        }
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<T> {
+        if !self.spill.is_empty() {
+            return self.spill.pop();
+        }
+        if self.n == 0 {
+            return None;
+        }
+        self.n -= 1;
+        Some(self.a[self.n])
+    }
 }
 
 /// Four triangles, SoA: `p[vertex][axis]`, and their primitive ids.
@@ -63,20 +203,22 @@ struct Leaf {
 /// 4-wide BVH over triangles and spheres. `Send + Sync`; queries take `&self`.
 #[derive(Clone, Debug)]
 pub struct GeometryBvh {
-    nodes: Vec<Node4>,
+    nodes: Vec<Node8>,
     leaves: Vec<Leaf>,
     packets: Vec<TriPacket>,
     spheres: Vec<Sphere>,
     sphere_ids: Vec<u32>,
     num_triangles: u32,
     bounds: Aabb,
+    /// AVX was detected at build time: use the 8-lane AVX box test.
+    avx: bool,
 }
 
-/// Per-ray constants of the box test.
+/// Per-ray constants of the box test (scalar; splatted by each SIMD path).
 struct BoxRay {
-    o: [F4; 3],
-    rd_near: [F4; 3],
-    rd_far: [F4; 3],
+    o: [f32; 3],
+    rd_near: [f32; 3],
+    rd_far: [f32; 3],
     near: [usize; 3],
     far: [usize; 3],
 }
@@ -87,11 +229,13 @@ impl BoxRay {
         // 1 + 2 gamma(3) with gamma(n) = n u / (1 - n u), u = 2^-24.
         const SCALE: f32 =
             1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
-        let mut o = [F4::splat(0.0); 3];
-        let mut rn = [F4::splat(0.0); 3];
-        let mut rf = [F4::splat(0.0); 3];
-        let mut near = [0; 3];
-        let mut far = [0; 3];
+        let mut b = BoxRay {
+            o: [0.0; 3],
+            rd_near: [0.0; 3],
+            rd_far: [0.0; 3],
+            near: [0; 3],
+            far: [0; 3],
+        };
         for a in 0..3 {
             let d = ray.d[a];
             let d = if d.abs() < 1e-30 {
@@ -100,38 +244,142 @@ impl BoxRay {
                 d
             };
             let r = 1.0 / d;
-            o[a] = F4::splat(ray.o[a]);
-            rn[a] = F4::splat(r);
-            rf[a] = F4::splat(r * SCALE);
+            b.o[a] = ray.o[a];
+            b.rd_near[a] = r;
+            b.rd_far[a] = r * SCALE;
             if r >= 0.0 {
-                near[a] = a;
-                far[a] = a + 3;
+                b.near[a] = a;
+                b.far[a] = a + 3;
             } else {
-                near[a] = a + 3;
-                far[a] = a;
+                b.near[a] = a + 3;
+                b.far[a] = a;
             }
         }
-        BoxRay {
-            o,
-            rd_near: rn,
-            rd_far: rf,
-            near,
-            far,
+        b
+    }
+}
+
+/// Portable box test: the 8 lanes as two 4-lane halves (SSE on x86_64).
+struct SseRay {
+    o: [F4; 3],
+    rn: [F4; 3],
+    rf: [F4; 3],
+    near: [usize; 3],
+    far: [usize; 3],
+}
+
+#[inline(always)]
+fn sse_ray(b: &BoxRay) -> SseRay {
+    SseRay {
+        o: b.o.map(F4::splat),
+        rn: b.rd_near.map(F4::splat),
+        rf: b.rd_far.map(F4::splat),
+        near: b.near,
+        far: b.far,
+    }
+}
+
+#[inline(always)]
+fn half(row: &[f32; W], h: usize) -> F4 {
+    F4::new([row[4 * h], row[4 * h + 1], row[4 * h + 2], row[4 * h + 3]])
+}
+
+/// Entry distances and hit mask of the 8 children for the interval `(0, tmax)`.
+#[inline(always)]
+fn sse_test(n: &Node8, r: &SseRay, tmax: f32) -> ([F4; 2], u32) {
+    let mut tn = [F4::splat(0.0); 2];
+    let mut bits = 0;
+    for (h, tnh) in tn.iter_mut().enumerate() {
+        let tnx = half(&n.b[r.near[0]], h).sub(r.o[0]).mul(r.rn[0]);
+        let tny = half(&n.b[r.near[1]], h).sub(r.o[1]).mul(r.rn[1]);
+        let tnz = half(&n.b[r.near[2]], h).sub(r.o[2]).mul(r.rn[2]);
+        let tfx = half(&n.b[r.far[0]], h).sub(r.o[0]).mul(r.rf[0]);
+        let tfy = half(&n.b[r.far[1]], h).sub(r.o[1]).mul(r.rf[1]);
+        let tfz = half(&n.b[r.far[2]], h).sub(r.o[2]).mul(r.rf[2]);
+        let a = tnx.max(tny).max(tnz.max(F4::splat(0.0)));
+        let f = tfx.min(tfy).min(tfz.min(F4::splat(tmax)));
+        *tnh = a;
+        bits |= a.le(f).bits() << (4 * h);
+    }
+    (tn, bits)
+}
+
+#[inline(always)]
+fn sse_arr(v: [F4; 2]) -> [f32; W] {
+    let (a, b) = (v[0].to_array(), v[1].to_array());
+    [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]]
+}
+
+/// The same box test with 8-lane AVX registers. Only called after runtime detection of AVX.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::{BoxRay, Node8, W};
+    use std::arch::x86_64::*;
+
+    pub(super) struct AvxRay {
+        o: [__m256; 3],
+        rn: [__m256; 3],
+        rf: [__m256; 3],
+        near: [usize; 3],
+        far: [usize; 3],
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub(super) fn ray(b: &BoxRay) -> AvxRay {
+        let s = |v: [f32; 3]| {
+            [
+                _mm256_set1_ps(v[0]),
+                _mm256_set1_ps(v[1]),
+                _mm256_set1_ps(v[2]),
+            ]
+        };
+        AvxRay {
+            o: s(b.o),
+            rn: s(b.rd_near),
+            rf: s(b.rd_far),
+            near: b.near,
+            far: b.far,
         }
     }
 
-    /// Entry distances and hit mask of the 4 children for the interval `(0, tmax)`.
-    #[inline(always)]
-    fn test(&self, n: &Node4, tmax: f32) -> (F4, u32) {
-        let tnx = n.b[self.near[0]].sub(self.o[0]).mul(self.rd_near[0]);
-        let tny = n.b[self.near[1]].sub(self.o[1]).mul(self.rd_near[1]);
-        let tnz = n.b[self.near[2]].sub(self.o[2]).mul(self.rd_near[2]);
-        let tfx = n.b[self.far[0]].sub(self.o[0]).mul(self.rd_far[0]);
-        let tfy = n.b[self.far[1]].sub(self.o[1]).mul(self.rd_far[1]);
-        let tfz = n.b[self.far[2]].sub(self.o[2]).mul(self.rd_far[2]);
-        let tn = tnx.max(tny).max(tnz.max(F4::splat(0.0)));
-        let tf = tfx.min(tfy).min(tfz.min(F4::splat(tmax)));
-        (tn, tn.le(tf).bits())
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn row(n: &Node8, k: usize) -> __m256 {
+        let r: &[f32; W] = &n.b[k];
+        // SAFETY: `Node8` is 64-byte aligned and its rows are 32 bytes each, so `r` is a valid,
+        // 32-byte aligned block of 8 f32; AVX is enabled on this function.
+        unsafe { _mm256_load_ps(r.as_ptr()) }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub(super) fn test(n: &Node8, r: &AvxRay, tmax: f32) -> (__m256, u32) {
+        let tnx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[0]), r.o[0]), r.rn[0]);
+        let tny = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[1]), r.o[1]), r.rn[1]);
+        let tnz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[2]), r.o[2]), r.rn[2]);
+        let tfx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[0]), r.o[0]), r.rf[0]);
+        let tfy = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[1]), r.o[1]), r.rf[1]);
+        let tfz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[2]), r.o[2]), r.rf[2]);
+        let tn = _mm256_max_ps(
+            _mm256_max_ps(tnx, tny),
+            _mm256_max_ps(tnz, _mm256_setzero_ps()),
+        );
+        let tf = _mm256_min_ps(
+            _mm256_min_ps(tfx, tfy),
+            _mm256_min_ps(tfz, _mm256_set1_ps(tmax)),
+        );
+        let m = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
+        (tn, _mm256_movemask_ps(m) as u32)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub(super) fn arr(v: __m256) -> [f32; W] {
+        let mut a = [0f32; W];
+        // SAFETY: `a` is a local array of 8 f32 (unaligned store); AVX is enabled here.
+        unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
+        a
     }
 }
 
@@ -223,6 +471,17 @@ fn packet_lane(pk: &TriPacket, l: usize) -> [Vec3; 3] {
     [g(0), g(1), g(2)]
 }
 
+fn detect_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 fn tri_ok(positions: &[Vec3], t: &[u32; 3]) -> Option<[Vec3; 3]> {
     let g = |i: u32| positions.get(i as usize).copied().filter(|p| p.is_finite());
     let v = [g(t[0])?, g(t[1])?, g(t[2])?];
@@ -289,6 +548,7 @@ impl GeometryBvh {
             sphere_ids: Vec::new(),
             num_triangles: nt,
             bounds: bin.nodes.first().map_or(Aabb::EMPTY, |n| n.bounds),
+            avx: detect_avx(),
         };
         if bin.nodes.is_empty() {
             return g;
@@ -302,10 +562,7 @@ impl GeometryBvh {
             nt,
         };
         if bin.nodes[0].is_leaf() {
-            g.nodes.push(Node4 {
-                b: empty_bounds(),
-                child: [EMPTY; 4],
-            });
+            g.nodes.push(empty_node());
             let c = ctx.leaf(&mut g, 0);
             set_child(&mut g.nodes[0], 0, &bin.nodes[0].bounds, c);
         } else {
@@ -324,7 +581,18 @@ impl GeometryBvh {
         self.bounds
     }
 
-    /// Number of 4-wide nodes (statistics).
+    /// Uses the portable (SSE2 / scalar-array) box test even where AVX is available; for tests and
+    /// benchmarks of the fallback path.
+    pub fn force_portable(&mut self) {
+        self.avx = false;
+    }
+
+    /// True when queries use the AVX box test.
+    pub fn uses_avx(&self) -> bool {
+        self.avx
+    }
+
+    /// Number of 8-wide nodes (statistics).
     pub fn num_nodes(&self) -> usize {
         self.nodes.len()
     }
@@ -334,64 +602,45 @@ impl GeometryBvh {
         if self.nodes.is_empty() || !(ray.o.is_finite() && ray.d.is_finite()) {
             return None;
         }
-        let br = BoxRay::new(ray);
-        let tr = TriRay::new(ray.d);
-        let pr = PacketRay::new(ray, &tr);
-        let mut tmax = ray.tmax;
-        let mut best: Option<Hit> = None;
-        let mut stack = [(0u32, 0f32); STACK];
-        let mut sp = 0usize;
-        let mut cur = 0u32;
-        'outer: loop {
-            if cur & LEAF == 0 {
-                let node = &self.nodes[cur as usize];
-                let (tn, mut bits) = br.test(node, tmax);
-                if bits != 0 {
-                    let first = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    if bits == 0 {
-                        cur = node.child[first];
-                        continue;
-                    }
-                    // Two or more children: order by entry distance, push the farther ones.
-                    let ta = tn.to_array();
-                    let mut c = [(0u32, 0f32); 4];
-                    c[0] = (node.child[first], ta[first]);
-                    let mut n = 1;
-                    while bits != 0 {
-                        let i = bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        let e = (node.child[i], ta[i]);
-                        // Insertion into descending order (nearest last).
-                        let mut j = n;
-                        while j > 0 && c[j - 1].1 < e.1 {
-                            c[j] = c[j - 1];
-                            j -= 1;
-                        }
-                        c[j] = e;
-                        n += 1;
-                    }
-                    stack[sp..sp + n - 1].copy_from_slice(&c[..n - 1]);
-                    sp += n - 1;
-                    cur = c[n - 1].0;
-                    continue;
-                }
-            } else {
-                self.leaf_closest(cur & !LEAF, ray, &tr, &pr, &mut tmax, &mut best);
-            }
-            loop {
-                if sp == 0 {
-                    break 'outer;
-                }
-                sp -= 1;
-                let (c, d) = stack[sp];
-                if d < tmax {
-                    cur = c;
-                    continue 'outer;
-                }
-            }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
+            return unsafe { self.intersect_avx(ray) };
         }
-        best
+        self.intersect_sse(ray)
+    }
+
+    fn intersect_sse(&self, ray: &Ray) -> Option<Hit> {
+        closest_loop!(self, ray, sse_ray, sse_test, sse_arr)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn intersect_avx(&self, ray: &Ray) -> Option<Hit> {
+        closest_loop!(self, ray, avx::ray, avx::test, avx::arr)
+    }
+
+    /// True when any primitive is hit with `0 < t < ray.tmax`.
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.nodes.is_empty() || !(ray.o.is_finite() && ray.d.is_finite()) {
+            return false;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
+            return unsafe { self.occluded_avx(ray) };
+        }
+        self.occluded_sse(ray)
+    }
+
+    fn occluded_sse(&self, ray: &Ray) -> bool {
+        any_loop!(self, ray, sse_ray, sse_test)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn occluded_avx(&self, ray: &Ray) -> bool {
+        any_loop!(self, ray, avx::ray, avx::test)
     }
 
     #[inline(always)]
@@ -483,45 +732,6 @@ impl GeometryBvh {
         }
     }
 
-    /// True when any primitive is hit with `0 < t < ray.tmax`.
-    pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.nodes.is_empty() || !(ray.o.is_finite() && ray.d.is_finite()) {
-            return false;
-        }
-        let br = BoxRay::new(ray);
-        let tr = TriRay::new(ray.d);
-        let pr = PacketRay::new(ray, &tr);
-        let tmax = ray.tmax;
-        let mut stack = [0u32; STACK];
-        let mut sp = 0usize;
-        let mut cur = 0u32;
-        loop {
-            if cur & LEAF == 0 {
-                let node = &self.nodes[cur as usize];
-                let (_, mut bits) = br.test(node, tmax);
-                if bits != 0 {
-                    let first = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    while bits != 0 {
-                        let i = bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        stack[sp] = node.child[i];
-                        sp += 1;
-                    }
-                    cur = node.child[first];
-                    continue;
-                }
-            } else if self.leaf_any(cur & !LEAF, ray, &tr, &pr) {
-                return true;
-            }
-            if sp == 0 {
-                return false;
-            }
-            sp -= 1;
-            cur = stack[sp];
-        }
-    }
-
     #[inline(always)]
     fn leaf_any(&self, li: u32, ray: &Ray, tr: &TriRay, pr: &PacketRay) -> bool {
         let leaf = self.leaves[li as usize];
@@ -556,18 +766,18 @@ impl GeometryBvh {
     }
 }
 
-fn empty_bounds() -> [F4; 6] {
-    let inf = F4::splat(f32::INFINITY);
-    let ninf = F4::splat(f32::NEG_INFINITY);
-    [inf, inf, inf, ninf, ninf, ninf]
+fn empty_node() -> Node8 {
+    let (i, n) = (f32::INFINITY, f32::NEG_INFINITY);
+    Node8 {
+        b: [[i; W], [i; W], [i; W], [n; W], [n; W], [n; W]],
+        child: [EMPTY; W],
+    }
 }
 
-fn set_child(n: &mut Node4, slot: usize, b: &Aabb, c: u32) {
+fn set_child(n: &mut Node8, slot: usize, b: &Aabb, c: u32) {
     let vals = [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z];
-    for (k, &v) in vals.iter().enumerate() {
-        let mut a = n.b[k].to_array();
-        a[slot] = v;
-        n.b[k] = F4::new(a);
+    for (row, &v) in n.b.iter_mut().zip(&vals) {
+        row[slot] = v;
     }
     n.child[slot] = c;
 }
@@ -588,8 +798,8 @@ impl Collapse<'_> {
         let mut kids: Vec<u32> = nodes[bi as usize]
             .children()
             .map_or(vec![bi], |c| c.to_vec());
-        // Open the largest inner child until there are 4 children.
-        while kids.len() < 4 {
+        // Open the largest inner child until there are W children.
+        while kids.len() < W {
             let mut best: Option<(usize, f32)> = None;
             for (i, &k) in kids.iter().enumerate() {
                 let nd = &nodes[k as usize];
@@ -608,10 +818,7 @@ impl Collapse<'_> {
             kids.insert(i + 1, r);
         }
         let me = g.nodes.len() as u32;
-        g.nodes.push(Node4 {
-            b: empty_bounds(),
-            child: [EMPTY; 4],
-        });
+        g.nodes.push(empty_node());
         for (slot, &k) in kids.iter().enumerate() {
             let nd = &nodes[k as usize];
             let c = if nd.is_leaf() {

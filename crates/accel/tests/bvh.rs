@@ -147,11 +147,16 @@ fn closest_and_any_hit_equal_brute_force() {
     for (nt, ns) in [(1, 0), (0, 1), (7, 3), (300, 20), (3000, 60)] {
         let (pos, tris, sph) = random_scene(&mut rng, nt, ns);
         let bvh = GeometryBvh::build(&pos, &tris, &sph);
+        let mut portable = bvh.clone();
+        portable.force_portable();
         assert_eq!(bvh.num_triangles(), nt as u32);
         let mut hits = 0;
         for _ in 0..3000 {
             let r = random_ray(&mut rng);
             let a = bvh.intersect(&r);
+            // Both SIMD paths give bit-identical answers.
+            assert_eq!(portable.intersect(&r), a);
+            assert_eq!(portable.occluded(&r), bvh.occluded(&r));
             let b = brute(&pos, &tris, &sph, &r);
             match (a, b) {
                 (None, None) => {}
@@ -206,6 +211,8 @@ fn closed_meshes_are_watertight_at_edges_and_vertices() {
     ];
     for (pos, tris) in &meshes {
         let bvh = GeometryBvh::build(pos, tris, &[]);
+        let mut portable = bvh.clone();
+        portable.force_portable();
         let center = pos.iter().fold(Vec3::ZERO, |a, &p| a + p) / pos.len() as f32;
         // Targets: every vertex and every edge midpoint, plus random points near edges.
         let mut targets: Vec<Vec3> = pos.clone();
@@ -225,6 +232,7 @@ fn closed_meshes_are_watertight_at_edges_and_vertices() {
                     "miss towards {q} from {origin}"
                 );
                 assert!(bvh.occluded(&r), "occlusion miss towards {q}");
+                assert!(portable.intersect(&r).is_some() && portable.occluded(&r));
             }
         }
     }

@@ -1,0 +1,375 @@
+//! Ray-throughput benchmark of the bslc geometry BVH (and, with `--features embree`, of Embree 3 on
+//! the very same ray sets, in the same run).
+//!
+//! Usage: `cargo run --profile bench -p bslc-bench --bin raybench [--features embree] --
+//!         [--tris N] [--res N] [--reps N] [--no-synthetic] [SCENE.xml ...]`
+//!
+//! Ray sets per scene: (i) closest hit of coherent pinhole primary rays (res x res, scan order),
+//! (ii) closest hit of cosine-distributed diffuse bounce rays from the primary hits (origins offset
+//! with `offset_ray_origin`), (iii) any hit of finite shadow rays from the primary hits to random
+//! points of a small square above the scene. Each set is traced with rayon pools of 1 and 2 threads;
+//! the best of `reps` runs is reported in Mrays/s. Build time is measured on a 1-thread pool.
+
+use bslc_accel::{build_binary, offset_ray_origin, Aabb, BuildConfig, GeometryBvh, Ray};
+use bslc_bench::scene::{displaced_sphere_in_box, load_mitsuba_xml, Mesh};
+use bslc_math::{warp, Frame, Pcg32};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::time::Instant;
+
+struct Args {
+    tris: usize,
+    res: u32,
+    reps: usize,
+    synthetic: bool,
+    scenes: Vec<PathBuf>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut a = Args {
+        tris: 1_000_000,
+        res: 1024,
+        reps: 2,
+        synthetic: true,
+        scenes: Vec::new(),
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(s) = it.next() {
+        let mut num = |name: &str| -> Result<usize, String> {
+            it.next()
+                .ok_or(format!("{name} needs a value"))?
+                .parse::<usize>()
+                .map_err(|e| format!("{name}: {e}"))
+        };
+        match s.as_str() {
+            "--tris" => a.tris = num("--tris")?,
+            "--res" => a.res = num("--res")? as u32,
+            "--reps" => a.reps = num("--reps")?.max(1),
+            "--no-synthetic" => a.synthetic = false,
+            "-h" | "--help" => {
+                println!(
+                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [SCENE.xml ...]"
+                );
+                std::process::exit(0);
+            }
+            _ => a.scenes.push(PathBuf::from(s)),
+        }
+    }
+    Ok(a)
+}
+
+/// The three ray sets.
+struct RaySets {
+    primary: Vec<Ray>,
+    diffuse: Vec<Ray>,
+    shadow: Vec<Ray>,
+}
+
+fn make_rays(mesh: &Mesh, bvh: &GeometryBvh, res: u32) -> RaySets {
+    let b = bvh.bounds();
+    let (o, f, up, fov) = mesh.camera.unwrap_or_else(|| {
+        let c = b.centroid();
+        let e = b.extent().max_element();
+        (c - Vec3::Z * 2.0 * e, Vec3::Z, Vec3::Y, 45.0)
+    });
+    let right = f.cross(up).normalize();
+    let up = right.cross(f).normalize();
+    let tan = (fov.to_radians() * 0.5).tan();
+    let mut primary = Vec::with_capacity((res * res) as usize);
+    for y in 0..res {
+        for x in 0..res {
+            let sx = (2.0 * (x as f32 + 0.5) / res as f32 - 1.0) * tan;
+            let sy = (1.0 - 2.0 * (y as f32 + 0.5) / res as f32) * tan;
+            primary.push(Ray::new(
+                o,
+                (f + right * sx + up * sy).normalize(),
+                f32::INFINITY,
+            ));
+        }
+    }
+    // Light square: 10% of the scene extent, just below the top of the bounds.
+    let e = b.extent();
+    let lc = Vec3::new(b.centroid().x, b.max.y - 0.02 * e.y, b.centroid().z);
+    let (lx, lz) = (0.1 * e.x, 0.1 * e.z);
+    let secondary: Vec<(Ray, Ray)> = primary
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let h = bvh.intersect(r)?;
+            let [p0, p1, p2] = mesh.triangles[h.prim as usize].map(|k| mesh.positions[k as usize]);
+            let p = p0 * (1.0 - h.u - h.v) + p1 * h.u + p2 * h.v;
+            let mut ng = (p1 - p0).cross(p2 - p0).normalize();
+            if ng.dot(r.d) > 0.0 {
+                ng = -ng;
+            }
+            let mut rng = Pcg32::new(i as u64, 17);
+            let l = warp::square_to_cosine_hemisphere(rng.next_f32(), rng.next_f32());
+            let w = Frame::from_normal(ng).to_world(l);
+            let diffuse = Ray::new(offset_ray_origin(p, ng, w), w, f32::INFINITY);
+            let q = lc
+                + Vec3::new(
+                    (rng.next_f32() - 0.5) * lx,
+                    0.0,
+                    (rng.next_f32() - 0.5) * lz,
+                );
+            let so = offset_ray_origin(p, ng, q - p);
+            let shadow = Ray::new(so, q - so, 1.0 - 1e-4);
+            Some((diffuse, shadow))
+        })
+        .collect();
+    let (diffuse, shadow) = secondary.into_iter().unzip();
+    RaySets {
+        primary,
+        diffuse,
+        shadow,
+    }
+}
+
+fn pool(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap_or_else(|e| {
+            eprintln!("cannot build thread pool: {e}");
+            std::process::exit(1)
+        })
+}
+
+/// Traces all rays with `f` (returning a per-ray id), best time of `reps`; returns (Mrays/s, ids).
+fn run<F: Fn(&Ray) -> u32 + Sync>(
+    pool: &rayon::ThreadPool,
+    rays: &[Ray],
+    reps: usize,
+    f: F,
+) -> (f64, Vec<u32>) {
+    let mut best = f64::INFINITY;
+    let mut out = vec![0u32; rays.len()];
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        pool.install(|| {
+            out.par_chunks_mut(1024)
+                .zip(rays.par_chunks(1024))
+                .for_each(|(o, r)| {
+                    for (o, r) in o.iter_mut().zip(r) {
+                        *o = f(r);
+                    }
+                })
+        });
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    (rays.len() as f64 / best / 1e6, out)
+}
+
+#[cfg(feature = "embree")]
+mod emb {
+    //! Embree 3 through the `embree` crate: one triangle mesh, `rtcIntersect1` / `rtcOccluded1`.
+    use super::*;
+    use cgmath::{Vector3, Vector4};
+    use embree::{Device, Geometry, IntersectContext, RayHit, Scene, TriangleMesh};
+
+    pub fn build_scene<'a>(dev: &'a Device, mesh: &Mesh) -> Scene<'a> {
+        let mut tm = TriangleMesh::unanimated(dev, mesh.triangles.len(), mesh.positions.len());
+        {
+            let mut v = tm.vertex_buffer.map();
+            for (i, p) in mesh.positions.iter().enumerate() {
+                v[i] = Vector4::new(p.x, p.y, p.z, 0.0);
+            }
+        }
+        {
+            let mut ib = tm.index_buffer.map();
+            for (i, t) in mesh.triangles.iter().enumerate() {
+                ib[i] = Vector3::new(t[0], t[1], t[2]);
+            }
+        }
+        let mut g = Geometry::Triangle(tm);
+        g.commit();
+        let mut scene = Scene::new(dev);
+        scene.attach_geometry(g);
+        scene
+    }
+
+    pub fn closest(scene: &embree::CommittedScene, r: &Ray, coherent: bool) -> u32 {
+        let mut ctx = if coherent {
+            IntersectContext::coherent()
+        } else {
+            IntersectContext::incoherent()
+        };
+        let mut rh = RayHit::new(embree::Ray::segment(
+            Vector3::new(r.o.x, r.o.y, r.o.z),
+            Vector3::new(r.d.x, r.d.y, r.d.z),
+            0.0,
+            r.tmax,
+        ));
+        scene.intersect(&mut ctx, &mut rh);
+        if rh.hit.hit() {
+            rh.hit.primID
+        } else {
+            u32::MAX
+        }
+    }
+
+    pub fn occluded(scene: &embree::CommittedScene, r: &Ray) -> u32 {
+        let mut ctx = IntersectContext::incoherent();
+        let mut ray = embree::Ray::segment(
+            Vector3::new(r.o.x, r.o.y, r.o.z),
+            Vector3::new(r.d.x, r.d.y, r.d.z),
+            0.0,
+            r.tmax,
+        );
+        scene.occluded(&mut ctx, &mut ray);
+        (ray.tfar == f32::NEG_INFINITY) as u32
+    }
+}
+
+fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
+    let nt = mesh.triangles.len();
+    println!(
+        "\n== {name}: {nt} triangles, {} vertices",
+        mesh.positions.len()
+    );
+    let p1 = pool(1);
+    // Build times on one thread: the generic binary builder alone, and the full geometry BVH.
+    let cfg = BuildConfig {
+        bins: 16,
+        max_leaf_size: 8,
+        block_size: 4,
+        traversal_cost: 1.0,
+        parallel_threshold: 4096,
+    };
+    let (bounds, cents): (Vec<Aabb>, Vec<Vec3>) = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let b = t
+                .iter()
+                .fold(Aabb::EMPTY, |b, &i| b.grow(mesh.positions[i as usize]));
+            (b, b.centroid())
+        })
+        .unzip();
+    let t0 = Instant::now();
+    let bin = p1.install(|| build_binary(&bounds, &cents, &cfg));
+    let t_bin = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let bvh = p1.install(|| GeometryBvh::build(&mesh.positions, &mesh.triangles, &[]));
+    let t_geo = t0.elapsed().as_secs_f64();
+    let p2 = pool(2);
+    let t0 = Instant::now();
+    let bvh2 = p2.install(|| GeometryBvh::build(&mesh.positions, &mesh.triangles, &[]));
+    let t_geo2 = t0.elapsed().as_secs_f64();
+    drop(bvh2);
+    let mt = nt as f64 / 1e6;
+    println!(
+        "build (1 thread): binary SAH {:.3} s = {:.3} s/Mtri ({} nodes, depth {}); geometry BVH4 {:.3} s = {:.3} s/Mtri ({} nodes); 2 threads {:.3} s",
+        t_bin, t_bin / mt, bin.nodes.len(), bin.depth(), t_geo, t_geo / mt, bvh.num_nodes(), t_geo2
+    );
+    drop(bin);
+
+    let sets = make_rays(mesh, &bvh, args.res);
+    #[cfg(feature = "embree")]
+    let dev = embree::Device::new();
+    #[cfg(feature = "embree")]
+    let escene = {
+        let t0 = Instant::now();
+        let s = emb::build_scene(&dev, mesh);
+        (s, t0)
+    };
+    #[cfg(feature = "embree")]
+    let (escene, et0) = escene;
+    #[cfg(feature = "embree")]
+    let committed = escene.commit();
+    #[cfg(feature = "embree")]
+    println!(
+        "embree build (its own threads): {:.3} s",
+        et0.elapsed().as_secs_f64()
+    );
+
+    println!(
+        "{:<22} {:>7} {:>4} {:>10} {:>10} {:>7} {:>8}",
+        "rays", "count", "thr", "ours", "embree", "ratio", "agree"
+    );
+    let cases: [(&str, &Vec<Ray>, u8); 3] = [
+        ("primary closest", &sets.primary, 0),
+        ("diffuse closest", &sets.diffuse, 1),
+        ("shadow any-hit", &sets.shadow, 2),
+    ];
+    for (label, rays, kind) in cases {
+        for (thr, pl) in [(1usize, &p1), (2, &p2)] {
+            let ours = |r: &Ray| -> u32 {
+                if kind == 2 {
+                    bvh.occluded(r) as u32
+                } else {
+                    bvh.intersect(r).map_or(u32::MAX, |h| h.prim)
+                }
+            };
+            let (m_ours, ids_ours) = run(pl, rays, args.reps, ours);
+            #[cfg(feature = "embree")]
+            {
+                let (m_emb, ids_emb) = run(pl, rays, args.reps, |r| {
+                    if kind == 2 {
+                        emb::occluded(&committed, r)
+                    } else {
+                        emb::closest(&committed, r, kind == 0)
+                    }
+                });
+                let agree = ids_ours
+                    .iter()
+                    .zip(&ids_emb)
+                    .filter(|(a, b)| a == b)
+                    .count() as f64
+                    / rays.len().max(1) as f64;
+                println!(
+                    "{:<22} {:>7} {:>4} {:>10.2} {:>10.2} {:>7.2} {:>7.3}%",
+                    label,
+                    rays.len(),
+                    thr,
+                    m_ours,
+                    m_emb,
+                    m_ours / m_emb,
+                    100.0 * agree
+                );
+            }
+            #[cfg(not(feature = "embree"))]
+            {
+                let hits = ids_ours
+                    .iter()
+                    .filter(|&&x| x != u32::MAX && x != 0 || kind == 2 && x == 1)
+                    .count();
+                println!(
+                    "{:<22} {:>7} {:>4} {:>10.2} {:>10} {:>7} hits {}",
+                    label,
+                    rays.len(),
+                    thr,
+                    m_ours,
+                    "-",
+                    "-",
+                    hits
+                );
+            }
+        }
+    }
+}
+
+fn main() {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(2);
+        }
+    };
+    println!(
+        "raybench: res {}x{}, best of {} runs, Mrays/s",
+        args.res, args.res, args.reps
+    );
+    if args.synthetic {
+        let m = displaced_sphere_in_box(args.tris);
+        bench_scene("displaced sphere in box", &m, &args);
+    }
+    for p in &args.scenes {
+        match load_mitsuba_xml(p) {
+            Ok(m) => bench_scene(&p.display().to_string(), &m, &args),
+            Err(e) => eprintln!("skipping {}: {e}", p.display()),
+        }
+    }
+}
