@@ -235,7 +235,7 @@ impl EyeLobe {
     }
 
     /// `q(ω)` for a unit direction ω (f64; ω need not be exactly unit but should be close).
-    #[inline]
+    #[inline(always)]
     pub fn q(&self, w: DVec3) -> f64 {
         if !(w.dot(self.n) > 0.0) {
             return 0.0;
@@ -262,7 +262,7 @@ impl EyeLobe {
     }
 
     /// `C q(ω)/d²` in f64, uncapped (∞ at d = 0 when q > 0); the core of [`accept_prob`].
-    #[inline]
+    #[inline(always)]
     fn ratio(&self, y: Vec3, c: f32) -> f64 {
         let d = y.as_dvec3() - self.z_d;
         let d2 = d.length_squared();

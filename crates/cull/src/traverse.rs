@@ -77,7 +77,7 @@ pub struct NodeTest {
     rows: [DVec3; 3],
     abs_rows: [DVec3; 3],
     e: f64,
-    c: f64,
+    c: f32,
 }
 
 impl NodeTest {
@@ -89,7 +89,7 @@ impl NodeTest {
             rows,
             abs_rows: [rows[0].abs(), rows[1].abs(), rows[2].abs()],
             e: sph.e,
-            c: c as f64,
+            c,
         }
     }
 
@@ -97,17 +97,35 @@ impl NodeTest {
     /// `m ≤ 0` (or `C = ∞`) means an unbounded ellipsoid: always true.
     #[inline]
     pub fn intersects(&self, lo: Vec3, hi: Vec3, m: f32) -> bool {
+        self.intersects_scaled(lo, hi, self.scale(m))
+    }
+
+    /// An upper bound of the scale `s = sqrt(C/m)` of the largest ellipsoid for minimum `m`
+    /// (∞ for m ≤ 0 or overflow). Computed in f32 (the f64 divide and square root were a
+    /// measurable part of the per-node cost) and inflated by 4e-7, which exceeds the ≤ 1.2e-7
+    /// relative error of the two correctly rounded f32 operations: a larger `s` only enlarges the
+    /// tested ellipsoid (E(s) ⊂ E(s') for s ≤ s'), so the test stays conservative.
+    #[inline(always)]
+    pub fn scale(&self, m: f32) -> f64 {
+        ((self.c / m).sqrt() * (1.0 + 4e-7)) as f64
+    }
+
+    /// As [`NodeTest::intersects`] for a precomputed scale `s` (NaN/∞ ⇒ true).
+    #[inline(always)]
+    pub fn intersects_scaled(&self, lo: Vec3, hi: Vec3, s: f64) -> bool {
+        if !(s < 1e150) {
+            return true;
+        }
         let lo = lo.as_dvec3();
         let hi = hi.as_dvec3();
         // Exact in f64: sums and differences of two f32 values.
         let center = (lo + hi) * 0.5 - self.z;
         let half = (hi - lo) * 0.5;
-        let s2 = self.c / m as f64;
-        // Early accept: z inside the box (z is inside every E(s)); also unbounded / NaN s.
-        if center.abs().cmple(half).all() || !(s2 < 1e300) {
+        // Early accept: z inside the box (z is inside every E(s)).
+        if center.abs().cmple(half).all() {
             return true;
         }
-        let s = s2.sqrt();
+        let s2 = s * s;
         let t0 = self.rows[0].dot(center);
         let t1 = self.rows[1].dot(center);
         let t2 = self.rows[2].dot(center);
@@ -118,6 +136,37 @@ impl NodeTest {
         let d1 = (t1.abs() - h1).max(0.0);
         let d2 = (t2.abs() - h2).max(0.0);
         d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)
+    }
+}
+
+/// What the traversal does at a node: compute the scale of a new minimum, test a box.
+trait Filter {
+    fn scale(&self, m: f32) -> f64;
+    fn enter(&self, node: &Node, s: f64) -> bool;
+}
+
+/// Visit everything (culling disabled, or the assignment export).
+struct VisitAll;
+
+impl Filter for VisitAll {
+    #[inline(always)]
+    fn scale(&self, _: f32) -> f64 {
+        0.0
+    }
+    #[inline(always)]
+    fn enter(&self, _: &Node, _: f64) -> bool {
+        true
+    }
+}
+
+impl Filter for NodeTest {
+    #[inline(always)]
+    fn scale(&self, m: f32) -> f64 {
+        NodeTest::scale(self, m)
+    }
+    #[inline(always)]
+    fn enter(&self, n: &Node, s: f64) -> bool {
+        self.intersects_scaled(Vec3::from_array(n.lo), Vec3::from_array(n.hi), s)
     }
 }
 
@@ -132,6 +181,8 @@ struct Entry {
     count: u32,
     m: f32,
     hi: f32,
+    /// sqrt(C/m), computed once per new minimum (the inheriting child reuses it).
+    s: f64,
 }
 
 /// The other child's `(m', hi')` for a group of `n_o` vertices, given the parent's `(m, hi)`.
@@ -202,24 +253,30 @@ impl CullBvh {
                 on_accept(v.index, p);
             }
         };
-        let node_test = |n: &Node, m: f32| {
-            !cull_enabled || test.intersects(Vec3::from_array(n.lo), Vec3::from_array(n.hi), m)
-        };
-        let visited = match variant {
-            RandomVariant::SemiStratified => {
-                self.walk::<MODE_SEMI>(key, node_test, |_, _| {}, &mut item)
+        let nop = |_: u32, _: f32| {};
+        let visited = match (variant, cull_enabled) {
+            (RandomVariant::Precomputed, _) if !self.has_precomputed() => return,
+            (RandomVariant::SemiStratified, true) => {
+                self.walk::<MODE_SEMI>(key, &test, nop, &mut item)
             }
-            RandomVariant::NonStratifiedF32 => {
-                self.walk::<MODE_F32>(key, node_test, |_, _| {}, &mut item)
+            (RandomVariant::SemiStratified, false) => {
+                self.walk::<MODE_SEMI>(key, &VisitAll, nop, &mut item)
             }
-            RandomVariant::NonStratifiedF64 => {
-                self.walk::<MODE_F64>(key, node_test, |_, _| {}, &mut item)
+            (RandomVariant::NonStratifiedF32, true) => {
+                self.walk::<MODE_F32>(key, &test, nop, &mut item)
             }
-            RandomVariant::Precomputed => {
-                if !self.has_precomputed() {
-                    return;
-                }
-                self.walk::<MODE_PRE>(key, node_test, |_, _| {}, &mut item)
+            (RandomVariant::NonStratifiedF32, false) => {
+                self.walk::<MODE_F32>(key, &VisitAll, nop, &mut item)
+            }
+            (RandomVariant::NonStratifiedF64, true) => {
+                self.walk::<MODE_F64>(key, &test, nop, &mut item)
+            }
+            (RandomVariant::NonStratifiedF64, false) => {
+                self.walk::<MODE_F64>(key, &VisitAll, nop, &mut item)
+            }
+            (RandomVariant::Precomputed, true) => self.walk::<MODE_PRE>(key, &test, nop, &mut item),
+            (RandomVariant::Precomputed, false) => {
+                self.walk::<MODE_PRE>(key, &VisitAll, nop, &mut item)
             }
         };
         stats.nodes_visited += visited;
@@ -243,7 +300,7 @@ impl CullBvh {
         }
         let verts = &self.verts;
         let mut item = |slot: u32, xi: f32| on_vertex(verts[slot as usize].index, xi);
-        let t = |_: &Node, _: f32| true;
+        let t = &VisitAll;
         match variant {
             RandomVariant::SemiStratified => {
                 self.walk::<MODE_SEMI>(key, t, &mut on_node, &mut item)
@@ -270,7 +327,7 @@ impl CullBvh {
     fn walk<const MODE: u8>(
         &self,
         key: u64,
-        mut test: impl FnMut(&Node, f32) -> bool,
+        filter: &impl Filter,
         mut on_node: impl FnMut(u32, f32),
         mut item: impl FnMut(u32, f32),
     ) -> u64 {
@@ -296,6 +353,7 @@ impl CullBvh {
             count: 0,
             m: 0.0,
             hi: 0.0,
+            s: 0.0,
         }; STACK_SIZE];
         let mut sp = 0usize;
         let mut cur = Entry {
@@ -303,19 +361,21 @@ impl CullBvh {
             count: total,
             m: m0,
             hi: hi0,
+            s: filter.scale(m0),
         };
         let mut visited = 0u64;
         loop {
             let node = &self.nodes[cur.node as usize];
-            let m = if MODE == MODE_PRE {
-                self.node_min[cur.node as usize]
+            let (m, s) = if MODE == MODE_PRE {
+                let m = self.node_min[cur.node as usize];
+                (m, filter.scale(m))
             } else {
-                cur.m
+                (cur.m, cur.s)
             };
             on_node(cur.node, m);
             visited += 1;
             let mut descend = false;
-            if test(node, m) {
+            if filter.enter(node, s) {
                 if node.w0 & LEAF_BIT != 0 {
                     self.leaf::<MODE>(key, cur, node, &mut item);
                 } else {
@@ -328,6 +388,7 @@ impl CullBvh {
                             count: n1,
                             m: 0.0,
                             hi: 0.0,
+                            s: 0.0,
                         };
                         sp += 1;
                         cur = Entry {
@@ -335,6 +396,7 @@ impl CullBvh {
                             count: n0,
                             m: 0.0,
                             hi: 0.0,
+                            s: 0.0,
                         };
                     } else {
                         let id = cur.node as u64;
@@ -342,16 +404,18 @@ impl CullBvh {
                         let inherit0 = choose(h as u32, n0, cur.count);
                         let n_o = if inherit0 { n1 } else { n0 };
                         let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, key, id, n_o);
-                        let ((ma, ha), (mb, hb)) = if inherit0 {
-                            ((cur.m, cur.hi), (mo, hio))
+                        let so = filter.scale(mo);
+                        let ((ma, ha, sa), (mb, hb, sb)) = if inherit0 {
+                            ((cur.m, cur.hi, cur.s), (mo, hio, so))
                         } else {
-                            ((mo, hio), (cur.m, cur.hi))
+                            ((mo, hio, so), (cur.m, cur.hi, cur.s))
                         };
                         stack[sp] = Entry {
                             node: right,
                             count: n1,
                             m: mb,
                             hi: hb,
+                            s: sb,
                         };
                         sp += 1;
                         cur = Entry {
@@ -359,6 +423,7 @@ impl CullBvh {
                             count: n0,
                             m: ma,
                             hi: ha,
+                            s: sa,
                         };
                     }
                     descend = true;

@@ -1,0 +1,323 @@
+//! Benchmark of the backward stochastic light culling query (`CullBvh::cull`).
+//!
+//! Synthetic light vertices on a few random planar patches (plus a sparse shell), eye vertices at
+//! random positions whose lobe is aimed at a random vertex (the lobe hits a populated surface, the
+//! common case at a mirror vertex). `C` is calibrated per α at N = 1e4 for ≈ 16 accepted vertices
+//! and scaled as `C ∝ 1/N` (algorithm.md §b.7: constant cost per eye vertex when N_L changes).
+//!
+//! Run: `cargo run --release -p bslc-cull --example cullbench` (optional argument: queries per
+//! configuration, default 4000).
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use bslc_cull::{accept_prob, CullBvh, CullStats, EyeLobe, RandomVariant};
+use bslc_math::warp::square_to_uniform_sphere;
+use bslc_math::{hash_u64, Pcg32};
+use common::{lobe_aimed_at, median_topology, surface_points};
+use glam::Vec3;
+use std::time::Instant;
+
+fn queries(pts: &[Vec3], alpha: f32, count: usize, seed: u64) -> Vec<EyeLobe> {
+    let mut rng = Pcg32::new(seed, 11);
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let target = pts[rng.next_below(pts.len() as u32) as usize];
+        let dir = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+        let z = target + dir * (1.0 + 7.0 * rng.next_f32());
+        let cos_v = 0.1 + 0.9 * rng.next_f64();
+        if let Some(l) = lobe_aimed_at(&mut rng, z, target, alpha, cos_v, 1.0) {
+            out.push(l);
+        }
+    }
+    out
+}
+
+/// Mean Σ_y P(z, y) over the lobes (brute force).
+fn mean_sum_p(pts: &[Vec3], lobes: &[EyeLobe], c: f32) -> f64 {
+    lobes
+        .iter()
+        .map(|l| {
+            pts.iter()
+                .map(|&y| accept_prob(l, y, c) as f64)
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / lobes.len() as f64
+}
+
+/// C with mean Σ P ≈ `target` (bisection in log C).
+fn calibrate(pts: &[Vec3], lobes: &[EyeLobe], target: f64) -> f32 {
+    let (mut lo, mut hi) = (-20.0f64, 20.0f64);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if mean_sum_p(pts, lobes, 10f64.powf(mid) as f32) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    10f64.powf(0.5 * (lo + hi)) as f32
+}
+
+/// C with mean accepted count ≈ `target` measured with the culling query itself (the accepted set
+/// is monotone in C for fixed keys, so bisection in log C is well defined).
+fn calibrate_cull(bvh: &CullBvh, lobes: &[EyeLobe], target: f64) -> f32 {
+    let (mut lo, mut hi) = (-12.0f64, 12.0f64);
+    for _ in 0..26 {
+        let mid = 0.5 * (lo + hi);
+        let c = 10f64.powf(mid) as f32;
+        let mut st = CullStats::default();
+        for (k, l) in lobes.iter().enumerate() {
+            bvh.cull(
+                l,
+                c,
+                RandomVariant::SemiStratified,
+                k as u64,
+                true,
+                &mut st,
+                |_, _| {},
+            );
+        }
+        if (st.accepted as f64 / lobes.len() as f64) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    10f64.powf(0.5 * (lo + hi)) as f32
+}
+
+/// CPU time of this thread in ns (Linux `/proc/thread-self/schedstat`; 0 if unavailable). The
+/// machine is shared, so wall-clock times overstate the cost; we report both.
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|t| t.parse().ok()))
+        .unwrap_or(0)
+}
+
+struct Row {
+    ns: f64,
+    cpu: f64,
+    stats: CullStats,
+    q: usize,
+}
+
+fn bench(bvh: &CullBvh, lobes: &[EyeLobe], c: f32, v: RandomVariant) -> Row {
+    let mut stats = CullStats::default();
+    let mut sink = 0.0f32;
+    // Warm-up pass over a few queries.
+    for (k, l) in lobes.iter().take(64).enumerate() {
+        bvh.cull(
+            l,
+            c,
+            v,
+            k as u64,
+            true,
+            &mut CullStats::default(),
+            |_, p| sink += p,
+        );
+    }
+    let t0 = Instant::now();
+    let c0 = cpu_ns();
+    for (k, l) in lobes.iter().enumerate() {
+        bvh.cull(
+            l,
+            c,
+            v,
+            hash_u64(&[7, k as u64]),
+            true,
+            &mut stats,
+            |i, p| sink += p + i as f32 * 0.0,
+        );
+    }
+    let cpu = (cpu_ns() - c0) as f64 / lobes.len() as f64;
+    let ns = t0.elapsed().as_nanos() as f64 / lobes.len() as f64;
+    std::hint::black_box(sink);
+    Row {
+        ns,
+        cpu,
+        stats,
+        q: lobes.len(),
+    }
+}
+
+fn per(x: u64, q: usize) -> f64 {
+    x as f64 / q as f64
+}
+
+fn main() {
+    let nq: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4000);
+    let sizes = [10_000usize, 100_000, 1_000_000];
+    let alphas = [1e-2f32, 1e-3, 1e-4];
+    let mut rng = Pcg32::new(2024, 1);
+    let base = surface_points(sizes[2], 8, &mut rng);
+    println!("# cullbench: {nq} queries per configuration, median-split topology (leaves ≤ 4)");
+    let mut bvhs = Vec::new();
+    for &n in &sizes {
+        let pts = &base[..n];
+        let t0 = Instant::now();
+        let (nodes, idx) = median_topology(pts, 4);
+        let t1 = Instant::now();
+        let bvh = CullBvh::from_topology(&nodes, &idx, pts, None).unwrap();
+        let t2 = Instant::now();
+        println!(
+            "N = {n:>8}: topology {:.1} ms, from_topology {:.1} ms, {} nodes, {:.1} bytes/vertex",
+            (t1 - t0).as_secs_f64() * 1e3,
+            (t2 - t1).as_secs_f64() * 1e3,
+            bvh.node_count(),
+            bvh.memory_bytes() as f64 / n as f64
+        );
+        bvhs.push(bvh);
+    }
+    println!();
+    println!("C calibrated at N = 1e4 (16 accepted) and scaled as C ∝ 1/N:");
+    println!("alpha      N        C        wall ns/q  cpu ns/q  nodes/q   tested/q  accepted/q");
+    for &alpha in &alphas {
+        let cal_lobes = queries(&base[..sizes[0]], alpha, 300, 99);
+        let c0 = calibrate(&base[..sizes[0]], &cal_lobes, 16.0);
+        let mut first = None;
+        for (k, &n) in sizes.iter().enumerate() {
+            let pts = &base[..n];
+            let lobes = queries(pts, alpha, nq, 1 + k as u64);
+            let c = c0 * (sizes[0] as f32 / n as f32);
+            let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
+            println!(
+                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2}",
+                r.ns,
+                r.cpu,
+                per(r.stats.nodes_visited, r.q),
+                per(r.stats.vertices_tested, r.q),
+                per(r.stats.accepted, r.q)
+            );
+            match first {
+                None => first = Some((r.cpu, per(r.stats.nodes_visited, r.q))),
+                Some((ns0, nodes0)) if k == sizes.len() - 1 => println!(
+                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}",
+                    r.cpu / ns0,
+                    per(r.stats.nodes_visited, r.q) / nodes0
+                ),
+                _ => {}
+            }
+        }
+    }
+
+    println!();
+    println!("C calibrated per N for 16 accepted vertices per query:");
+    println!("alpha      N        C        wall ns/q  cpu ns/q  nodes/q   tested/q  accepted/q");
+    for &alpha in &alphas {
+        let mut first = None;
+        for (k, &n) in sizes.iter().enumerate() {
+            let pts = &base[..n];
+            let cal = queries(pts, alpha, 300, 50 + k as u64);
+            let c = calibrate_cull(&bvhs[k], &cal, 16.0);
+            let lobes = queries(pts, alpha, nq, 1 + k as u64);
+            let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
+            println!(
+                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2}",
+                r.ns,
+                r.cpu,
+                per(r.stats.nodes_visited, r.q),
+                per(r.stats.vertices_tested, r.q),
+                per(r.stats.accepted, r.q)
+            );
+            match first {
+                None => first = Some((r.cpu, per(r.stats.nodes_visited, r.q))),
+                Some((ns0, nodes0)) if k == sizes.len() - 1 => println!(
+                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}",
+                    r.cpu / ns0,
+                    per(r.stats.nodes_visited, r.q) / nodes0
+                ),
+                _ => {}
+            }
+        }
+    }
+    if std::env::args().nth(2).as_deref() == Some("quick") {
+        return;
+    }
+
+    // Variants at N = 1e6, α = 1e-3.
+    println!();
+    println!("variants at N = 1e6, alpha = 1e-3:");
+    let pts = &base[..];
+    let lobes = queries(pts, 1e-3, nq, 3);
+    let cal_lobes = queries(&base[..sizes[0]], 1e-3, 300, 99);
+    let c = calibrate(&base[..sizes[0]], &cal_lobes, 16.0) * (sizes[0] as f32 / pts.len() as f32);
+    let mut xr = Pcg32::new(5, 5);
+    let xi: Vec<f32> = (0..pts.len()).map(|_| xr.next_f32()).collect();
+    let (nodes, idx) = median_topology(pts, 4);
+    let bvh_pre = CullBvh::from_topology(&nodes, &idx, pts, Some(&xi)).unwrap();
+    for v in [
+        RandomVariant::SemiStratified,
+        RandomVariant::NonStratifiedF32,
+        RandomVariant::NonStratifiedF64,
+        RandomVariant::Precomputed,
+    ] {
+        let r = bench(&bvh_pre, &lobes, c, v);
+        println!(
+            "  {:<18} {:>8.0} cpu ns/query, {:>7.1} nodes, {:>7.1} tested, {:>6.2} accepted",
+            format!("{v:?}"),
+            r.cpu,
+            per(r.stats.nodes_visited, r.q),
+            per(r.stats.vertices_tested, r.q),
+            per(r.stats.accepted, r.q)
+        );
+    }
+
+    // Collapse threshold at N = 1e6, α = 1e-3.
+    println!();
+    println!("collapse threshold at N = 1e6, alpha = 1e-3 (topology leaves ≤ 1):");
+    let (nodes1, idx1) = median_topology(pts, 1);
+    for cm in [0u32, 2, 4, 8] {
+        let bvh = CullBvh::from_topology_with(&nodes1, &idx1, pts, None, cm).unwrap();
+        let r = bench(&bvh, &lobes, c, RandomVariant::SemiStratified);
+        println!(
+            "  collapse ≤ {cm}: {:>8.0} cpu ns/query, {:>7.1} nodes, {:>7.1} tested, {:.1} bytes/vertex",
+            r.cpu,
+            per(r.stats.nodes_visited, r.q),
+            per(r.stats.vertices_tested, r.q),
+            bvh.memory_bytes() as f64 / pts.len() as f64
+        );
+    }
+
+    // C sweep at N = 1e5, α = 1e-3.
+    println!();
+    println!("C sweep at N = 1e5, alpha = 1e-3 (semi-stratified):");
+    let n = sizes[1];
+    let lobes = queries(&base[..n], 1e-3, nq, 4);
+    let c_mid = calibrate(&base[..sizes[0]], &cal_lobes, 16.0) * (sizes[0] as f32 / n as f32);
+    let sum_p_mid = mean_sum_p(&base[..n], &lobes[..200.min(lobes.len())], c_mid);
+    println!("  (mean Σ P at the calibrated C over 200 queries: {sum_p_mid:.2})");
+    for e in -4..=4 {
+        let c = c_mid * 2f32.powi(e * 2);
+        let r = bench(&bvhs[1], &lobes, c, RandomVariant::SemiStratified);
+        println!(
+            "  C = {c:>10.3e} (×{:>7.4}): {:>8.2} accepted/q, {:>8.0} cpu ns/query, {:>7.1} nodes/q",
+            2f32.powi(e * 2),
+            per(r.stats.accepted, r.q),
+            r.cpu,
+            per(r.stats.nodes_visited, r.q)
+        );
+    }
+
+    // Brute force for scale.
+    println!();
+    for (k, &n) in sizes.iter().enumerate() {
+        let pts = &base[..n];
+        let lobes = queries(pts, 1e-3, 50, 5);
+        let c0 = cpu_ns();
+        let mut s = 0.0f32;
+        for l in &lobes {
+            bvhs[k].brute_force(l, 1.0, |_| 0.5, |_, p| s += p);
+        }
+        std::hint::black_box(s);
+        println!(
+            "brute force N = {n:>8}: {:>12.0} cpu ns/query",
+            (cpu_ns() - c0) as f64 / lobes.len() as f64
+        );
+    }
+}
