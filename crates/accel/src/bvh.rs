@@ -31,8 +31,8 @@ use glam::Vec3;
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
 /// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
 macro_rules! closest_loop {
-    ($self:ident, $ray:ident, $mk:path, $test:path, $arr:path) => {{
-        let vr = $mk(&BoxRay::new($ray));
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr) => {{
+        let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
         let mut tmax = $ray.tmax;
@@ -42,7 +42,7 @@ macro_rules! closest_loop {
         'outer: loop {
             if cur & LEAF == 0 {
                 let node = &$self.nodes[cur as usize];
-                let (tn, mut bits) = $test(node, &vr, tmax);
+                let (tn, mut bits) = ($test)(node, &vr, tmax);
                 if bits != 0 {
                     let first = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
@@ -51,7 +51,7 @@ macro_rules! closest_loop {
                         continue;
                     }
                     // Two or more children: order by entry distance, push the farther ones.
-                    let ta = $arr(tn);
+                    let ta = ($arr)(tn);
                     let mut c = [(0u32, 0f32); W];
                     c[0] = (node.child[first], ta[first]);
                     let mut n = 1;
@@ -93,10 +93,11 @@ macro_rules! closest_loop {
     }};
 }
 
-/// Any-hit traversal loop (no ordering, exit at the first hit).
+/// Any-hit traversal loop: exit at the first hit; the nearest hit child is visited first (it is
+/// the most likely occluder), the others are pushed unsorted.
 macro_rules! any_loop {
-    ($self:ident, $ray:ident, $mk:path, $test:path) => {{
-        let vr = $mk(&BoxRay::new($ray));
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr) => {{
+        let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
         let tmax = $ray.tmax;
@@ -105,16 +106,27 @@ macro_rules! any_loop {
         loop {
             if cur & LEAF == 0 {
                 let node = &$self.nodes[cur as usize];
-                let (_, mut bits) = $test(node, &vr, tmax);
+                let (tn, mut bits) = ($test)(node, &vr, tmax);
                 if bits != 0 {
                     let first = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
+                    if bits == 0 {
+                        cur = node.child[first];
+                        continue;
+                    }
+                    let ta = ($arr)(tn);
+                    let mut best = first;
                     while bits != 0 {
                         let i = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
-                        stack.push(node.child[i]);
+                        if ta[i] < ta[best] {
+                            stack.push(node.child[best]);
+                            best = i;
+                        } else {
+                            stack.push(node.child[i]);
+                        }
                     }
-                    cur = node.child[first];
+                    cur = node.child[best];
                     continue;
                 }
             } else if $self.leaf_any(cur & !LEAF, $ray, &tr, &pr) {
@@ -310,7 +322,9 @@ fn sse_arr(v: [F4; 2]) -> [f32; W] {
     [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]]
 }
 
-/// The same box test with 8-lane AVX registers. Only called after runtime detection of AVX.
+/// The same box test with 8-lane AVX registers. These helpers carry no `#[target_feature]`
+/// themselves (so that they can be force-inlined); they are `unsafe` and only called from
+/// functions compiled with AVX enabled, after runtime detection.
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use super::{BoxRay, Node8, W};
@@ -324,60 +338,52 @@ mod avx {
         far: [usize; 3],
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub(super) fn ray(b: &BoxRay) -> AvxRay {
-        let s = |v: [f32; 3]| {
-            [
-                _mm256_set1_ps(v[0]),
-                _mm256_set1_ps(v[1]),
-                _mm256_set1_ps(v[2]),
-            ]
-        };
-        AvxRay {
-            o: s(b.o),
-            rn: s(b.rd_near),
-            rf: s(b.rd_far),
-            near: b.near,
-            far: b.far,
-        }
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    pub(super) unsafe fn ray(b: &BoxRay) -> AvxRay {
+        // SAFETY: AVX is available (caller contract); register-only intrinsics.
+        let s = |v: [f32; 3]| unsafe { [_mm256_set1_ps(v[0]), _mm256_set1_ps(v[1]), _mm256_set1_ps(v[2])] };
+        AvxRay { o: s(b.o), rn: s(b.rd_near), rf: s(b.rd_far), near: b.near, far: b.far }
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn row(n: &Node8, k: usize) -> __m256 {
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    unsafe fn row(n: &Node8, k: usize) -> __m256 {
         let r: &[f32; W] = &n.b[k];
         // SAFETY: `Node8` is 64-byte aligned and its rows are 32 bytes each, so `r` is a valid,
-        // 32-byte aligned block of 8 f32; AVX is enabled on this function.
+        // 32-byte aligned block of 8 f32; AVX is available (caller contract).
         unsafe { _mm256_load_ps(r.as_ptr()) }
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub(super) fn test(n: &Node8, r: &AvxRay, tmax: f32) -> (__m256, u32) {
-        let tnx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[0]), r.o[0]), r.rn[0]);
-        let tny = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[1]), r.o[1]), r.rn[1]);
-        let tnz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[2]), r.o[2]), r.rn[2]);
-        let tfx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[0]), r.o[0]), r.rf[0]);
-        let tfy = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[1]), r.o[1]), r.rf[1]);
-        let tfz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[2]), r.o[2]), r.rf[2]);
-        let tn = _mm256_max_ps(
-            _mm256_max_ps(tnx, tny),
-            _mm256_max_ps(tnz, _mm256_setzero_ps()),
-        );
-        let tf = _mm256_min_ps(
-            _mm256_min_ps(tfx, tfy),
-            _mm256_min_ps(tfz, _mm256_set1_ps(tmax)),
-        );
-        let m = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
-        (tn, _mm256_movemask_ps(m) as u32)
+    /// Entry distances and hit mask of the 8 children for the interval `(0, tmax)`.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    pub(super) unsafe fn test(n: &Node8, r: &AvxRay, tmax: f32) -> (__m256, u32) {
+        // SAFETY: AVX is available (caller contract); loads go through `row`.
+        unsafe {
+            let tnx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[0]), r.o[0]), r.rn[0]);
+            let tny = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[1]), r.o[1]), r.rn[1]);
+            let tnz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.near[2]), r.o[2]), r.rn[2]);
+            let tfx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[0]), r.o[0]), r.rf[0]);
+            let tfy = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[1]), r.o[1]), r.rf[1]);
+            let tfz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[2]), r.o[2]), r.rf[2]);
+            let tn = _mm256_max_ps(_mm256_max_ps(tnx, tny), _mm256_max_ps(tnz, _mm256_setzero_ps()));
+            let tf = _mm256_min_ps(_mm256_min_ps(tfx, tfy), _mm256_min_ps(tfz, _mm256_set1_ps(tmax)));
+            let m = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
+            (tn, _mm256_movemask_ps(m) as u32)
+        }
     }
 
-    #[inline]
-    #[target_feature(enable = "avx")]
-    pub(super) fn arr(v: __m256) -> [f32; W] {
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    pub(super) unsafe fn arr(v: __m256) -> [f32; W] {
         let mut a = [0f32; W];
-        // SAFETY: `a` is a local array of 8 f32 (unaligned store); AVX is enabled here.
+        // SAFETY: `a` is a local array of 8 f32 (unaligned store); AVX is available.
         unsafe { _mm256_storeu_ps(a.as_mut_ptr(), v) };
         a
     }
@@ -426,11 +432,7 @@ fn packet_test(pk: &TriPacket, pr: &PacketRay, tmax: f32) -> PacketHits {
         let ax = pk.p[i][kx].sub(pr.o[0]);
         let ay = pk.p[i][ky].sub(pr.o[1]);
         let az = pk.p[i][kz].sub(pr.o[2]);
-        (
-            ax.sub(pr.s[0].mul(az)),
-            ay.sub(pr.s[1].mul(az)),
-            pr.s[2].mul(az),
-        )
+        (ax.sub(pr.s[0].mul(az)), ay.sub(pr.s[1].mul(az)), az)
     };
     let (ax, ay, az) = vtx(0);
     let (bx, by, bz) = vtx(1);
@@ -438,24 +440,22 @@ fn packet_test(pk: &TriPacket, pr: &PacketRay, tmax: f32) -> PacketHits {
     let u = cx.mul(by).sub(cy.mul(bx));
     let v = ax.mul(cy).sub(ay.mul(cx));
     let w = bx.mul(ay).sub(by.mul(ax));
-    let redo = u.eq(zero).or(v.eq(zero)).or(w.eq(zero));
-    let neg = u.lt(zero).or(v.lt(zero)).or(w.lt(zero));
-    let pos = u.gt(zero).or(v.gt(zero)).or(w.gt(zero));
+    let redo = u.eq(zero).or(v.eq(zero)).or(w.eq(zero)).bits();
+    // "All >= 0 or all <= 0": the complement of the scalar mixed-sign test for numbers, and false
+    // for the NaN padding lanes, so partially filled packets can exit early too.
+    let nonneg = u.ge(zero).and(v.ge(zero)).and(w.ge(zero));
+    let nonpos = u.le(zero).and(v.le(zero)).and(w.le(zero));
+    let ok = nonneg.or(nonpos).bits() & !redo;
+    if ok | redo == 0 {
+        return PacketHits { mask: 0, redo: 0, t: zero, v: zero, w: zero, det: zero };
+    }
+    let (az, bz, cz) = (pr.s[2].mul(az), pr.s[2].mul(bz), pr.s[2].mul(cz));
     let det = u.add(v).add(w);
     let tt = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
     let t = tt.div(det);
     let good = t.gt(zero).and(t.lt(F4::splat(tmax)));
     let good = det.eq(zero).andnot(good);
-    let good = neg.and(pos).andnot(good);
-    let redo_bits = redo.bits();
-    PacketHits {
-        mask: good.bits() & !redo_bits,
-        redo: redo_bits,
-        t,
-        v,
-        w,
-        det,
-    }
+    PacketHits { mask: good.bits() & ok, redo, t, v, w, det }
 }
 
 /// Vertices of lane `l` of a packet (for the rare scalar redo).
@@ -495,14 +495,18 @@ fn tri_ok(positions: &[Vec3], t: &[u32; 3]) -> Option<[Vec3; 3]> {
 impl GeometryBvh {
     /// Builds the BVH (parallel on the current rayon pool).
     pub fn build(positions: &[Vec3], triangles: &[[u32; 3]], spheres: &[Sphere]) -> GeometryBvh {
-        let cfg = BuildConfig {
+        Self::build_with(positions, triangles, spheres, &Self::default_config())
+    }
+
+    /// Builder settings used by [`GeometryBvh::build`] (leaves fill 4-triangle packets).
+    pub fn default_config() -> BuildConfig {
+        BuildConfig {
             bins: 16,
             max_leaf_size: 8,
             block_size: 4,
             traversal_cost: 1.0,
             parallel_threshold: 4096,
-        };
-        Self::build_with(positions, triangles, spheres, &cfg)
+        }
     }
 
     /// [`GeometryBvh::build`] with explicit builder settings (for benchmarks and tuning).
@@ -617,7 +621,11 @@ impl GeometryBvh {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn intersect_avx(&self, ray: &Ray) -> Option<Hit> {
-        closest_loop!(self, ray, avx::ray, avx::test, avx::arr)
+        // SAFETY (all three): this function is compiled with AVX and only called after detection.
+        let mk = |b: &BoxRay| unsafe { avx::ray(b) };
+        let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
+        let arr = |v| unsafe { avx::arr(v) };
+        closest_loop!(self, ray, mk, test, arr)
     }
 
     /// True when any primitive is hit with `0 < t < ray.tmax`.
@@ -634,13 +642,17 @@ impl GeometryBvh {
     }
 
     fn occluded_sse(&self, ray: &Ray) -> bool {
-        any_loop!(self, ray, sse_ray, sse_test)
+        any_loop!(self, ray, sse_ray, sse_test, sse_arr)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn occluded_avx(&self, ray: &Ray) -> bool {
-        any_loop!(self, ray, avx::ray, avx::test)
+        // SAFETY (all three): this function is compiled with AVX and only called after detection.
+        let mk = |b: &BoxRay| unsafe { avx::ray(b) };
+        let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
+        let arr = |v| unsafe { avx::arr(v) };
+        any_loop!(self, ray, mk, test, arr)
     }
 
     #[inline(always)]

@@ -88,6 +88,11 @@ mod imp {
             unsafe { M4(_mm_cmpgt_ps(self.0, o.0)) }
         }
         #[inline(always)]
+        pub fn ge(self, o: F4) -> M4 {
+            // SAFETY: SSE/SSE2 are part of the x86_64 baseline (statically enabled).
+            unsafe { M4(_mm_cmpge_ps(self.0, o.0)) }
+        }
+        #[inline(always)]
         pub fn eq(self, o: F4) -> M4 {
             // SAFETY: SSE/SSE2 are part of the x86_64 baseline (statically enabled).
             unsafe { M4(_mm_cmpeq_ps(self.0, o.0)) }
@@ -196,6 +201,10 @@ mod imp {
         #[inline(always)]
         pub fn gt(self, o: F4) -> M4 {
             cmp(self, o, |a, b| a > b)
+        }
+        #[inline(always)]
+        pub fn ge(self, o: F4) -> M4 {
+            cmp(self, o, |a, b| a >= b)
         }
         #[inline(always)]
         pub fn eq(self, o: F4) -> M4 {

@@ -8,7 +8,9 @@
 //! (ii) closest hit of cosine-distributed diffuse bounce rays from the primary hits (origins offset
 //! with `offset_ray_origin`), (iii) any hit of finite shadow rays from the primary hits to random
 //! points of a small square above the scene. Each set is traced with rayon pools of 1 and 2 threads;
-//! the best of `reps` runs is reported in Mrays/s. Build time is measured on a 1-thread pool.
+//! the best of `reps` runs is reported in Mrays/s (wall clock) and in Mrays per CPU-second of the
+//! pool's threads (from `/proc/thread-self/schedstat`, robust against other load on the machine).
+//! Ours and Embree are run alternately. Build time is measured on a 1-thread pool.
 
 use bslc_accel::{build_binary, offset_ray_origin, Aabb, BuildConfig, GeometryBvh, Ray};
 use bslc_bench::scene::{displaced_sphere_in_box, load_mitsuba_xml, Mesh};
@@ -24,6 +26,7 @@ struct Args {
     reps: usize,
     synthetic: bool,
     scenes: Vec<PathBuf>,
+    cfg: BuildConfig,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -33,6 +36,7 @@ fn parse_args() -> Result<Args, String> {
         reps: 2,
         synthetic: true,
         scenes: Vec::new(),
+        cfg: GeometryBvh::default_config(),
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -47,9 +51,12 @@ fn parse_args() -> Result<Args, String> {
             "--res" => a.res = num("--res")? as u32,
             "--reps" => a.reps = num("--reps")?.max(1),
             "--no-synthetic" => a.synthetic = false,
+            "--leaf" => a.cfg.max_leaf_size = num("--leaf")?,
+            "--bins" => a.cfg.bins = num("--bins")?,
+            "--tcost" => a.cfg.traversal_cost = num("--tcost")? as f32 / 100.0,
             "-h" | "--help" => {
                 println!(
-                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [SCENE.xml ...]"
+                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [SCENE.xml ...]"
                 );
                 std::process::exit(0);
             }
@@ -136,29 +143,51 @@ fn pool(n: usize) -> rayon::ThreadPool {
         })
 }
 
-/// Traces all rays with `f` (returning a per-ray id), best time of `reps`; returns (Mrays/s, ids).
-fn run<F: Fn(&Ray) -> u32 + Sync>(
-    pool: &rayon::ThreadPool,
-    rays: &[Ray],
-    reps: usize,
-    f: F,
-) -> (f64, Vec<u32>) {
-    let mut best = f64::INFINITY;
-    let mut out = vec![0u32; rays.len()];
-    for _ in 0..reps {
-        let t0 = Instant::now();
-        pool.install(|| {
-            out.par_chunks_mut(1024)
-                .zip(rays.par_chunks(1024))
-                .for_each(|(o, r)| {
-                    for (o, r) in o.iter_mut().zip(r) {
-                        *o = f(r);
-                    }
-                })
-        });
-        best = best.min(t0.elapsed().as_secs_f64());
+/// CPU time (ns) this thread has run, from `/proc/thread-self/schedstat` (0 where unavailable).
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|x| x.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// Sum of the CPU time of all threads of `pool`.
+fn pool_cpu_ns(pool: &rayon::ThreadPool) -> u64 {
+    pool.broadcast(|_| thread_cpu_ns()).iter().sum()
+}
+
+/// One timed pass: traces all rays with `f` (returning a per-ray id) on `pool`.
+/// Returns (wall seconds, CPU seconds of the pool's threads).
+fn run_once<F: Fn(&Ray) -> u32 + Sync>(pool: &rayon::ThreadPool, rays: &[Ray], out: &mut [u32], f: &F) -> (f64, f64) {
+    let c0 = pool_cpu_ns(pool);
+    let t0 = Instant::now();
+    pool.install(|| {
+        out.par_chunks_mut(1024).zip(rays.par_chunks(1024)).for_each(|(o, r)| {
+            for (o, r) in o.iter_mut().zip(r) {
+                *o = f(r);
+            }
+        })
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = (pool_cpu_ns(pool).saturating_sub(c0)) as f64 * 1e-9;
+    (wall, if cpu > 0.0 { cpu } else { wall * pool.current_num_threads() as f64 })
+}
+
+/// Best throughput over the passes: Mrays/s (wall) and Mrays per CPU-second.
+#[derive(Clone, Copy)]
+struct Speed {
+    wall: f64,
+    cpu: f64,
+}
+
+impl Speed {
+    fn new() -> Speed {
+        Speed { wall: 0.0, cpu: 0.0 }
     }
-    (rays.len() as f64 / best / 1e6, out)
+    fn add(&mut self, n: usize, (w, c): (f64, f64)) {
+        self.wall = self.wall.max(n as f64 / w / 1e6);
+        self.cpu = self.cpu.max(n as f64 / c / 1e6);
+    }
 }
 
 #[cfg(feature = "embree")]
@@ -230,13 +259,7 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     );
     let p1 = pool(1);
     // Build times on one thread: the generic binary builder alone, and the full geometry BVH.
-    let cfg = BuildConfig {
-        bins: 16,
-        max_leaf_size: 8,
-        block_size: 4,
-        traversal_cost: 1.0,
-        parallel_threshold: 4096,
-    };
+    let cfg = args.cfg;
     let (bounds, cents): (Vec<Aabb>, Vec<Vec3>) = mesh
         .triangles
         .iter()
@@ -251,16 +274,16 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     let bin = p1.install(|| build_binary(&bounds, &cents, &cfg));
     let t_bin = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let bvh = p1.install(|| GeometryBvh::build(&mesh.positions, &mesh.triangles, &[]));
+    let bvh = p1.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
     let t_geo = t0.elapsed().as_secs_f64();
     let p2 = pool(2);
     let t0 = Instant::now();
-    let bvh2 = p2.install(|| GeometryBvh::build(&mesh.positions, &mesh.triangles, &[]));
+    let bvh2 = p2.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
     let t_geo2 = t0.elapsed().as_secs_f64();
     drop(bvh2);
     let mt = nt as f64 / 1e6;
     println!(
-        "build (1 thread): binary SAH {:.3} s = {:.3} s/Mtri ({} nodes, depth {}); geometry BVH4 {:.3} s = {:.3} s/Mtri ({} nodes); 2 threads {:.3} s",
+        "build (1 thread): binary SAH {:.3} s = {:.3} s/Mtri ({} nodes, depth {}); geometry BVH8 {:.3} s = {:.3} s/Mtri ({} nodes); 2 threads {:.3} s",
         t_bin, t_bin / mt, bin.nodes.len(), bin.depth(), t_geo, t_geo / mt, bvh.num_nodes(), t_geo2
     );
     drop(bin);
@@ -285,14 +308,11 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     );
 
     println!(
-        "{:<22} {:>7} {:>4} {:>10} {:>10} {:>7} {:>8}",
-        "rays", "count", "thr", "ours", "embree", "ratio", "agree"
+        "{:<16} {:>7} {:>3} | {:>7} {:>7} {:>5} | {:>8} {:>8} {:>5} | {:>8}",
+        "rays", "count", "thr", "ours", "embree", "ratio", "ours/cpu", "emb/cpu", "ratio", "agree"
     );
-    let cases: [(&str, &Vec<Ray>, u8); 3] = [
-        ("primary closest", &sets.primary, 0),
-        ("diffuse closest", &sets.diffuse, 1),
-        ("shadow any-hit", &sets.shadow, 2),
-    ];
+    let cases: [(&str, &Vec<Ray>, u8); 3] =
+        [("primary closest", &sets.primary, 0), ("diffuse closest", &sets.diffuse, 1), ("shadow any-hit", &sets.shadow, 2)];
     for (label, rays, kind) in cases {
         for (thr, pl) in [(1usize, &p1), (2, &p2)] {
             let ours = |r: &Ray| -> u32 {
@@ -302,48 +322,49 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
                     bvh.intersect(r).map_or(u32::MAX, |h| h.prim)
                 }
             };
-            let (m_ours, ids_ours) = run(pl, rays, args.reps, ours);
+            let mut ids_ours = vec![0u32; rays.len()];
+            let mut s_ours = Speed::new();
+            #[cfg(feature = "embree")]
+            let emb_f = |r: &Ray| -> u32 {
+                if kind == 2 {
+                    emb::occluded(&committed, r)
+                } else {
+                    emb::closest(&committed, r, kind == 0)
+                }
+            };
+            #[cfg(feature = "embree")]
+            let mut ids_emb = vec![0u32; rays.len()];
+            #[cfg(feature = "embree")]
+            let mut s_emb = Speed::new();
+            // Alternate the two engines so that load changes on the shared machine hit both.
+            for _ in 0..args.reps {
+                s_ours.add(rays.len(), run_once(pl, rays, &mut ids_ours, &ours));
+                #[cfg(feature = "embree")]
+                s_emb.add(rays.len(), run_once(pl, rays, &mut ids_emb, &emb_f));
+            }
             #[cfg(feature = "embree")]
             {
-                let (m_emb, ids_emb) = run(pl, rays, args.reps, |r| {
-                    if kind == 2 {
-                        emb::occluded(&committed, r)
-                    } else {
-                        emb::closest(&committed, r, kind == 0)
-                    }
-                });
-                let agree = ids_ours
-                    .iter()
-                    .zip(&ids_emb)
-                    .filter(|(a, b)| a == b)
-                    .count() as f64
-                    / rays.len().max(1) as f64;
+                let agree = ids_ours.iter().zip(&ids_emb).filter(|(a, b)| a == b).count() as f64 / rays.len().max(1) as f64;
                 println!(
-                    "{:<22} {:>7} {:>4} {:>10.2} {:>10.2} {:>7.2} {:>7.3}%",
+                    "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | {:>7.3}%",
                     label,
                     rays.len(),
                     thr,
-                    m_ours,
-                    m_emb,
-                    m_ours / m_emb,
+                    s_ours.wall,
+                    s_emb.wall,
+                    s_ours.wall / s_emb.wall,
+                    s_ours.cpu,
+                    s_emb.cpu,
+                    s_ours.cpu / s_emb.cpu,
                     100.0 * agree
                 );
             }
             #[cfg(not(feature = "embree"))]
             {
-                let hits = ids_ours
-                    .iter()
-                    .filter(|&&x| x != u32::MAX && x != 0 || kind == 2 && x == 1)
-                    .count();
+                let hits = ids_ours.iter().filter(|&&x| if kind == 2 { x == 1 } else { x != u32::MAX }).count();
                 println!(
-                    "{:<22} {:>7} {:>4} {:>10.2} {:>10} {:>7} hits {}",
-                    label,
-                    rays.len(),
-                    thr,
-                    m_ours,
-                    "-",
-                    "-",
-                    hits
+                    "{:<16} {:>7} {:>3} | {:>7.2} {:>7} {:>5} | {:>8.2} {:>8} {:>5} | hits {}",
+                    label, rays.len(), thr, s_ours.wall, "-", "-", s_ours.cpu, "-", "-", hits
                 );
             }
         }
