@@ -55,7 +55,13 @@ impl BxdfModel for Conductor {
     fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
         0.0
     }
-    fn sample(&self, wo: Vec3, _u_lobe: f32, _u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        _u_lobe: f32,
+        _u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
@@ -168,11 +174,22 @@ impl BxdfModel for RoughConductor {
     fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
         self.eval_pdf(wo, wi).1
     }
-    fn sample(&self, wo: Vec3, _u_lobe: f32, u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        _u_lobe: f32,
+        u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
         let m = self.distribution.sample(wo, u);
+        // Back-facing microfacets (possible with classic D·cos sampling) have G1 = 0 and their
+        // reflection does not have h = m: the pdf assigns them no density, so reject them.
+        if wo.dot(m) <= 0.0 {
+            return None;
+        }
         let wi = reflect(wo, m);
         if wi.z <= 0.0 {
             return None;

@@ -13,7 +13,7 @@
 //!   given direction flipped to +z (Heitz & d'Eon 2014), or D(m)cos θm with α scaled by
 //!   (1.2 − 0.2 sqrt|cos θo|) when `sample_visible` is false (Walter's trick, as Mitsuba).
 
-use crate::fresnel::fresnel_dielectric;
+use crate::fresnel::{fresnel_dielectric, fresnel_dielectric_pair, fresnel_transmittance_pair};
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::util::{half_vector, reflect, reflect_z};
 use crate::{BsdfFlags, BsdfSample, BxdfModel, TransportMode};
@@ -32,7 +32,12 @@ impl Dielectric {
     /// Mitsuba `dielectric`: `int_ior` (default "bk7" = 1.5046), `ext_ior` (default "air" =
     /// 1.000277), `specular_reflectance`, `specular_transmittance` (defaults 1). Use
     /// [`crate::parse_ior`] for named IORs.
-    pub fn new(int_ior: f32, ext_ior: f32, specular_reflectance: Rgb, specular_transmittance: Rgb) -> Dielectric {
+    pub fn new(
+        int_ior: f32,
+        ext_ior: f32,
+        specular_reflectance: Rgb,
+        specular_transmittance: Rgb,
+    ) -> Dielectric {
         Dielectric {
             eta: int_ior / ext_ior,
             specular_reflectance,
@@ -51,7 +56,13 @@ impl BxdfModel for Dielectric {
     fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
         0.0
     }
-    fn sample(&self, wo: Vec3, u_lobe: f32, _u: [f32; 2], mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        _u: [f32; 2],
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z == 0.0 {
             return None;
         }
@@ -155,7 +166,17 @@ impl RoughDielectric {
         if d == 0.0 {
             return (Rgb::ZERO, 0.0);
         }
-        let fr = fresnel_dielectric(dot_o, self.eta).r;
+        // For transmission both cosines are known: the symmetric two-cosine forms avoid the
+        // Snell square root and the cancellation in 1 − F.
+        let (fr, ft) = if is_reflection {
+            let r = fresnel_dielectric(dot_o, self.eta).r;
+            (r, 1.0 - r)
+        } else {
+            (
+                fresnel_dielectric_pair(dot_o, dot_i, eta),
+                fresnel_transmittance_pair(dot_o, dot_i, eta),
+            )
+        };
         let g = self.distribution.g(wo, wi, h);
         let wo_up = if co < 0.0 { -wo } else { wo };
         let pm = self.sampling_distribution(co).pdf(wo_up, h);
@@ -170,9 +191,9 @@ impl RoughDielectric {
                 TransportMode::Radiance => 1.0 / (eta * eta),
                 TransportMode::Importance => 1.0,
             };
-            let val = scale * eta * eta * (1.0 - fr) * d * g * (dot_o * dot_i).abs()
+            let val = scale * eta * eta * ft * d * g * (dot_o * dot_i).abs()
                 / (co.abs() * ci.abs() * denom2);
-            let pdf = pm * (1.0 - fr) * eta * eta * dot_i.abs() / denom2;
+            let pdf = pm * ft * eta * eta * dot_i.abs() / denom2;
             (self.specular_transmittance * val, pdf)
         }
     }
@@ -190,13 +211,23 @@ impl BxdfModel for RoughDielectric {
     fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
         self.eval_pdf(wo, wi, mode).1
     }
-    fn sample(&self, wo: Vec3, u_lobe: f32, u: [f32; 2], mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: [f32; 2],
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         let co = wo.z;
         if co == 0.0 {
             return None;
         }
         let wo_up = if co < 0.0 { -wo } else { wo };
         let m = self.sampling_distribution(co).sample(wo_up, u);
+        // Back-facing microfacets (classic sampling) carry no density in pdf(): reject.
+        if wo_up.dot(m) <= 0.0 {
+            return None;
+        }
         let fr = fresnel_dielectric(wo.dot(m), self.eta);
         let (wi, lobe, eta) = if u_lobe < fr.r {
             let wi = reflect(wo, m);
@@ -216,7 +247,13 @@ impl BxdfModel for RoughDielectric {
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
-        Some(BsdfSample { wi, f, pdf, lobe, eta })
+        Some(BsdfSample {
+            wi,
+            f,
+            pdf,
+            lobe,
+            eta,
+        })
     }
 }
 
@@ -232,7 +269,12 @@ pub struct ThinDielectric {
 impl ThinDielectric {
     /// Mitsuba `thindielectric`: `int_ior`, `ext_ior`, `specular_reflectance`,
     /// `specular_transmittance`.
-    pub fn new(int_ior: f32, ext_ior: f32, specular_reflectance: Rgb, specular_transmittance: Rgb) -> ThinDielectric {
+    pub fn new(
+        int_ior: f32,
+        ext_ior: f32,
+        specular_reflectance: Rgb,
+        specular_transmittance: Rgb,
+    ) -> ThinDielectric {
         ThinDielectric {
             eta: int_ior / ext_ior,
             specular_reflectance,
@@ -262,7 +304,13 @@ impl BxdfModel for ThinDielectric {
     fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
         0.0
     }
-    fn sample(&self, wo: Vec3, u_lobe: f32, _u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        _u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z == 0.0 {
             return None;
         }

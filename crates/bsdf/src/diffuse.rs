@@ -43,7 +43,13 @@ impl BxdfModel for Diffuse {
     }
 
     #[inline]
-    fn sample(&self, wo: Vec3, _u_lobe: f32, u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        _u_lobe: f32,
+        u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }

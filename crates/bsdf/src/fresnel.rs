@@ -66,6 +66,38 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> FresnelDielectric {
     }
 }
 
+/// Fresnel reflectance of a refraction pair given both (absolute) cosines with the interface
+/// normal and η_t/η_i. Exactly symmetric in the two sides and free of the cancellation of
+/// 1 − η²sin²θ near the critical angle, so rough-dielectric transmission stays reciprocal
+/// (adjoint) to f32 precision.
+#[inline]
+pub fn fresnel_dielectric_pair(cos_i: f32, cos_t: f32, eta_ti_over: f32) -> f32 {
+    let (ci, ct, e) = (cos_i.abs(), cos_t.abs(), eta_ti_over);
+    let a_s = (ci - e * ct) / (ci + e * ct);
+    let a_p = (e * ci - ct) / (e * ci + ct);
+    let r = 0.5 * (a_s * a_s + a_p * a_p);
+    if r.is_finite() {
+        r.clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
+/// Fresnel transmittance 1 − R of a refraction pair (see [`fresnel_dielectric_pair`]), computed
+/// as ½[(1 − a_s²) + (1 − a_p²)] = 2 e c_i c_t [1/(c_i + e c_t)² + 1/(e c_i + c_t)²] so that it keeps
+/// relative precision when R → 1 (grazing microfacets in the far tails of a tiny-α lobe).
+#[inline]
+pub fn fresnel_transmittance_pair(cos_i: f32, cos_t: f32, eta_ti_over: f32) -> f32 {
+    let (ci, ct, e) = (cos_i.abs(), cos_t.abs(), eta_ti_over);
+    let (a, b) = (ci + e * ct, e * ci + ct);
+    let t = 2.0 * e * ci * ct * (1.0 / (a * a) + 1.0 / (b * b));
+    if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
 /// Unpolarised Fresnel reflectance of a conductor with relative complex IOR `eta + i k` (one
 /// channel), for `cos_theta_i` ≥ 0.
 #[inline]
@@ -166,7 +198,10 @@ mod tests {
                 s += 2.0 * mu * fresnel_dielectric(mu as f32, eta).r as f64 / n as f64;
             }
             let fit = fresnel_diffuse_reflectance(eta) as f64;
-            assert!(((fit - s) / s).abs() < 0.01, "eta {eta}: fit {fit} quad {s}");
+            assert!(
+                ((fit - s) / s).abs() < 0.01,
+                "eta {eta}: fit {fit} quad {s}"
+            );
         }
     }
 }

@@ -36,6 +36,9 @@
 //! * Colour is linear RGB ([`Rgb`]); parameters are already evaluated (textures are the caller's
 //!   business).
 
+// `!(x > 0.0)` is used on purpose: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;
@@ -179,7 +182,9 @@ pub trait BxdfModel {
     }
 }
 
-/// The closed set of BSDF models.
+/// The closed set of BSDF models. (RoughPlastic carries its 64-entry table by value, so the enum
+/// is ~300 bytes: a deliberate choice to keep `Bsdf` `Copy` and free of lifetimes.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BsdfModel {
     Diffuse(Diffuse),

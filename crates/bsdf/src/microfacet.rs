@@ -84,7 +84,12 @@ impl Microfacet {
     /// Same distribution with both roughnesses scaled (Walter's sampling trick in
     /// roughdielectric without visible-normal sampling).
     pub fn scaled(&self, s: f32) -> Self {
-        Self::new(self.ty, self.alpha_u * s, self.alpha_v * s, self.sample_visible)
+        Self::new(
+            self.ty,
+            self.alpha_u * s,
+            self.alpha_v * s,
+            self.sample_visible,
+        )
     }
 
     #[inline]
@@ -137,8 +142,7 @@ impl Microfacet {
                     // Λ < e^{-36}: no masking.
                     return 1.0;
                 }
-                let lambda = 0.5
-                    * ((-a * a).exp() / (a * std::f64::consts::PI.sqrt()) - erfc(a));
+                let lambda = 0.5 * ((-a * a).exp() / (a * std::f64::consts::PI.sqrt()) - erfc(a));
                 (1.0 / (1.0 + lambda.max(0.0))) as f32
             }
         }

@@ -16,7 +16,7 @@
 //!   roughplastic's pdf is the mixture p_s·p_spec + (1 − p_s)·cos θi/π, and sample returns the
 //!   whole BSDF (both layers), as Mitsuba does.
 
-use crate::fresnel::{fresnel_diffuse_reflectance, fresnel_dielectric};
+use crate::fresnel::{fresnel_dielectric, fresnel_diffuse_reflectance};
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::util::{half_vector, reflect, reflect_z};
 use crate::{BsdfFlags, BsdfSample, BxdfModel, GgxLobe, TransportMode};
@@ -65,7 +65,13 @@ pub struct Plastic {
 impl Plastic {
     /// Mitsuba `plastic`: `diffuse_reflectance` (default 0.5), `specular_reflectance` (1),
     /// `int_ior` ("polypropylene" = 1.49), `ext_ior` ("air"), `nonlinear` (false).
-    pub fn new(diffuse_reflectance: Rgb, specular_reflectance: Rgb, int_ior: f32, ext_ior: f32, nonlinear: bool) -> Plastic {
+    pub fn new(
+        diffuse_reflectance: Rgb,
+        specular_reflectance: Rgb,
+        int_ior: f32,
+        ext_ior: f32,
+        nonlinear: bool,
+    ) -> Plastic {
         let eta = int_ior / ext_ior;
         Plastic {
             diffuse_reflectance,
@@ -114,7 +120,13 @@ impl BxdfModel for Plastic {
         let t_o = 1.0 - fresnel_dielectric(wo.z, self.eta).r;
         (1.0 - specular_probability(t_o, self.specular_sampling_weight)) * cosine_hemisphere_pdf(wi)
     }
-    fn sample(&self, wo: Vec3, u_lobe: f32, u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
@@ -216,7 +228,12 @@ fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, V
 impl RoughPlasticLut {
     /// Precomputes the tables for `distribution`, isotropic `alpha` (clamped ≥ 1e-4) and
     /// η = int_ior/ext_ior.
-    pub fn new(distribution: MicrofacetType, alpha: f32, int_ior: f32, ext_ior: f32) -> RoughPlasticLut {
+    pub fn new(
+        distribution: MicrofacetType,
+        alpha: f32,
+        int_ior: f32,
+        ext_ior: f32,
+    ) -> RoughPlasticLut {
         let eta = int_ior / ext_ior;
         // Mitsuba builds these tables with visible-normal sampling whatever `sample_visible` says.
         let distr = Microfacet::new(distribution, alpha, alpha, true);
@@ -266,7 +283,13 @@ impl RoughPlastic {
     /// precomputed `lut` (Mitsuba's roughplastic is isotropic; defaults beckmann, 0.1,
     /// polypropylene, air), plus `diffuse_reflectance` (0.5), `specular_reflectance` (1),
     /// `nonlinear` (false), `sample_visible` (true).
-    pub fn new(lut: &RoughPlasticLut, diffuse_reflectance: Rgb, specular_reflectance: Rgb, nonlinear: bool, sample_visible: bool) -> RoughPlastic {
+    pub fn new(
+        lut: &RoughPlasticLut,
+        diffuse_reflectance: Rgb,
+        specular_reflectance: Rgb,
+        nonlinear: bool,
+        sample_visible: bool,
+    ) -> RoughPlastic {
         RoughPlastic {
             distribution: Microfacet::new(lut.ty, lut.alpha, lut.alpha, sample_visible),
             diffuse_reflectance,
@@ -303,7 +326,11 @@ impl RoughPlastic {
         // Diffuse base.
         let d = self.diffuse_reflectance;
         let ri = self.lut.internal_reflectance;
-        let denom = if self.nonlinear { Rgb::ONE - d * ri } else { Rgb::splat(1.0 - ri) };
+        let denom = if self.nonlinear {
+            Rgb::ONE - d * ri
+        } else {
+            Rgb::splat(1.0 - ri)
+        };
         let mut f = d / denom * (t_o * t_i * INV_PI / (eta * eta));
         let mut pdf = (1.0 - ps) * cosine_hemisphere_pdf(wi);
         // Specular layer.
@@ -338,15 +365,28 @@ impl BxdfModel for RoughPlastic {
     fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
         self.eval_pdf(wo, wi).1
     }
-    fn sample(&self, wo: Vec3, u_lobe: f32, u: [f32; 2], _mode: TransportMode) -> Option<BsdfSample> {
+    fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: [f32; 2],
+        _mode: TransportMode,
+    ) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
         let ps = specular_probability(self.lut.transmittance(wo.z), self.specular_sampling_weight);
         let (wi, lobe) = if u_lobe < ps {
-            (reflect(wo, self.distribution.sample(wo, u)), BsdfFlags::GLOSSY_REFLECTION)
+            let m = self.distribution.sample(wo, u);
+            if wo.dot(m) <= 0.0 {
+                return None;
+            }
+            (reflect(wo, m), BsdfFlags::GLOSSY_REFLECTION)
         } else {
-            (square_to_cosine_hemisphere(u[0], u[1]), BsdfFlags::DIFFUSE_REFLECTION)
+            (
+                square_to_cosine_hemisphere(u[0], u[1]),
+                BsdfFlags::DIFFUSE_REFLECTION,
+            )
         };
         if wi.z <= 0.0 {
             return None;
@@ -355,6 +395,12 @@ impl BxdfModel for RoughPlastic {
         if !(pdf > 0.0) || !pdf.is_finite() {
             return None;
         }
-        Some(BsdfSample { wi, f, pdf, lobe, eta: 1.0 })
+        Some(BsdfSample {
+            wi,
+            f,
+            pdf,
+            lobe,
+            eta: 1.0,
+        })
     }
 }

@@ -21,7 +21,9 @@ fn records(kind: &'static str) -> impl Iterator<Item = Vec<&'static str>> {
 
 /// All conductor preset names (Mitsuba's spelling, case-sensitive, e.g. "Au", "Cu_palik").
 pub fn conductor_preset_names() -> Vec<&'static str> {
-    records("conductor").filter_map(|f| f.get(1).copied()).collect()
+    records("conductor")
+        .filter_map(|f| f.get(1).copied())
+        .collect()
 }
 
 /// RGB (η, k) of a named conductor preset.
@@ -30,10 +32,9 @@ pub fn conductor_preset(name: &str) -> Result<(Rgb, Rgb), String> {
         if f.get(1) == Some(&name) {
             let v: Result<Vec<f32>, _> = f[2..].iter().map(|s| s.parse::<f32>()).collect();
             return match v {
-                Ok(v) if v.len() == 6 => Ok((
-                    Rgb::new(v[0], v[1], v[2]),
-                    Rgb::new(v[3], v[4], v[5]),
-                )),
+                Ok(v) if v.len() == 6 => {
+                    Ok((Rgb::new(v[0], v[1], v[2]), Rgb::new(v[3], v[4], v[5])))
+                }
                 _ => Err(format!("corrupt conductor preset record for \"{name}\"")),
             };
         }
@@ -85,8 +86,18 @@ mod tests {
     fn presets_match_mitsuba_table() {
         // Values printed by Mitsuba 3.9.1 (scalar_rgb) for material=Au / Cu / Al.
         let (eta, k) = conductor_preset("Au").unwrap();
-        assert!((eta - Rgb::new(0.143_036, 0.375_307, 1.442_045)).abs().max_element() < 1e-5);
-        assert!((k - Rgb::new(3.982_997, 2.385_556, 1.603_359)).abs().max_element() < 1e-5);
+        assert!(
+            (eta - Rgb::new(0.143_036, 0.375_307, 1.442_045))
+                .abs()
+                .max_element()
+                < 1e-5
+        );
+        assert!(
+            (k - Rgb::new(3.982_997, 2.385_556, 1.603_359))
+                .abs()
+                .max_element()
+                < 1e-5
+        );
         let (eta, k) = conductor_preset("Cu").unwrap();
         assert!((eta.x - 0.201_005).abs() < 1e-5 && (k.z - 2.142_090).abs() < 1e-5);
         let (eta, _) = conductor_preset("Al").unwrap();
@@ -99,7 +110,10 @@ mod tests {
     #[test]
     fn unknown_names_list_valid_choices() {
         let e = conductor_preset("Unobtainium").unwrap_err();
-        assert!(e.contains("Unobtainium") && e.contains("Au") && e.contains("Cu_palik"), "{e}");
+        assert!(
+            e.contains("Unobtainium") && e.contains("Au") && e.contains("Cu_palik"),
+            "{e}"
+        );
         let e = lookup_ior("kryptonite").unwrap_err();
         assert!(e.contains("bk7") && e.contains("water ice"), "{e}");
     }

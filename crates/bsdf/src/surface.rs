@@ -65,7 +65,14 @@ impl SurfaceBsdf {
 
     /// |wo·n_s||wi·n_g| / (|wo·n_g||wi·n_s|) in importance mode, 1 in radiance mode.
     #[inline]
-    fn adjoint_factor(&self, wo: Vec3, wi: Vec3, wo_l: Vec3, wi_l: Vec3, mode: TransportMode) -> f32 {
+    fn adjoint_factor(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        wo_l: Vec3,
+        wi_l: Vec3,
+        mode: TransportMode,
+    ) -> f32 {
         match mode {
             TransportMode::Radiance => 1.0,
             TransportMode::Importance => {
@@ -109,7 +116,13 @@ impl SurfaceBsdf {
 
     /// Samples a world-space wi; `f` includes the importance-mode correction, so the weight is
     /// `f · |wi·n_s| / pdf` in both modes.
-    pub fn sample(&self, wo: Vec3, u_lobe: f32, u: [f32; 2], mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: [f32; 2],
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         let wo_l = self.to_local(wo);
         let mut s = self.bsdf.sample(wo_l, u_lobe, u, mode)?;
         let wi_l = s.wi;

@@ -32,15 +32,15 @@ pub trait Domain {
     /// Parameter bounds `([u0, u1], [v0, v1])`.
     fn bounds(&self) -> ([f64; 2], [f64; 2]);
     /// Direction at parameters (u, v) and the Jacobian dω/(du dv); None outside the region.
-    fn to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)>;
+    fn params_to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)>;
     /// Parameters of a unit direction, or None if it is outside the region.
-    fn from_dir(&self, w: DVec3) -> Option<(f64, f64)>;
+    fn dir_to_params(&self, w: DVec3) -> Option<(f64, f64)>;
     /// Short description for reports.
     fn describe(&self) -> String;
 
     /// Index of the cell holding `w` (row-major: `iu * nv + iv`).
     fn locate(&self, w: DVec3) -> Option<usize> {
-        let (u, v) = self.from_dir(w)?;
+        let (u, v) = self.dir_to_params(w)?;
         let (nu, nv) = self.resolution();
         let ([u0, u1], [v0, v1]) = self.bounds();
         if !(u >= u0 && u < u1 && v >= v0 && v < v1) {
@@ -90,7 +90,7 @@ impl Domain for SphereDomain {
             Polar::Theta => ([0.0, PI], [0.0, 2.0 * PI]),
         }
     }
-    fn to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)> {
+    fn params_to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)> {
         let (cos_t, jac) = match self.polar {
             Polar::CosTheta => (-u, 1.0),
             Polar::Theta => (u.cos(), u.sin()),
@@ -98,7 +98,7 @@ impl Domain for SphereDomain {
         let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
         Some((DVec3::new(sin_t * v.cos(), sin_t * v.sin(), cos_t), jac))
     }
-    fn from_dir(&self, w: DVec3) -> Option<(f64, f64)> {
+    fn dir_to_params(&self, w: DVec3) -> Option<(f64, f64)> {
         let mut phi = w.y.atan2(w.x);
         if phi < 0.0 {
             phi += 2.0 * PI;
@@ -110,10 +110,7 @@ impl Domain for SphereDomain {
         Some((u, phi))
     }
     fn describe(&self) -> String {
-        format!(
-            "sphere {:?} {}x{}",
-            self.polar, self.n_theta, self.n_phi
-        )
+        format!("sphere {:?} {}x{}", self.polar, self.n_theta, self.n_phi)
     }
 }
 
@@ -172,12 +169,12 @@ impl Domain for TangentDomain {
     fn bounds(&self) -> ([f64; 2], [f64; 2]) {
         ([-self.half_u, self.half_u], [-self.half_v, self.half_v])
     }
-    fn to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)> {
+    fn params_to_dir(&self, u: f64, v: f64) -> Option<(DVec3, f64)> {
         let p = self.axis + self.t1 * u + self.t2 * v;
         let r2 = 1.0 + u * u + v * v;
         Some((p / r2.sqrt(), 1.0 / (r2 * r2.sqrt())))
     }
-    fn from_dir(&self, w: DVec3) -> Option<(f64, f64)> {
+    fn dir_to_params(&self, w: DVec3) -> Option<(f64, f64)> {
         let d = w.dot(self.axis);
         if d <= 0.0 {
             return None;
@@ -264,7 +261,13 @@ impl Chi2Report {
         let file: String = self
             .name
             .chars()
-            .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
             .collect();
         let path = dir.join(format!("{file}.txt"));
         let mut s = String::new();
@@ -320,7 +323,7 @@ pub fn integrate_cells(
                 let u = u0 + iu as f64 * du + a as f64 * hu;
                 for (b, wb) in w.iter().enumerate() {
                     let v = v0 + iv as f64 * dv + b as f64 * hv;
-                    if let Some((dir, jac)) = domain.to_dir(u, v) {
+                    if let Some((dir, jac)) = domain.params_to_dir(u, v) {
                         let p = pdf(dir);
                         if !(p >= 0.0 && p.is_finite()) {
                             return Err(format!("pdf({dir:?}) = {p} is negative or not finite"));
@@ -429,7 +432,8 @@ pub fn run(
     // One constraint: the counts sum to N.
     let dof = dof.saturating_sub(1);
     if dof < 1 && error.is_none() {
-        error = Some("fewer than 1 degree of freedom: the grid does not resolve the density".into());
+        error =
+            Some("fewer than 1 degree of freedom: the grid does not resolve the density".into());
     }
     let p_value = if dof >= 1 {
         chi2_sf(stat, dof as f64)

@@ -236,8 +236,8 @@ mod tests {
     fn incomplete_gamma_matches_poisson_sums() {
         // Q(n, x) = e^{-x} Σ_{k<n} x^k / k! for integer n.
         for n in [1u32, 2, 3, 5, 10, 25, 60] {
-            for x in [0.1, 0.7, 1.0, 3.3, 8.0, 20.0, 55.0, 90.0] {
-                let mut term = (-x as f64).exp();
+            for x in [0.1f64, 0.7, 1.0, 3.3, 8.0, 20.0, 55.0, 90.0] {
+                let mut term = (-x).exp();
                 let mut q = 0.0;
                 for k in 0..n {
                     if k > 0 {

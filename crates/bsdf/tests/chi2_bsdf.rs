@@ -1,0 +1,199 @@
+//! χ² goodness of fit of every BSDF's sampling routine against its pdf (testkit harness), over
+//! α ∈ {1e-4, 1e-3, 0.01, 0.1, 0.5, 1}, θo ∈ {0°, 45°, 85°}, both distributions, anisotropic
+//! roughness, VNDF and classic sampling, reflection and transmission from both sides, both
+//! transport modes for the transmissive models. Tiny lobes are tested on zoomed tangent-plane
+//! grids. Each group is held to a family-wise 1 % level with the Šidák correction.
+//! Fast tier: 40k samples per test; `--ignored` tier: 1M samples.
+
+mod common;
+use bslc_bsdf::*;
+use bslc_testkit::chi2::{assert_all_pass, Chi2Report};
+use common::*;
+
+/// The (θ, φ) sphere grid with Simpson sub-quadrature resolves lobes of α ≥ 0.1, except at
+/// θo = 85° where lobes with α < 0.5 are squashed against the horizon into ~1° and the
+/// quadrature error (≈0.2 % of the mass, measured by grid refinement) exceeds the statistical
+/// resolution; those configurations are covered by the zoomed grids when they do not touch the
+/// horizon, and by the consistency/normalisation tests.
+fn sphere_ok(alpha: f32, theta: f32) -> bool {
+    alpha >= 0.1 && (theta < 80.0 || alpha >= 0.5)
+}
+
+fn conductor_reports(samples: usize) -> Vec<Chi2Report> {
+    let mut reps = Vec::new();
+    for ty in [MicrofacetType::Ggx, MicrofacetType::Beckmann] {
+        for &a in &ALPHAS {
+            for &t in &THETAS {
+                let b = rough_conductor(ty, a, a, true);
+                let wo = dir(t, PHI_O);
+                let name = format!("rc-{ty:?}-a{a}-t{t}");
+                reps.extend(chi2_case(
+                    &name,
+                    &b,
+                    wo,
+                    TransportMode::Radiance,
+                    &[Vec3::new(-wo.x, -wo.y, wo.z)],
+                    sphere_ok(a, t),
+                    samples,
+                ));
+            }
+        }
+        // Anisotropic and classic (non-visible) sampling.
+        for (au, av, vis) in [
+            (0.05, 0.3, true),
+            (1e-3, 1e-2, true),
+            (0.3, 0.05, false),
+            (0.1, 0.1, false),
+            (0.5, 0.5, false),
+        ] {
+            for &t in &THETAS {
+                let b = rough_conductor(ty, au, av, vis);
+                let wo = dir(t, PHI_O);
+                let name = format!("rc-{ty:?}-a{au}x{av}-vis{vis}-t{t}");
+                reps.extend(chi2_case(
+                    &name,
+                    &b,
+                    wo,
+                    TransportMode::Radiance,
+                    &[Vec3::new(-wo.x, -wo.y, wo.z)],
+                    sphere_ok(au.min(av), t) && au.min(av) >= 0.05,
+                    samples,
+                ));
+            }
+        }
+    }
+    reps
+}
+
+fn dielectric_reports(samples: usize, alphas: &[f32]) -> Vec<Chi2Report> {
+    let mut reps = Vec::new();
+    for ty in [MicrofacetType::Ggx, MicrofacetType::Beckmann] {
+        for &a in alphas {
+            for &t in &THETAS {
+                for inside in [false, true] {
+                    let b = rough_dielectric(ty, a, a, true);
+                    let mut wo = dir(t, PHI_O);
+                    if inside {
+                        wo = below(wo);
+                    }
+                    let mut axes = vec![Vec3::new(-wo.x, -wo.y, wo.z)];
+                    if let Some(r) = refract_macro(wo, 1.5046 / 1.000277) {
+                        axes.push(r);
+                    }
+                    let modes: &[TransportMode] = if a == 0.5 { &MODES } else { &MODES[..1] };
+                    for &mode in modes {
+                        let name = format!("rd-{ty:?}-a{a}-t{t}-in{inside}-{mode:?}");
+                        reps.extend(chi2_case(&name, &b, wo, mode, &axes, a >= 0.1, samples));
+                    }
+                }
+            }
+        }
+    }
+    // Anisotropic and classic sampling (Walter's widened lobe).
+    for (au, av, vis) in [(0.05, 0.3, true), (0.2, 0.2, false)] {
+        for &t in &[30.0f32, 70.0] {
+            for inside in [false, true] {
+                let b = rough_dielectric(MicrofacetType::Ggx, au, av, vis);
+                let mut wo = dir(t, PHI_O);
+                if inside {
+                    wo = below(wo);
+                }
+                let name = format!("rd-aniso-{au}x{av}-vis{vis}-t{t}-in{inside}");
+                reps.extend(chi2_case(
+                    &name,
+                    &b,
+                    wo,
+                    TransportMode::Importance,
+                    &[],
+                    true,
+                    samples,
+                ));
+            }
+        }
+    }
+    reps
+}
+
+fn layered_reports(samples: usize) -> Vec<Chi2Report> {
+    let mut reps = Vec::new();
+    for &t in &THETAS {
+        let wo = dir(t, PHI_O);
+        let d: Bsdf = Diffuse::new(Rgb::new(0.2, 0.5, 0.8)).into();
+        reps.extend(chi2_case(
+            &format!("diffuse-t{t}"),
+            &d,
+            wo,
+            TransportMode::Radiance,
+            &[],
+            true,
+            samples,
+        ));
+        let two = Bsdf::two_sided(Diffuse::new(Rgb::splat(0.5))).unwrap();
+        reps.extend(chi2_case(
+            &format!("twosided-below-t{t}"),
+            &two,
+            below(wo),
+            TransportMode::Radiance,
+            &[],
+            true,
+            samples,
+        ));
+        let p: Bsdf = Plastic::new(Rgb::splat(0.5), Rgb::ONE, 1.49, 1.000277, false).into();
+        reps.extend(chi2_case(
+            &format!("plastic-t{t}"),
+            &p,
+            wo,
+            TransportMode::Radiance,
+            &[],
+            true,
+            samples,
+        ));
+        for ty in [MicrofacetType::Ggx, MicrofacetType::Beckmann] {
+            for a in [1e-3f32, 0.1, 0.5] {
+                let lut = RoughPlasticLut::new(ty, a, 1.49, 1.000277);
+                let rp: Bsdf =
+                    RoughPlastic::new(&lut, Rgb::new(0.3, 0.5, 0.1), Rgb::ONE, false, true).into();
+                let name = format!("roughplastic-{ty:?}-a{a}-t{t}");
+                reps.extend(chi2_case(
+                    &name,
+                    &rp,
+                    wo,
+                    TransportMode::Radiance,
+                    &[Vec3::new(-wo.x, -wo.y, wo.z)],
+                    a >= 0.1,
+                    samples,
+                ));
+            }
+        }
+    }
+    reps
+}
+
+#[test]
+fn chi2_roughconductor() {
+    let r = conductor_reports(40_000);
+    assert!(r.len() >= 45, "only {} tests ran", r.len());
+    assert_all_pass(&r, 0.01);
+}
+
+#[test]
+fn chi2_roughdielectric() {
+    let r = dielectric_reports(40_000, &[1e-4, 1e-2, 0.5]);
+    assert!(r.len() >= 40, "only {} tests ran", r.len());
+    assert_all_pass(&r, 0.01);
+}
+
+#[test]
+fn chi2_diffuse_plastic_roughplastic_twosided() {
+    let r = layered_reports(40_000);
+    assert_all_pass(&r, 0.01);
+}
+
+#[test]
+#[ignore]
+fn chi2_heavy_all() {
+    let mut r = conductor_reports(1_000_000);
+    r.extend(dielectric_reports(1_000_000, &ALPHAS));
+    r.extend(layered_reports(1_000_000));
+    assert_all_pass(&r, 0.01);
+}
