@@ -13,8 +13,11 @@
 //! inner subtrees with at most `collapse_max` vertices become single multi-vertex leaves (the
 //! traversal splits leaf items one at a time, §b.5, so this is only a speed/memory trade-off).
 //!
-//! Memory: 32 bytes per node (`f32` AABB + two words) and 16 bytes per vertex (position + original
-//! index); plus 4 bytes per vertex and per node when precomputed numbers are stored.
+//! Stored layout: one 64-byte cache line per *inner* node holding both children's f32 AABBs (the
+//! traversal tests a child before fetching it, so culled children cost no memory traffic), and
+//! 16 bytes per vertex (position + original index); with precomputed numbers add 4 bytes per
+//! vertex and 8 per inner node. Leaves are not stored as nodes: a child reference `LEAF_BIT |
+//! first slot` plus the child's vertex count (known during traversal) describes them.
 
 use crate::lobe::EyeLobe;
 use glam::Vec3;
@@ -86,17 +89,30 @@ impl std::error::Error for CullBuildError {}
 
 pub(crate) const LEAF_BIT: u32 = 1 << 31;
 
-/// Compact node: AABB in f32 plus two words.
+/// Build-time binary node in pre-order: AABB plus two words.
 /// * inner: `w0` = vertex count of the first (smaller) child at `i + 1`, `w1` = index of the
 ///   second child;
 /// * leaf: `w0` = `LEAF_BIT | count`, `w1` = first vertex slot.
-#[repr(C)]
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Node {
-    pub lo: [f32; 3],
-    pub w0: u32,
-    pub hi: [f32; 3],
-    pub w1: u32,
+struct BuildNode {
+    lo: [f32; 3],
+    w0: u32,
+    hi: [f32; 3],
+    w1: u32,
+}
+
+/// Stored inner node, one cache line: the boxes of both children (so a culled child is never
+/// fetched), the children references and the first child's vertex count.
+/// `child[k]` is `LEAF_BIT | first slot` for a leaf (its count is the child's vertex count, known
+/// during traversal) or the index of another inner node. `child[0]` is the smaller child.
+#[repr(C, align(64))]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Inner {
+    pub lo: [[f32; 3]; 2],
+    pub hi: [[f32; 3]; 2],
+    pub child: [u32; 2],
+    pub left_count: u32,
+    pub _pad: u32,
 }
 
 /// A stored light vertex: its position and its index into the caller's `points` slice.
@@ -114,12 +130,18 @@ pub const DEFAULT_COLLAPSE_MAX: u32 = 4;
 /// BVH over light-vertex positions for backward stochastic light culling.
 #[derive(Clone, Debug, Default)]
 pub struct CullBvh {
-    pub(crate) nodes: Vec<Node>,
+    pub(crate) inners: Vec<Inner>,
+    /// Reference of the root (inner index, or `LEAF_BIT | 0` when the root is a leaf).
+    pub(crate) root: u32,
+    pub(crate) root_lo: [f32; 3],
+    pub(crate) root_hi: [f32; 3],
     pub(crate) verts: Vec<CullVertex>,
     /// Per-slot precomputed ξ (only with precomputed numbers).
     pub(crate) xi: Vec<f32>,
-    /// Per-node minimum of the precomputed ξ in its subtree.
-    pub(crate) node_min: Vec<f32>,
+    /// Per inner node, the minimum precomputed ξ of each child's subtree.
+    pub(crate) child_min: Vec<[f32; 2]>,
+    /// Minimum precomputed ξ over everything.
+    pub(crate) root_min: f32,
 }
 
 impl CullBvh {
@@ -154,6 +176,7 @@ impl CullBvh {
             }
         }
         let mut bvh = CullBvh::default();
+        let mut bnodes: Vec<BuildNode> = Vec::new();
         if nodes.is_empty() {
             return Ok(bvh);
         }
@@ -179,9 +202,9 @@ impl CullBvh {
                     break;
                 }
             }
-            let me = bvh.nodes.len() as u32;
+            let me = bnodes.len() as u32;
             if parent != u32::MAX {
-                bvh.nodes[parent as usize].w1 = me;
+                bnodes[parent as usize].w1 = me;
             }
             let cnt = counts[t as usize] as u32;
             match nodes[t as usize] {
@@ -192,7 +215,7 @@ impl CullBvh {
                     } else {
                         (right, left)
                     };
-                    bvh.nodes.push(Node {
+                    bnodes.push(BuildNode {
                         lo: [0.0; 3],
                         w0: counts[small as usize] as u32,
                         hi: [0.0; 3],
@@ -236,7 +259,7 @@ impl CullBvh {
                             }
                         }
                     }
-                    bvh.nodes.push(Node {
+                    bnodes.push(BuildNode {
                         lo: [0.0; 3],
                         w0: LEAF_BIT | cnt,
                         hi: [0.0; 3],
@@ -245,43 +268,53 @@ impl CullBvh {
                 }
             }
         }
-        bvh.compute_bounds(precomputed_xi.is_some());
+        let with_xi = precomputed_xi.is_some();
+        let node_min = compute_bounds(&mut bnodes, &bvh.verts, &bvh.xi, with_xi);
+        bvh.pack(&bnodes, &node_min, with_xi);
         Ok(bvh)
     }
 
-    /// Bottom-up bounds (children have larger indices than their parent in pre-order).
-    fn compute_bounds(&mut self, with_xi: bool) {
-        if with_xi {
-            self.node_min = vec![f32::INFINITY; self.nodes.len()];
-        }
-        for i in (0..self.nodes.len()).rev() {
-            let n = self.nodes[i];
-            let (mut lo, mut hi, mut mn) = (Vec3::INFINITY, Vec3::NEG_INFINITY, f32::INFINITY);
-            if n.w0 & LEAF_BIT != 0 {
-                let first = n.w1 as usize;
-                let cnt = (n.w0 & !LEAF_BIT) as usize;
-                for s in first..first + cnt {
-                    let p = Vec3::from_array(self.verts[s].pos);
-                    lo = lo.min(p);
-                    hi = hi.max(p);
-                    if with_xi {
-                        mn = mn.min(self.xi[s]);
-                    }
-                }
-            } else {
-                for c in [i + 1, n.w1 as usize] {
-                    let cn = &self.nodes[c];
-                    lo = lo.min(Vec3::from_array(cn.lo));
-                    hi = hi.max(Vec3::from_array(cn.hi));
-                    if with_xi {
-                        mn = mn.min(self.node_min[c]);
-                    }
-                }
+    /// Converts the pre-order binary nodes into the stored layout (inner nodes holding their
+    /// children's boxes).
+    fn pack(&mut self, bnodes: &[BuildNode], node_min: &[f32], with_xi: bool) {
+        let is_leaf = |i: usize| bnodes[i].w0 & LEAF_BIT != 0;
+        // Inner indices in pre-order.
+        let mut inner_of = vec![u32::MAX; bnodes.len()];
+        let mut k = 0u32;
+        for (i, slot) in inner_of.iter_mut().enumerate() {
+            if !is_leaf(i) {
+                *slot = k;
+                k += 1;
             }
-            self.nodes[i].lo = lo.to_array();
-            self.nodes[i].hi = hi.to_array();
+        }
+        let reference = |i: usize| {
+            if is_leaf(i) {
+                LEAF_BIT | bnodes[i].w1
+            } else {
+                inner_of[i]
+            }
+        };
+        self.root = reference(0);
+        self.root_lo = bnodes[0].lo;
+        self.root_hi = bnodes[0].hi;
+        if with_xi {
+            self.root_min = node_min[0];
+        }
+        self.inners.reserve_exact(k as usize);
+        for (i, n) in bnodes.iter().enumerate() {
+            if is_leaf(i) {
+                continue;
+            }
+            let (a, b) = (i + 1, n.w1 as usize);
+            self.inners.push(Inner {
+                lo: [bnodes[a].lo, bnodes[b].lo],
+                hi: [bnodes[a].hi, bnodes[b].hi],
+                child: [reference(a), reference(b)],
+                left_count: n.w0,
+                _pad: 0,
+            });
             if with_xi {
-                self.node_min[i] = mn;
+                self.child_min.push([node_min[a], node_min[b]]);
             }
         }
     }
@@ -298,56 +331,46 @@ impl CullBvh {
         self.verts.is_empty()
     }
 
-    /// Number of stored nodes.
+    /// Number of BVH nodes (inner nodes and leaves; 0 when empty).
     #[inline]
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        if self.verts.is_empty() {
+            0
+        } else {
+            2 * self.inners.len() + 1
+        }
     }
 
     /// True when the BVH was built with precomputed numbers.
     #[inline]
     pub fn has_precomputed(&self) -> bool {
-        !self.node_min.is_empty()
+        !self.verts.is_empty() && self.xi.len() == self.verts.len()
     }
 
-    /// Stored vertices in slot order.
+    /// Stored vertices in slot order (every subtree occupies a contiguous slot range).
     #[inline]
     pub fn vertices(&self) -> &[CullVertex] {
         &self.verts
     }
 
-    /// Slot range (indices into [`CullBvh::vertices`]) of the vertices under stored node `node`
-    /// (diagnostics/tests: the pre-order layout keeps every subtree contiguous). Empty range for
-    /// an out-of-range node.
-    pub fn node_slots(&self, node: u32) -> std::ops::Range<u32> {
-        if node as usize >= self.nodes.len() {
-            return 0..0;
-        }
-        let mut i = node as usize;
-        while self.nodes[i].w0 & LEAF_BIT == 0 {
-            i += 1;
-        }
-        let first = self.nodes[i].w1;
-        let mut j = node as usize;
-        while self.nodes[j].w0 & LEAF_BIT == 0 {
-            j = self.nodes[j].w1 as usize;
-        }
-        let last = self.nodes[j].w1 + (self.nodes[j].w0 & !LEAF_BIT);
-        first..last
-    }
-
     /// Heap bytes used by the node, vertex and precomputed-number arrays.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>()
+        self.inners.len() * std::mem::size_of::<Inner>()
             + self.verts.len() * std::mem::size_of::<CullVertex>()
-            + (self.xi.len() + self.node_min.len()) * 4
+            + self.xi.len() * 4
+            + self.child_min.len() * 8
     }
 
     /// World AABB of the whole BVH (`None` when empty).
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
-        self.nodes
-            .first()
-            .map(|n| (Vec3::from_array(n.lo), Vec3::from_array(n.hi)))
+        if self.verts.is_empty() {
+            None
+        } else {
+            Some((
+                Vec3::from_array(self.root_lo),
+                Vec3::from_array(self.root_hi),
+            ))
+        }
     }
 
     /// Brute-force reference: calls `f(original_index, P)` for every vertex with `ξ_y < P(z,y)`
@@ -366,6 +389,52 @@ impl CullBvh {
             }
         }
     }
+}
+
+/// Bottom-up bounds (children have larger indices than their parent in pre-order); returns the
+/// per-node minimum of the precomputed numbers (empty without them).
+fn compute_bounds(
+    nodes: &mut [BuildNode],
+    verts: &[CullVertex],
+    xi: &[f32],
+    with_xi: bool,
+) -> Vec<f32> {
+    let mut node_min = if with_xi {
+        vec![f32::INFINITY; nodes.len()]
+    } else {
+        Vec::new()
+    };
+    for i in (0..nodes.len()).rev() {
+        let n = nodes[i];
+        let (mut lo, mut hi, mut mn) = (Vec3::INFINITY, Vec3::NEG_INFINITY, f32::INFINITY);
+        if n.w0 & LEAF_BIT != 0 {
+            let first = n.w1 as usize;
+            let cnt = (n.w0 & !LEAF_BIT) as usize;
+            for s in first..first + cnt {
+                let p = Vec3::from_array(verts[s].pos);
+                lo = lo.min(p);
+                hi = hi.max(p);
+                if with_xi {
+                    mn = mn.min(xi[s]);
+                }
+            }
+        } else {
+            for c in [i + 1, n.w1 as usize] {
+                let cn = &nodes[c];
+                lo = lo.min(Vec3::from_array(cn.lo));
+                hi = hi.max(Vec3::from_array(cn.hi));
+                if with_xi {
+                    mn = mn.min(node_min[c]);
+                }
+            }
+        }
+        nodes[i].lo = lo.to_array();
+        nodes[i].hi = hi.to_array();
+        if with_xi {
+            node_min[i] = mn;
+        }
+    }
+    node_min
 }
 
 /// Validates the topology and returns the vertex count of every node's subtree (0 for nodes not

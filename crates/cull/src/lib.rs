@@ -18,6 +18,9 @@
 //! Glue to the shared SAH builder (crate `bslc-accel`) is left to the integrator: build its
 //! topology, convert it to [`TopoNode`]s, call [`CullBvh::from_topology`].
 
+// `!(x > 0.0)`-style tests are deliberate throughout: they treat NaN like the failing side.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bvh;
 pub mod lobe;
 pub mod minofn;

@@ -21,10 +21,11 @@
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
 //! absorb the 4e‑8 slack of the lobe bound and the f32 rounding of `P`.
 
-use crate::bvh::{CullBvh, Node, LEAF_BIT};
+use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
 use crate::minofn::{min_iid_f32, min_iid_f64};
 use bslc_math::hash_u64;
+use bslc_math::rng::mix64;
 use bslc_math::rng::{u32_to_unit_f32, u64_to_unit_f64};
 use glam::{DVec3, Vec3};
 
@@ -139,10 +140,80 @@ impl NodeTest {
     }
 }
 
+impl NodeTest {
+    /// [`NodeTest::intersects_scaled`] for the two child boxes of an inner node at once
+    /// (branch-free, lane-parallel so the compiler can use 2-wide f64 SIMD).
+    #[inline(always)]
+    pub fn intersects_pair(
+        &self,
+        lo: &[[f32; 3]; 2],
+        hi: &[[f32; 3]; 2],
+        s: [f64; 2],
+    ) -> [bool; 2] {
+        let mut out = [false; 2];
+        for k in 0..2 {
+            let mut c = [0.0f64; 3];
+            let mut h = [0.0f64; 3];
+            let mut inside = true;
+            for j in 0..3 {
+                let (l, u) = (lo[k][j] as f64, hi[k][j] as f64);
+                c[j] = (l + u) * 0.5 - self.z[j];
+                h[j] = (u - l) * 0.5;
+                inside &= c[j].abs() <= h[j];
+            }
+            let mut t = [0.0f64; 3];
+            let mut e = [0.0f64; 3];
+            for i in 0..3 {
+                t[i] = self.rows[i].x * c[0] + self.rows[i].y * c[1] + self.rows[i].z * c[2];
+                e[i] = self.abs_rows[i].x * h[0]
+                    + self.abs_rows[i].y * h[1]
+                    + self.abs_rows[i].z * h[2];
+            }
+            let sk = s[k];
+            let d0 = ((sk * self.e - t[0]).abs() - e[0]).max(0.0);
+            let d1 = (t[1].abs() - e[1]).max(0.0);
+            let d2 = (t[2].abs() - e[2]).max(0.0);
+            let hit = d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN);
+            out[k] = inside | !(sk < 1e150) | hit;
+        }
+        out
+    }
+}
+
+/// `hash_u64(&[key, id])` with the first folding round hoisted out of the traversal:
+/// `hash_u64` folds its words sequentially (`h ← mix64(h ^ (w + G))`), so hashing `[key, id]`
+/// is one `mix64` per node once `key` has been folded in. Bit-identical (unit-tested).
+#[derive(Clone, Copy)]
+struct KeyHash {
+    h1: u64,
+}
+
+const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
+
+impl KeyHash {
+    #[inline(always)]
+    fn new(key: u64) -> KeyHash {
+        KeyHash {
+            h1: mix64(GOLDEN ^ key.wrapping_add(GOLDEN)),
+        }
+    }
+    /// `hash_u64(&[key, id])`.
+    #[inline(always)]
+    fn node(&self, id: u64) -> u64 {
+        mix64(self.h1 ^ id.wrapping_add(GOLDEN))
+    }
+    /// `hash_u64(&[key, id, 1])` from `node(id)`.
+    #[inline(always)]
+    fn extend1(h: u64) -> u64 {
+        mix64(h ^ 1u64.wrapping_add(GOLDEN))
+    }
+}
+
 /// What the traversal does at a node: compute the scale of a new minimum, test a box.
 trait Filter {
     fn scale(&self, m: f32) -> f64;
-    fn enter(&self, node: &Node, s: f64) -> bool;
+    fn enter(&self, lo: &[f32; 3], hi: &[f32; 3], s: f64) -> bool;
+    fn enter_pair(&self, lo: &[[f32; 3]; 2], hi: &[[f32; 3]; 2], s: [f64; 2]) -> [bool; 2];
 }
 
 /// Visit everything (culling disabled, or the assignment export).
@@ -154,8 +225,12 @@ impl Filter for VisitAll {
         0.0
     }
     #[inline(always)]
-    fn enter(&self, _: &Node, _: f64) -> bool {
+    fn enter(&self, _: &[f32; 3], _: &[f32; 3], _: f64) -> bool {
         true
+    }
+    #[inline(always)]
+    fn enter_pair(&self, _: &[[f32; 3]; 2], _: &[[f32; 3]; 2], _: [f64; 2]) -> [bool; 2] {
+        [true; 2]
     }
 }
 
@@ -165,8 +240,12 @@ impl Filter for NodeTest {
         NodeTest::scale(self, m)
     }
     #[inline(always)]
-    fn enter(&self, n: &Node, s: f64) -> bool {
-        self.intersects_scaled(Vec3::from_array(n.lo), Vec3::from_array(n.hi), s)
+    fn enter(&self, lo: &[f32; 3], hi: &[f32; 3], s: f64) -> bool {
+        self.intersects_scaled(Vec3::from_array(*lo), Vec3::from_array(*hi), s)
+    }
+    #[inline(always)]
+    fn enter_pair(&self, lo: &[[f32; 3]; 2], hi: &[[f32; 3]; 2], s: [f64; 2]) -> [bool; 2] {
+        self.intersects_pair(lo, hi, s)
     }
 }
 
@@ -175,19 +254,28 @@ const MODE_F32: u8 = 1;
 const MODE_F64: u8 = 2;
 const MODE_PRE: u8 = 3;
 
+/// RNG id of the virtual node splitting item `j` off a leaf starting at `first` (bit 63 keeps
+/// these apart from inner-node ids, which are < 2³¹).
+#[inline(always)]
+fn leaf_item_id(first: u32, j: u32) -> u64 {
+    (1u64 << 63) | first as u64 | ((j as u64 + 1) << 32)
+}
+
+/// A pending subtree: its reference, vertex count, first slot and `(m, hi)` with the scale.
 #[derive(Clone, Copy)]
 struct Entry {
     node: u32,
     count: u32,
+    first: u32,
     m: f32,
     hi: f32,
-    /// sqrt(C/m), computed once per new minimum (the inheriting child reuses it).
+    /// sqrt(C/m) (upper bound), computed once per new minimum (the inheriting child reuses it).
     s: f64,
 }
 
 /// The other child's `(m', hi')` for a group of `n_o` vertices, given the parent's `(m, hi)`.
 #[inline(always)]
-fn other_child<const MODE: u8>(m: f32, hi: f32, h: u64, key: u64, id: u64, n_o: u32) -> (f32, f32) {
+fn other_child<const MODE: u8>(m: f32, hi: f32, h: u64, n_o: u32) -> (f32, f32) {
     let xi = u32_to_unit_f32((h >> 32) as u32);
     match MODE {
         MODE_SEMI => {
@@ -197,7 +285,7 @@ fn other_child<const MODE: u8>(m: f32, hi: f32, h: u64, key: u64, id: u64, n_o: 
         }
         MODE_F32 => (m + (1.0 - m) * min_iid_f32(xi, n_o), 0.0),
         _ => {
-            let xi64 = u64_to_unit_f64(hash_u64(&[key, id, 1]));
+            let xi64 = u64_to_unit_f64(KeyHash::extend1(h));
             let m64 = m as f64;
             // Rounding to nearest keeps m' ≥ m (m is an f32), which the node test relies on.
             (
@@ -214,6 +302,21 @@ fn choose(bits: u32, num: u32, den: u32) -> bool {
     ((bits as u64 * den as u64) >> 32) < num as u64
 }
 
+/// Hint the cache about a node we will pop later (no semantic effect).
+#[inline(always)]
+fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `_mm_prefetch` is only a cache hint; it never faults and does not access memory
+    // architecturally, and SSE is part of the x86_64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            p as *const T as *const i8,
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 impl CullBvh {
     /// Backward stochastic light culling for one eye vertex (§b.7): calls
     /// `on_accept(original_index, P)` for every light vertex `y` with `ξ_y < P(z, y)`
@@ -223,7 +326,7 @@ impl CullBvh {
     ///   seed and the eye-vertex id into it, e.g. `hash_u64(&[iteration, eye_id])`); equal keys give
     ///   equal results.
     /// * `cull_enabled = false` visits every node (verification): same accepted set, slower.
-    /// * `stats` is accumulated into.
+    /// * `stats` is accumulated into (`nodes_visited` counts node boxes tested, inner or leaf).
     /// * [`RandomVariant::Precomputed`] on a BVH built without numbers accepts nothing.
     ///
     /// No allocation; the stack is a fixed array.
@@ -237,7 +340,7 @@ impl CullBvh {
         stats: &mut CullStats,
         mut on_accept: impl FnMut(u32, f32),
     ) {
-        if self.nodes.is_empty() || !(c > 0.0) {
+        if self.verts.is_empty() || !(c > 0.0) {
             return;
         }
         let test = NodeTest::new(lobe.spheroid(), c);
@@ -253,31 +356,30 @@ impl CullBvh {
                 on_accept(v.index, p);
             }
         };
-        let nop = |_: u32, _: f32| {};
+        let nop = |_: std::ops::Range<u32>, _: f32| {};
+        let all = &VisitAll;
         let visited = match (variant, cull_enabled) {
             (RandomVariant::Precomputed, _) if !self.has_precomputed() => return,
             (RandomVariant::SemiStratified, true) => {
                 self.walk::<MODE_SEMI>(key, &test, nop, &mut item)
             }
             (RandomVariant::SemiStratified, false) => {
-                self.walk::<MODE_SEMI>(key, &VisitAll, nop, &mut item)
+                self.walk::<MODE_SEMI>(key, all, nop, &mut item)
             }
             (RandomVariant::NonStratifiedF32, true) => {
                 self.walk::<MODE_F32>(key, &test, nop, &mut item)
             }
             (RandomVariant::NonStratifiedF32, false) => {
-                self.walk::<MODE_F32>(key, &VisitAll, nop, &mut item)
+                self.walk::<MODE_F32>(key, all, nop, &mut item)
             }
             (RandomVariant::NonStratifiedF64, true) => {
                 self.walk::<MODE_F64>(key, &test, nop, &mut item)
             }
             (RandomVariant::NonStratifiedF64, false) => {
-                self.walk::<MODE_F64>(key, &VisitAll, nop, &mut item)
+                self.walk::<MODE_F64>(key, all, nop, &mut item)
             }
             (RandomVariant::Precomputed, true) => self.walk::<MODE_PRE>(key, &test, nop, &mut item),
-            (RandomVariant::Precomputed, false) => {
-                self.walk::<MODE_PRE>(key, &VisitAll, nop, &mut item)
-            }
+            (RandomVariant::Precomputed, false) => self.walk::<MODE_PRE>(key, all, nop, &mut item),
         };
         stats.nodes_visited += visited;
         stats.vertices_tested += tested;
@@ -285,17 +387,18 @@ impl CullBvh {
     }
 
     /// The full random-number assignment of one draw without culling (verification): calls
-    /// `on_node(node, m)` for every stored node and `on_vertex(original_index, ξ_y)` for every
-    /// vertex. It runs the same traversal code as [`CullBvh::cull`], so `cull` accepts exactly
-    /// `{y : ξ_y < P(z, y)}` for these ξ_y.
+    /// `on_node(slots, m)` for every node — `slots` is the node's contiguous range of slots in
+    /// [`CullBvh::vertices`], `m` its value (the minimum over the subtree) — and
+    /// `on_vertex(original_index, ξ_y)` for every vertex. It runs the same traversal code as
+    /// [`CullBvh::cull`], so `cull` accepts exactly `{y : ξ_y < P(z, y)}` for these ξ_y.
     pub fn assign(
         &self,
         variant: RandomVariant,
         key: u64,
-        mut on_node: impl FnMut(u32, f32),
+        mut on_node: impl FnMut(std::ops::Range<u32>, f32),
         mut on_vertex: impl FnMut(u32, f32),
     ) {
-        if self.nodes.is_empty() {
+        if self.verts.is_empty() {
             return;
         }
         let verts = &self.verts;
@@ -320,18 +423,20 @@ impl CullBvh {
         };
     }
 
-    /// Iterative traversal with the semi-stratified (or other) assignment. Returns the number of
-    /// nodes tested. `test(node, m)` decides whether to enter a node; `item(slot, ξ_y)` is called
-    /// for every vertex of an entered leaf.
+    /// Iterative traversal. At an inner node the two children's `(m, hi)` are drawn (the same
+    /// numbers whatever is culled), then each child's box — stored in the parent — is tested with
+    /// its own scale, and only surviving children are entered. Returns the number of boxes
+    /// tested. `item(slot, ξ_y)` is called for every vertex of an entered leaf.
     #[inline(always)]
     fn walk<const MODE: u8>(
         &self,
         key: u64,
         filter: &impl Filter,
-        mut on_node: impl FnMut(u32, f32),
+        mut on_node: impl FnMut(std::ops::Range<u32>, f32),
         mut item: impl FnMut(u32, f32),
     ) -> u64 {
         let total = self.verts.len() as u32;
+        let kh = KeyHash::new(key);
         let (m0, hi0) = match MODE {
             MODE_SEMI => {
                 let h = hash_u64(&[key, ROOT_ID]);
@@ -346,111 +451,103 @@ impl CullBvh {
                 let xi = u64_to_unit_f64(hash_u64(&[key, ROOT_ID, 1]));
                 (min_iid_f64(xi, total as f64) as f32, 0.0)
             }
-            _ => (0.0, 0.0),
+            _ => (self.root_min, 0.0),
         };
-        let mut stack = [Entry {
+        let s0 = filter.scale(m0);
+        on_node(0..total, m0);
+        if !filter.enter(&self.root_lo, &self.root_hi, s0) {
+            return 1;
+        }
+        let mut visited = 1u64;
+        let empty = Entry {
             node: 0,
             count: 0,
+            first: 0,
             m: 0.0,
             hi: 0.0,
             s: 0.0,
-        }; STACK_SIZE];
+        };
+        let mut stack = [empty; STACK_SIZE];
         let mut sp = 0usize;
         let mut cur = Entry {
-            node: 0,
+            node: self.root,
             count: total,
+            first: 0,
             m: m0,
             hi: hi0,
-            s: filter.scale(m0),
+            s: s0,
         };
-        let mut visited = 0u64;
         loop {
-            let node = &self.nodes[cur.node as usize];
-            let (m, s) = if MODE == MODE_PRE {
-                let m = self.node_min[cur.node as usize];
-                (m, filter.scale(m))
+            if cur.node & LEAF_BIT != 0 {
+                self.leaf::<MODE>(kh, cur, &mut item);
             } else {
-                (cur.m, cur.s)
-            };
-            on_node(cur.node, m);
-            visited += 1;
-            let mut descend = false;
-            if filter.enter(node, s) {
-                if node.w0 & LEAF_BIT != 0 {
-                    self.leaf::<MODE>(key, cur, node, &mut item);
+                let inner = &self.inners[cur.node as usize];
+                let n0 = inner.left_count;
+                let n1 = cur.count - n0;
+                let (a, b) = if MODE == MODE_PRE {
+                    let mins = self.child_min[cur.node as usize];
+                    (
+                        (mins[0], 0.0, filter.scale(mins[0])),
+                        (mins[1], 0.0, filter.scale(mins[1])),
+                    )
                 } else {
-                    let n0 = node.w0;
-                    let n1 = cur.count - n0;
-                    let right = node.w1;
-                    if MODE == MODE_PRE {
-                        stack[sp] = Entry {
-                            node: right,
-                            count: n1,
-                            m: 0.0,
-                            hi: 0.0,
-                            s: 0.0,
-                        };
-                        sp += 1;
-                        cur = Entry {
-                            node: cur.node + 1,
-                            count: n0,
-                            m: 0.0,
-                            hi: 0.0,
-                            s: 0.0,
-                        };
+                    let h = kh.node(cur.node as u64);
+                    let inherit0 = choose(h as u32, n0, cur.count);
+                    let n_o = if inherit0 { n1 } else { n0 };
+                    let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, n_o);
+                    let other = (mo, hio, filter.scale(mo));
+                    let same = (cur.m, cur.hi, cur.s);
+                    if inherit0 {
+                        (same, other)
                     } else {
-                        let id = cur.node as u64;
-                        let h = hash_u64(&[key, id]);
-                        let inherit0 = choose(h as u32, n0, cur.count);
-                        let n_o = if inherit0 { n1 } else { n0 };
-                        let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, key, id, n_o);
-                        let so = filter.scale(mo);
-                        let ((ma, ha, sa), (mb, hb, sb)) = if inherit0 {
-                            ((cur.m, cur.hi, cur.s), (mo, hio, so))
-                        } else {
-                            ((mo, hio, so), (cur.m, cur.hi, cur.s))
-                        };
-                        stack[sp] = Entry {
-                            node: right,
-                            count: n1,
-                            m: mb,
-                            hi: hb,
-                            s: sb,
-                        };
-                        sp += 1;
-                        cur = Entry {
-                            node: cur.node + 1,
-                            count: n0,
-                            m: ma,
-                            hi: ha,
-                            s: sa,
-                        };
+                        (other, same)
                     }
-                    descend = true;
+                };
+                visited += 2;
+                on_node(cur.first..cur.first + n0, a.0);
+                on_node(cur.first + n0..cur.first + cur.count, b.0);
+                let [enter_a, enter_b] = filter.enter_pair(&inner.lo, &inner.hi, [a.2, b.2]);
+                if enter_b {
+                    let node = inner.child[1];
+                    if node & LEAF_BIT == 0 {
+                        prefetch(&self.inners[node as usize]);
+                    }
+                    stack[sp] = Entry {
+                        node,
+                        count: n1,
+                        first: cur.first + n0,
+                        m: b.0,
+                        hi: b.1,
+                        s: b.2,
+                    };
+                    sp += 1;
+                }
+                if enter_a {
+                    cur = Entry {
+                        node: inner.child[0],
+                        count: n0,
+                        first: cur.first,
+                        m: a.0,
+                        hi: a.1,
+                        s: a.2,
+                    };
+                    continue;
                 }
             }
-            if !descend {
-                if sp == 0 {
-                    break;
-                }
-                sp -= 1;
-                cur = stack[sp];
+            if sp == 0 {
+                break;
             }
+            sp -= 1;
+            cur = stack[sp];
         }
         visited
     }
 
     /// Vertices of an entered leaf: split off one item at a time (§b.5), then call `item`.
     #[inline(always)]
-    fn leaf<const MODE: u8>(
-        &self,
-        key: u64,
-        cur: Entry,
-        node: &Node,
-        item: &mut impl FnMut(u32, f32),
-    ) {
-        let first = node.w1;
-        let count = node.w0 & !LEAF_BIT;
+    fn leaf<const MODE: u8>(&self, kh: KeyHash, cur: Entry, item: &mut impl FnMut(u32, f32)) {
+        let first = cur.node & !LEAF_BIT;
+        let count = cur.count;
         if MODE == MODE_PRE {
             for s in first..first + count {
                 item(s, self.xi[s as usize]);
@@ -460,19 +557,71 @@ impl CullBvh {
         let (mut m, mut hi) = (cur.m, cur.hi);
         for j in 0..count - 1 {
             let n_rem = count - j;
-            let id = cur.node as u64 | ((j as u64 + 1) << 32);
-            let h = hash_u64(&[key, id]);
+            let h = kh.node(leaf_item_id(first, j));
             if choose(h as u32, 1, n_rem) {
                 // Item j inherits (m, hi); the remaining n_rem − 1 items get a new minimum.
                 item(first + j, m);
-                let (mo, hio) = other_child::<MODE>(m, hi, h, key, id, n_rem - 1);
+                let (mo, hio) = other_child::<MODE>(m, hi, h, n_rem - 1);
                 m = mo;
                 hi = hio;
             } else {
-                let (mo, _) = other_child::<MODE>(m, hi, h, key, id, 1);
+                let (mo, _) = other_child::<MODE>(m, hi, h, 1);
                 item(first + j, mo);
             }
         }
         item(first + count - 1, m);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hoisted_hash_equals_hash_u64() {
+        for key in [0u64, 1, 42, u64::MAX, 0x1234_5678_9abc_def0] {
+            let kh = KeyHash::new(key);
+            for id in [0u64, 1, 7, 1 << 40, u64::MAX, leaf_item_id(5, 3)] {
+                let h = kh.node(id);
+                assert_eq!(h, hash_u64(&[key, id]));
+                assert_eq!(KeyHash::extend1(h), hash_u64(&[key, id, 1]));
+            }
+        }
+    }
+
+    #[test]
+    fn pair_test_equals_single_test() {
+        use bslc_math::Pcg32;
+        let mut rng = Pcg32::new(3, 4);
+        for k in 0..20_000 {
+            let n = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, 1.0).normalize();
+            let v = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, 0.3).normalize();
+            let alpha = [1e-4f32, 1e-2, 0.3, 1.0][k % 4];
+            let Some(lobe) = EyeLobe::new(Vec3::ZERO, n, v, alpha, 1.0) else {
+                continue;
+            };
+            let t = NodeTest::new(lobe.spheroid(), 0.5);
+            let mut lo = [[0.0f32; 3]; 2];
+            let mut hi = [[0.0f32; 3]; 2];
+            for b in 0..2 {
+                for j in 0..3 {
+                    let c = rng.next_f32() * 8.0 - 4.0;
+                    let h = rng.next_f32() * 2.0;
+                    lo[b][j] = c - h;
+                    hi[b][j] = c + h;
+                }
+            }
+            let m = [
+                rng.next_f32(),
+                if k % 10 == 0 { 0.0 } else { rng.next_f32() },
+            ];
+            let s = [t.scale(m[0]), t.scale(m[1])];
+            let pair = t.intersects_pair(&lo, &hi, s);
+            for b in 0..2 {
+                let single =
+                    t.intersects_scaled(Vec3::from_array(lo[b]), Vec3::from_array(hi[b]), s[b]);
+                assert_eq!(pair[b], single);
+            }
+        }
     }
 }

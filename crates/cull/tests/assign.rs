@@ -36,8 +36,8 @@ fn draws(bvh: &CullBvh, variant: RandomVariant, seed: u64) -> (Vec<Vec<f32>>, Ve
         bvh.assign(
             variant,
             hash_u64(&[seed, t as u64]),
-            |node, m| {
-                if node == 0 {
+            |slots, m| {
+                if slots.start == 0 && slots.end as usize == n {
                     root = m;
                 }
             },
@@ -59,22 +59,22 @@ fn check_node_minima(bvh: &CullBvh, variant: RandomVariant, key: u64) {
         s
     };
     let mut by_slot = vec![f32::NAN; bvh.len()];
-    let mut node_vals = vec![f32::NAN; bvh.node_count()];
+    let mut node_vals = Vec::new();
     bvh.assign(
         variant,
         key,
-        |node, m| node_vals[node as usize] = m,
+        |slots, m| node_vals.push((slots, m)),
         |i, x| by_slot[slot_of[i as usize] as usize] = x,
     );
-    for (node, &m) in node_vals.iter().enumerate() {
-        let r = bvh.node_slots(node as u32);
+    assert_eq!(node_vals.len(), bvh.node_count());
+    for (r, m) in node_vals {
         assert!(!r.is_empty());
         let mn = by_slot[r.start as usize..r.end as usize]
             .iter()
             .fold(f32::INFINITY, |a, &b| a.min(b));
         assert_eq!(
             m, mn,
-            "node {node}: value {m} vs subtree min {mn} ({variant:?})"
+            "node {r:?}: value {m} vs subtree min {mn} ({variant:?})"
         );
     }
 }

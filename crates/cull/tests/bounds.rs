@@ -193,7 +193,7 @@ fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
                 w -= *qb * rmat[b][a];
             }
             let nn = w.length();
-            if !(nn > 1e-300) {
+            if nn.is_nan() || nn <= 1e-300 {
                 ok = false;
                 break;
             }
