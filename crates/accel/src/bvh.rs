@@ -25,7 +25,7 @@
 use crate::build::{build_binary, BinaryBvh, BuildConfig};
 use crate::geom::{Aabb, Hit, Ray};
 use crate::prim::{intersect_sphere, intersect_triangle, Sphere, TriRay};
-use crate::simd::F4;
+use crate::simd::{prefetch, F4};
 use glam::Vec3;
 
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
@@ -54,11 +54,13 @@ macro_rules! closest_loop {
                     let ta = ($arr)(tn);
                     let mut c = [(0u32, 0f32); W];
                     c[0] = (node.child[first], ta[first]);
+                    $self.prefetch_ref(c[0].0);
                     let mut n = 1;
                     while bits != 0 {
                         let i = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
                         let e = (node.child[i], ta[i]);
+                        $self.prefetch_ref(e.0);
                         // Insertion into descending order (nearest last).
                         let mut j = n;
                         while j > 0 && c[j - 1].1 < e.1 {
@@ -75,7 +77,7 @@ macro_rules! closest_loop {
                     continue;
                 }
             } else {
-                $self.leaf_closest(cur & !LEAF, $ray, &tr, &pr, &mut tmax, &mut best);
+                $self.leaf_closest(cur, $ray, &tr, &pr, &mut tmax, &mut best);
             }
             loop {
                 match stack.pop() {
@@ -115,10 +117,12 @@ macro_rules! any_loop {
                         continue;
                     }
                     let ta = ($arr)(tn);
+                    $self.prefetch_ref(node.child[first]);
                     let mut best = first;
                     while bits != 0 {
                         let i = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
+                        $self.prefetch_ref(node.child[i]);
                         if ta[i] < ta[best] {
                             stack.push(node.child[best]);
                             best = i;
@@ -129,7 +133,7 @@ macro_rules! any_loop {
                     cur = node.child[best];
                     continue;
                 }
-            } else if $self.leaf_any(cur & !LEAF, $ray, &tr, &pr) {
+            } else if $self.leaf_any(cur, $ray, &tr, &pr) {
                 return true;
             }
             match stack.pop() {
@@ -141,6 +145,11 @@ macro_rules! any_loop {
 }
 
 const LEAF: u32 = 1 << 31;
+/// Leaf references: `LEAF | n << 28 | start` is a triangle-only leaf of `n` (1..=7) packets
+/// starting at packet `start` (no extra indirection); `LEAF | index` (n = 0) refers to the leaf
+/// table (leaves with spheres or many packets).
+const LEAF_N_SHIFT: u32 = 28;
+const LEAF_INDEX: u32 = (1 << LEAF_N_SHIFT) - 1;
 /// Empty child slot: refers to the reserved empty leaf 0, so even a spurious box hit is harmless.
 const EMPTY: u32 = LEAF;
 /// Inline traversal stack entries; deeper stacks (pathological trees only) spill to the heap.
@@ -343,8 +352,20 @@ mod avx {
     #[inline(always)]
     pub(super) unsafe fn ray(b: &BoxRay) -> AvxRay {
         // SAFETY: AVX is available (caller contract); register-only intrinsics.
-        let s = |v: [f32; 3]| unsafe { [_mm256_set1_ps(v[0]), _mm256_set1_ps(v[1]), _mm256_set1_ps(v[2])] };
-        AvxRay { o: s(b.o), rn: s(b.rd_near), rf: s(b.rd_far), near: b.near, far: b.far }
+        let s = |v: [f32; 3]| unsafe {
+            [
+                _mm256_set1_ps(v[0]),
+                _mm256_set1_ps(v[1]),
+                _mm256_set1_ps(v[2]),
+            ]
+        };
+        AvxRay {
+            o: s(b.o),
+            rn: s(b.rd_near),
+            rf: s(b.rd_far),
+            near: b.near,
+            far: b.far,
+        }
     }
 
     /// # Safety
@@ -371,8 +392,14 @@ mod avx {
             let tfx = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[0]), r.o[0]), r.rf[0]);
             let tfy = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[1]), r.o[1]), r.rf[1]);
             let tfz = _mm256_mul_ps(_mm256_sub_ps(row(n, r.far[2]), r.o[2]), r.rf[2]);
-            let tn = _mm256_max_ps(_mm256_max_ps(tnx, tny), _mm256_max_ps(tnz, _mm256_setzero_ps()));
-            let tf = _mm256_min_ps(_mm256_min_ps(tfx, tfy), _mm256_min_ps(tfz, _mm256_set1_ps(tmax)));
+            let tn = _mm256_max_ps(
+                _mm256_max_ps(tnx, tny),
+                _mm256_max_ps(tnz, _mm256_setzero_ps()),
+            );
+            let tf = _mm256_min_ps(
+                _mm256_min_ps(tfx, tfy),
+                _mm256_min_ps(tfz, _mm256_set1_ps(tmax)),
+            );
             let m = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
             (tn, _mm256_movemask_ps(m) as u32)
         }
@@ -447,7 +474,14 @@ fn packet_test(pk: &TriPacket, pr: &PacketRay, tmax: f32) -> PacketHits {
     let nonpos = u.le(zero).and(v.le(zero)).and(w.le(zero));
     let ok = nonneg.or(nonpos).bits() & !redo;
     if ok | redo == 0 {
-        return PacketHits { mask: 0, redo: 0, t: zero, v: zero, w: zero, det: zero };
+        return PacketHits {
+            mask: 0,
+            redo: 0,
+            t: zero,
+            v: zero,
+            w: zero,
+            det: zero,
+        };
     }
     let (az, bz, cz) = (pr.s[2].mul(az), pr.s[2].mul(bz), pr.s[2].mul(cz));
     let det = u.add(v).add(w);
@@ -455,7 +489,14 @@ fn packet_test(pk: &TriPacket, pr: &PacketRay, tmax: f32) -> PacketHits {
     let t = tt.div(det);
     let good = t.gt(zero).and(t.lt(F4::splat(tmax)));
     let good = det.eq(zero).andnot(good);
-    PacketHits { mask: good.bits() & ok, redo, t, v, w, det }
+    PacketHits {
+        mask: good.bits() & ok,
+        redo,
+        t,
+        v,
+        w,
+        det,
+    }
 }
 
 /// Vertices of lane `l` of a packet (for the rare scalar redo).
@@ -655,6 +696,37 @@ impl GeometryBvh {
         any_loop!(self, ray, mk, test, arr)
     }
 
+    /// Prefetches what a child reference points to (node or first triangle packet).
+    #[inline(always)]
+    fn prefetch_ref(&self, c: u32) {
+        if c & LEAF == 0 {
+            if let Some(n) = self.nodes.get(c as usize) {
+                prefetch(n, std::mem::size_of::<Node8>());
+            }
+        } else if (c & !LEAF) >> LEAF_N_SHIFT != 0 {
+            if let Some(p) = self.packets.get((c & LEAF_INDEX) as usize) {
+                prefetch(p, std::mem::size_of::<TriPacket>());
+            }
+        }
+    }
+
+    /// Decodes a leaf reference.
+    #[inline(always)]
+    fn leaf(&self, c: u32) -> Leaf {
+        let n = (c & !LEAF) >> LEAF_N_SHIFT;
+        let i = c & LEAF_INDEX;
+        if n != 0 {
+            Leaf {
+                tri_start: i,
+                tri_count: n,
+                sph_start: 0,
+                sph_count: 0,
+            }
+        } else {
+            self.leaves[i as usize]
+        }
+    }
+
     #[inline(always)]
     fn leaf_closest(
         &self,
@@ -665,7 +737,7 @@ impl GeometryBvh {
         tmax: &mut f32,
         best: &mut Option<Hit>,
     ) {
-        let leaf = self.leaves[li as usize];
+        let leaf = self.leaf(li);
         let s = leaf.tri_start as usize;
         for pk in &self.packets[s..s + leaf.tri_count as usize] {
             let h = packet_test(pk, pr, *tmax);
@@ -746,7 +818,7 @@ impl GeometryBvh {
 
     #[inline(always)]
     fn leaf_any(&self, li: u32, ray: &Ray, tr: &TriRay, pr: &PacketRay) -> bool {
-        let leaf = self.leaves[li as usize];
+        let leaf = self.leaf(li);
         let s = leaf.tri_start as usize;
         for pk in &self.packets[s..s + leaf.tri_count as usize] {
             let h = packet_test(pk, pr, ray.tmax);
@@ -878,8 +950,11 @@ impl Collapse<'_> {
             g.spheres.push(self.spheres[(s - self.nt) as usize]);
             g.sphere_ids.push(s);
         }
+        if leaf.sph_count == 0 && (1..8).contains(&leaf.tri_count) && leaf.tri_start <= LEAF_INDEX {
+            return LEAF | leaf.tri_count << LEAF_N_SHIFT | leaf.tri_start;
+        }
         let li = g.leaves.len() as u32;
         g.leaves.push(leaf);
-        LEAF | li
+        LEAF | (li & LEAF_INDEX)
     }
 }

@@ -252,3 +252,22 @@ mod imp {
 
 #[allow(unused_imports)]
 pub use imp::{F4, M4};
+
+/// Hints the CPU to fetch the cache lines of `bytes` bytes starting at `r` (no-op off x86_64).
+#[inline(always)]
+pub fn prefetch<T>(r: &T, bytes: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = r as *const T as *const i8;
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: prefetching never faults or changes memory; the address stays within (or
+            // one line past) the referenced object; SSE is part of the x86_64 baseline.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
+            off += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (r, bytes);
+}

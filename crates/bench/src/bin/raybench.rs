@@ -158,19 +158,33 @@ fn pool_cpu_ns(pool: &rayon::ThreadPool) -> u64 {
 
 /// One timed pass: traces all rays with `f` (returning a per-ray id) on `pool`.
 /// Returns (wall seconds, CPU seconds of the pool's threads).
-fn run_once<F: Fn(&Ray) -> u32 + Sync>(pool: &rayon::ThreadPool, rays: &[Ray], out: &mut [u32], f: &F) -> (f64, f64) {
+fn run_once<F: Fn(&Ray) -> u32 + Sync>(
+    pool: &rayon::ThreadPool,
+    rays: &[Ray],
+    out: &mut [u32],
+    f: &F,
+) -> (f64, f64) {
     let c0 = pool_cpu_ns(pool);
     let t0 = Instant::now();
     pool.install(|| {
-        out.par_chunks_mut(1024).zip(rays.par_chunks(1024)).for_each(|(o, r)| {
-            for (o, r) in o.iter_mut().zip(r) {
-                *o = f(r);
-            }
-        })
+        out.par_chunks_mut(1024)
+            .zip(rays.par_chunks(1024))
+            .for_each(|(o, r)| {
+                for (o, r) in o.iter_mut().zip(r) {
+                    *o = f(r);
+                }
+            })
     });
     let wall = t0.elapsed().as_secs_f64();
     let cpu = (pool_cpu_ns(pool).saturating_sub(c0)) as f64 * 1e-9;
-    (wall, if cpu > 0.0 { cpu } else { wall * pool.current_num_threads() as f64 })
+    (
+        wall,
+        if cpu > 0.0 {
+            cpu
+        } else {
+            wall * pool.current_num_threads() as f64
+        },
+    )
 }
 
 /// Best throughput over the passes: Mrays/s (wall) and Mrays per CPU-second.
@@ -182,7 +196,10 @@ struct Speed {
 
 impl Speed {
     fn new() -> Speed {
-        Speed { wall: 0.0, cpu: 0.0 }
+        Speed {
+            wall: 0.0,
+            cpu: 0.0,
+        }
     }
     fn add(&mut self, n: usize, (w, c): (f64, f64)) {
         self.wall = self.wall.max(n as f64 / w / 1e6);
@@ -311,8 +328,11 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
         "{:<16} {:>7} {:>3} | {:>7} {:>7} {:>5} | {:>8} {:>8} {:>5} | {:>8}",
         "rays", "count", "thr", "ours", "embree", "ratio", "ours/cpu", "emb/cpu", "ratio", "agree"
     );
-    let cases: [(&str, &Vec<Ray>, u8); 3] =
-        [("primary closest", &sets.primary, 0), ("diffuse closest", &sets.diffuse, 1), ("shadow any-hit", &sets.shadow, 2)];
+    let cases: [(&str, &Vec<Ray>, u8); 3] = [
+        ("primary closest", &sets.primary, 0),
+        ("diffuse closest", &sets.diffuse, 1),
+        ("shadow any-hit", &sets.shadow, 2),
+    ];
     for (label, rays, kind) in cases {
         for (thr, pl) in [(1usize, &p1), (2, &p2)] {
             let ours = |r: &Ray| -> u32 {
@@ -344,7 +364,12 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
             }
             #[cfg(feature = "embree")]
             {
-                let agree = ids_ours.iter().zip(&ids_emb).filter(|(a, b)| a == b).count() as f64 / rays.len().max(1) as f64;
+                let agree = ids_ours
+                    .iter()
+                    .zip(&ids_emb)
+                    .filter(|(a, b)| a == b)
+                    .count() as f64
+                    / rays.len().max(1) as f64;
                 println!(
                     "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | {:>7.3}%",
                     label,
@@ -361,10 +386,22 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
             }
             #[cfg(not(feature = "embree"))]
             {
-                let hits = ids_ours.iter().filter(|&&x| if kind == 2 { x == 1 } else { x != u32::MAX }).count();
+                let hits = ids_ours
+                    .iter()
+                    .filter(|&&x| if kind == 2 { x == 1 } else { x != u32::MAX })
+                    .count();
                 println!(
                     "{:<16} {:>7} {:>3} | {:>7.2} {:>7} {:>5} | {:>8.2} {:>8} {:>5} | hits {}",
-                    label, rays.len(), thr, s_ours.wall, "-", "-", s_ours.cpu, "-", "-", hits
+                    label,
+                    rays.len(),
+                    thr,
+                    s_ours.wall,
+                    "-",
+                    "-",
+                    s_ours.cpu,
+                    "-",
+                    "-",
+                    hits
                 );
             }
         }
