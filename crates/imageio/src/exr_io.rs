@@ -1,9 +1,12 @@
 //! OpenEXR through the `exr` crate.
 //!
 //! Writing: one part (Mitsuba's `mi.Bitmap` reads only the first), scan lines, 32-bit float
-//! samples, ZIP compression (16-line blocks: lossless, about half the size of raw float data and
-//! fast to write with the crate's parallel compressor). Metadata are string attributes of that
-//! part's header.
+//! samples, metadata as string attributes of that part's header. Compression is lossless,
+//! [`ExrCompression::Zip`] (16-line blocks) by default: the smallest files, but the slowest to
+//! write. Measured for 1920x1080 with 12 channels of incompressible floats (release build,
+//! shared 2-core machine): none 0.13 s / 100 MB, PIZ 2.0 s / 63 MB, ZIP16 3.8 s / 33 MB; for
+//! smooth data ZIP16 took 0.9 s and gave 0.9 MB. Use [`write_exr_with`] and `None` for
+//! frequent intermediate writes.
 //!
 //! Reading: the first layer that has `R`, `G`, `B` (else the first layer), all of its channels,
 //! half / float / uint samples converted to `f32`, the largest resolution level of mip/rip maps.
@@ -94,12 +97,34 @@ fn text(path: &Path, what: &str, s: &str) -> Result<Text, ImageError> {
     })
 }
 
+/// Lossless EXR compressions offered by the writer (see the module doc for their costs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ExrCompression {
+    /// Raw samples: fastest, largest.
+    None,
+    /// PIZ (wavelet + Huffman): in between; good on noisy images.
+    Piz,
+    /// ZIP with 16-line blocks: smallest, slowest; the default.
+    #[default]
+    Zip,
+}
+
 /// Writes `image` as a single-part float32 ZIP-compressed EXR with `metadata` as string
 /// attributes (e.g. integrator, spp, render time, seed, scene, version).
 pub fn write_exr(
     path: impl AsRef<Path>,
     image: &Image,
     metadata: &[(String, String)],
+) -> Result<(), ImageError> {
+    write_exr_with(path, image, metadata, ExrCompression::Zip)
+}
+
+/// [`write_exr`] with a chosen compression.
+pub fn write_exr_with(
+    path: impl AsRef<Path>,
+    image: &Image,
+    metadata: &[(String, String)],
+    compression: ExrCompression,
 ) -> Result<(), ImageError> {
     let path = path.as_ref();
     image.validate().map_err(|m| ImageError::invalid(path, m))?;
@@ -133,7 +158,15 @@ pub fn write_exr(
     let layer = Layer::new(
         (image.width, image.height),
         attributes,
-        Encoding::SMALL_LOSSLESS,
+        Encoding {
+            compression: match compression {
+                ExrCompression::None => exr::prelude::Compression::Uncompressed,
+                ExrCompression::Piz => exr::prelude::Compression::PIZ,
+                ExrCompression::Zip => exr::prelude::Compression::ZIP16,
+            },
+            blocks: exr::prelude::Blocks::ScanLines,
+            line_order: exr::prelude::LineOrder::Increasing,
+        },
         AnyChannels::sort(list),
     );
     let exr_image = exr::prelude::Image::from_layer(layer);

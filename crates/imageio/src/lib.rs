@@ -21,7 +21,7 @@ mod pfm;
 
 pub use color::{linear_to_srgb, srgb_to_linear};
 pub use error::{ImageError, ImageErrorKind};
-pub use exr_io::{read_exr, read_exr_with_metadata, write_exr};
+pub use exr_io::{read_exr, read_exr_with_metadata, write_exr, write_exr_with, ExrCompression};
 pub use ldr::write_png;
 pub use pfm::{read_pfm, write_pfm};
 
@@ -167,6 +167,23 @@ impl Image {
         Some(out)
     }
 
+    /// Interleaved RGBA of the whole image (`4 * width * height` values); alpha 1 without `A`.
+    pub fn to_rgba_interleaved(&self) -> Option<Vec<f32>> {
+        let rgb = self.to_rgb_interleaved()?;
+        let n = self.pixel_count();
+        let alpha = match self.channel("A") {
+            Some(a) if a.data.len() == n => Some(&a.data),
+            Some(_) => return None,
+            None => None,
+        };
+        let mut out = Vec::with_capacity(4 * n);
+        for i in 0..n {
+            out.extend_from_slice(&rgb[3 * i..3 * i + 3]);
+            out.push(alpha.map_or(1.0, |a| a[i]));
+        }
+        Some(out)
+    }
+
     /// Checks what every writer needs: a size whose sample count fits, channel lengths equal to
     /// `width * height`, unique non-empty names, at least one channel.
     pub fn validate(&self) -> Result<(), String> {
@@ -203,6 +220,11 @@ impl Image {
         }
         Ok(())
     }
+}
+
+/// Same as [`Image::rgb`].
+pub fn rgb(width: usize, height: usize, data: Vec<f32>) -> Image {
+    Image::rgb(width, height, data)
 }
 
 fn deinterleave3(data: &[f32]) -> [Vec<f32>; 3] {

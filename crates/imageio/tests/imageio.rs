@@ -136,6 +136,50 @@ fn reads_mitsuba_reference_exr() {
 }
 
 #[test]
+fn exr_compressions_are_lossless() {
+    let dir = scratch("exr-comp");
+    let mut img = test_image(33, 17);
+    img.add_channel("A", (0..33 * 17).map(|i| (i % 5) as f32 * 0.25).collect());
+    for c in [
+        ExrCompression::None,
+        ExrCompression::Piz,
+        ExrCompression::Zip,
+    ] {
+        let p = dir.join(format!("{c:?}.exr"));
+        write_exr_with(&p, &img, &[], c).unwrap();
+        let back = read_exr(&p).unwrap();
+        assert_eq!(
+            back.to_rgba_interleaved(),
+            img.to_rgba_interleaved(),
+            "{c:?}"
+        );
+    }
+}
+
+#[test]
+fn rgba_helpers() {
+    let mut img = Image::rgb(2, 1, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    assert_eq!(img.rgb_at(1, 0), Some([4.0, 5.0, 6.0]));
+    assert_eq!(img.rgb_at(2, 0), None);
+    assert_eq!(img.alpha_at(0, 0), Some(1.0));
+    assert_eq!(
+        img.to_rgba_interleaved().unwrap(),
+        vec![1.0, 2.0, 3.0, 1.0, 4.0, 5.0, 6.0, 1.0]
+    );
+    img.add_channel("A", vec![0.5, 0.25]);
+    assert_eq!(img.alpha_at(1, 0), Some(0.25));
+    assert_eq!(img.to_rgba_interleaved().unwrap()[7], 0.25);
+    img.add_channels("albedo", &[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
+    assert_eq!(img.channel("albedo.G").unwrap().data, vec![0.2, 0.5]);
+    assert_eq!(img.validate(), Ok(()));
+    img.add_channel("A", vec![0.0, 0.0]);
+    assert_eq!(
+        img.validate(),
+        Err("duplicate channel name 'A'".to_string())
+    );
+}
+
+#[test]
 fn reads_half_float_grey_exr() {
     use exr::prelude::*;
     let dir = scratch("exr-half");

@@ -1,4 +1,5 @@
-//! Wavefront OBJ with the semantics of Mitsuba 3's `obj` shape.
+//! Wavefront OBJ with the semantics of Mitsuba 3's `obj` shape, our own parser (the `tobj`
+//! crate gives no line numbers in its errors and uses its own corner-dedup rules).
 //!
 //! - `v x y z [w]`, `vn x y z`, `vt u [v [w]]` (extra values ignored, a missing `v` is 0);
 //!   `f` with corners `v`, `v/vt`, `v//vn` or `v/vt/vn`; everything else (`o`, `g`, `s`,

@@ -1,8 +1,10 @@
 //! Stanford PLY, our own reader (ascii, binary little and big endian).
 //!
-//! Why not a crate: the one available panicked on truncated/garbage input in our fuzzing plan
-//! and gives no element positions in errors; a PLY reader is small, and this one reads binary
-//! vertex data with a fixed-stride loop over the file bytes.
+//! Why not the `ply-rs-bw` crate: it reports no element positions in its errors and reads
+//! every element into generic property maps (39 ms for the 1.3 MB bunny.ply against 3 ms here,
+//! release build). It did not panic in a 2000-case truncation/mutation run (nor did `tobj` on
+//! OBJ), so the switch is for diagnostics and speed, not safety. Binary vertex data of fixed
+//! record size is decoded with a fixed-stride loop straight over the file bytes.
 //!
 //! Semantics (those of Mitsuba 3's `ply` shape, plus polygons):
 //! - `vertex` element: `x, y, z` required; `nx, ny, nz` optional (all three); texture
