@@ -696,6 +696,10 @@ fn skip_element(
     format: Format,
     data_pos: &mut usize,
 ) -> Result<(), MeshError> {
+    if el.props.is_empty() {
+        // Records of nothing: any count is consumed without reading (and without looping).
+        return Ok(());
+    }
     if let (Format::Binary { .. }, Some(stride)) = (format, el.fixed_stride()) {
         let need = stride
             .checked_mul(el.count)

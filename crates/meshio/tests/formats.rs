@@ -720,3 +720,55 @@ fn fuzzed_files_never_panic() {
         "{errors} errors, {truncations} truncations"
     );
 }
+
+#[test]
+fn ply_binary_vertex_records_with_lists_use_the_general_reader() {
+    let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n\
+property list uchar float junk\nproperty float y\nproperty float z\n\
+element face 1\nproperty list uchar uint vertex_indices\nend_header\n"
+        .to_vec();
+    let verts = [
+        ([0.0f32, 0.0, 0.0], 0u8),
+        ([1.0, 0.0, 0.0], 2),
+        ([0.0, 1.0, 2.0], 1),
+    ];
+    for (p, junk) in verts {
+        b.extend_from_slice(&p[0].to_le_bytes());
+        b.push(junk);
+        for k in 0..junk {
+            b.extend_from_slice(&(k as f32 + 9.0).to_le_bytes());
+        }
+        b.extend_from_slice(&p[1].to_le_bytes());
+        b.extend_from_slice(&p[2].to_le_bytes());
+    }
+    let vertex_end = b.len();
+    b.push(3);
+    for i in [2u32, 0, 1] {
+        b.extend_from_slice(&i.to_le_bytes());
+    }
+    let m = ply(&b).unwrap();
+    assert_eq!(
+        m.positions,
+        vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 1.0, 2.0)]
+    );
+    assert_eq!(m.triangles, vec![[2, 0, 1]]);
+    // Cut inside the list of vertex 1.
+    let cut = vertex_end - 12 - 12;
+    err_is(
+        ply(&b[..cut]),
+        MeshErrorKind::Truncated,
+        "m.ply: truncated: expected 3 vertices, file ends after 1",
+    );
+}
+
+#[test]
+fn ply_elements_without_properties_are_skipped_at_once() {
+    // A huge count of empty records must neither loop nor allocate.
+    let text = "ply\nformat ascii 1.0\nelement nothing 18000000000000000000\n\
+element vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+element face 1\nproperty list uchar int vertex_index\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+    let t = std::time::Instant::now();
+    let m = ply(text.as_bytes()).unwrap();
+    assert_eq!(m.triangles, vec![[0, 1, 2]]);
+    assert!(t.elapsed().as_secs_f64() < 1.0);
+}
