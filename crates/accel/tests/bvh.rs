@@ -449,3 +449,22 @@ fn sphere_ids_follow_triangles() {
     assert_eq!(b.min, Vec3::new(-1.0, -1.0, 0.5));
     assert_eq!(b.max, Vec3::new(1.0, 1.0, 6.0));
 }
+
+#[test]
+fn geometry_bvh_is_send_and_sync() {
+    fn check<T: Send + Sync + Clone>(t: &T) -> T {
+        t.clone()
+    }
+    let (pos, tris) = uv_sphere(Vec3::ZERO, 1.0, 8, 4);
+    let bvh = check(&GeometryBvh::build(&pos, &tris, &[]));
+    // Queries from several threads agree with the single-threaded answer.
+    let r = Ray::new(Vec3::new(0.0, 0.0, -3.0), Vec3::Z, f32::INFINITY);
+    let want = bvh.intersect(&r);
+    assert!(want.is_some());
+    std::thread::scope(|s| {
+        let hs: Vec<_> = (0..2).map(|_| s.spawn(|| bvh.intersect(&r))).collect();
+        for h in hs {
+            assert_eq!(h.join().unwrap(), want);
+        }
+    });
+}

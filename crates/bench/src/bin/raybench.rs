@@ -287,12 +287,16 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
             (b, b.centroid())
         })
         .unzip();
+    let c0 = pool_cpu_ns(&p1);
     let t0 = Instant::now();
     let bin = p1.install(|| build_binary(&bounds, &cents, &cfg));
     let t_bin = t0.elapsed().as_secs_f64();
+    let c_bin = (pool_cpu_ns(&p1) - c0) as f64 * 1e-9;
+    let c0 = pool_cpu_ns(&p1);
     let t0 = Instant::now();
     let bvh = p1.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
     let t_geo = t0.elapsed().as_secs_f64();
+    let c_geo = (pool_cpu_ns(&p1) - c0) as f64 * 1e-9;
     let p2 = pool(2);
     let t0 = Instant::now();
     let bvh2 = p2.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
@@ -300,8 +304,12 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     drop(bvh2);
     let mt = nt as f64 / 1e6;
     println!(
-        "build (1 thread): binary SAH {:.3} s = {:.3} s/Mtri ({} nodes, depth {}); geometry BVH8 {:.3} s = {:.3} s/Mtri ({} nodes); 2 threads {:.3} s",
-        t_bin, t_bin / mt, bin.nodes.len(), bin.depth(), t_geo, t_geo / mt, bvh.num_nodes(), t_geo2
+        "build, 1 thread (wall / CPU): binary SAH {:.3} / {:.3} s = {:.3} / {:.3} s per Mtri ({} nodes, depth {})",
+        t_bin, c_bin, t_bin / mt, c_bin / mt, bin.nodes.len(), bin.depth()
+    );
+    println!(
+        "build, 1 thread (wall / CPU): geometry BVH8 {:.3} / {:.3} s = {:.3} / {:.3} s per Mtri ({} nodes); 2 threads: {:.3} s wall",
+        t_geo, c_geo, t_geo / mt, c_geo / mt, bvh.num_nodes(), t_geo2
     );
     drop(bin);
 
