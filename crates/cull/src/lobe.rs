@@ -2,7 +2,7 @@
 //! analytic bounding prolate spheroid of the lobe's polar plot.
 //!
 //! Spec: `algorithm.md` §b.2 (Tokuyoshi & Harada 2018 talk, "Bidirectional Path Tracing Using
-//! Backward Stochastic Light Culling"; the choice of q and the spheroid are this project's [D]
+//! Backward Stochastic Light Culling"; the choice of q and the spheroid are this project's \[D\]
 //! derivation).
 //!
 //! * `q(ω) = k_s · D(h) / (4 |n·v|)`, `q = 0` when `n·ω ≤ 0`; `D` is the isotropic GGX NDF and

@@ -193,3 +193,27 @@ fn correlation(all: &[Vec<f32>], i: usize, j: usize) -> f64 {
     let vj = sjj / m - (sj / m).powi(2);
     cov / (vi * vj).sqrt()
 }
+
+/// Heavy tier: larger random trees, per-vertex KS with 4e4 draws (run with `--ignored`).
+#[test]
+#[ignore]
+fn heavy_semi_stratified_marginals() {
+    for (k, &n) in [64usize, 200].iter().enumerate() {
+        let bvh = random_bvh(n, 500 + k as u64, 4, None);
+        let trials = 40_000;
+        let mut cols = vec![Vec::with_capacity(trials); n];
+        for t in 0..trials {
+            bvh.assign(
+                RandomVariant::SemiStratified,
+                hash_u64(&[77, t as u64]),
+                |_, _| {},
+                |i, x| cols[i as usize].push(x as f64),
+            );
+        }
+        for (i, col) in cols.iter().enumerate() {
+            let r = ks_uniform(col);
+            // n ≤ 200 tests per tree: p > 1e-5 keeps the family-wise false alarm ≈ 0.2 %.
+            assert!(r.p_value > 1e-5, "N={n} vertex {i}: {r:?}");
+        }
+    }
+}

@@ -350,7 +350,8 @@ fn memory_per_vertex() {
             "leaf ≤ {leaf}: {per:.1} bytes/vertex ({} nodes)",
             bvh.node_count()
         );
-        // Default collapse (≤ 4 per leaf) bounds nodes to < N/2 … 16 B vertex + ≤ 32 B of nodes.
+        // 16 B per vertex + 64 B per inner node; with the default collapse (leaves of up to 4
+        // items) a median split has about N/3 inner nodes (≈ 21 B per vertex).
         assert!(per <= 48.0, "leaf {leaf}: {per} bytes/vertex");
     }
 }

@@ -171,3 +171,38 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
         "cases too trivial: {total_accepted} accepted"
     );
 }
+
+/// Heavy tier: 1e5 vertices, many more cases (run with `--ignored`).
+#[test]
+#[ignore]
+fn heavy_equivalence_large_cache() {
+    let n = 100_000;
+    let mut rng = Pcg32::new(77, 2);
+    let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let (bvh, _) = build(n, 8, 900, Some(&xi));
+    let pts: Vec<Vec3> = bvh
+        .vertices()
+        .iter()
+        .map(|v| Vec3::from_array(v.pos))
+        .collect();
+    let mut total = 0usize;
+    for (k, case) in cases(&pts, 1500, 901).iter().enumerate() {
+        let (mut got, _) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
+        let mut want = Vec::new();
+        bvh.brute_force(
+            &case.lobe,
+            case.c,
+            |i| xi[i as usize],
+            |i, p| want.push((i, p.to_bits())),
+        );
+        got.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(got, want, "precomputed case {k}");
+        let key = hash_u64(&[9, k as u64]);
+        let (a, _) = run(&bvh, case, RandomVariant::SemiStratified, key, true);
+        let (b, _) = run(&bvh, case, RandomVariant::SemiStratified, key, false);
+        assert_eq!(a, b, "semi-stratified case {k}");
+        total += got.len();
+    }
+    assert!(total > 10_000, "{total}");
+}

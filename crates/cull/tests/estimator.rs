@@ -188,3 +188,15 @@ fn infinite_c_gives_the_exact_sum() {
         }
     }
 }
+
+/// Heavy tier: ten times the trials on more caches (run with `--ignored`).
+#[test]
+#[ignore]
+fn heavy_estimator_many_trials() {
+    for seed in 10..14 {
+        for kind in 0..2 {
+            check(&cache(kind, seed), RandomVariant::SemiStratified, 200_000);
+            check(&cache(kind, seed), RandomVariant::NonStratifiedF64, 100_000);
+        }
+    }
+}
