@@ -611,7 +611,8 @@ impl GeometryBvh {
             let c = ctx.leaf(&mut g, 0);
             set_child(&mut g.nodes[0], 0, &bin.nodes[0].bounds, c);
         } else {
-            ctx.inner(&mut g, 0);
+            g.nodes.push(empty_node());
+            ctx.inner(&mut g, 0, 0);
         }
         g
     }
@@ -876,8 +877,8 @@ struct Collapse<'a> {
 }
 
 impl Collapse<'_> {
-    /// Emits the 4-wide node for binary inner node `bi`; returns its index.
-    fn inner(&self, g: &mut GeometryBvh, bi: u32) -> u32 {
+    /// Fills the (already allocated) 8-wide node `me` for binary inner node `bi`.
+    fn inner(&self, g: &mut GeometryBvh, bi: u32, me: u32) {
         let nodes = &self.bin.nodes;
         let mut kids: Vec<u32> = nodes[bi as usize]
             .children()
@@ -901,18 +902,24 @@ impl Collapse<'_> {
             kids[i] = l;
             kids.insert(i + 1, r);
         }
-        let me = g.nodes.len() as u32;
-        g.nodes.push(empty_node());
+        // Siblings are stored contiguously (inner children's nodes next to each other, leaf
+        // children's packets next to each other): they are usually visited together.
+        let mut pending = Vec::new();
         for (slot, &k) in kids.iter().enumerate() {
             let nd = &nodes[k as usize];
             let c = if nd.is_leaf() {
                 self.leaf(g, k)
             } else {
-                self.inner(g, k)
+                let idx = g.nodes.len() as u32;
+                g.nodes.push(empty_node());
+                pending.push((idx, k));
+                idx
             };
             set_child(&mut g.nodes[me as usize], slot, &nd.bounds, c);
         }
-        me
+        for (idx, k) in pending {
+            self.inner(g, k, idx);
+        }
     }
 
     /// Emits the leaf for binary leaf `bi`; returns its child reference.
