@@ -29,4 +29,4 @@ pub mod traverse;
 pub use bvh::{CullBuildError, CullBvh, CullVertex, TopoNode, DEFAULT_COLLAPSE_MAX};
 pub use lobe::{accept_prob, EyeLobe, Spheroid};
 pub use minofn::{min_iid_cdf, min_iid_f32, min_iid_f64, min_stratified};
-pub use traverse::{CullStats, NodeTest, RandomVariant};
+pub use traverse::{cull_key, CullStats, NodeTest, RandomVariant, NODE_TEST_MARGIN};

@@ -37,6 +37,13 @@ const STACK_SIZE: usize = 64;
 
 const ROOT_ID: u64 = u64::MAX;
 
+/// The traversal key for one eye vertex of one iteration: `hash_u64(&[iteration_seed, eye_vertex_id])`.
+/// Any injective-enough combination works; this one is the recommended convention.
+#[inline]
+pub fn cull_key(iteration_seed: u64, eye_vertex_id: u64) -> u64 {
+    hash_u64(&[iteration_seed, eye_vertex_id])
+}
+
 /// How the per-vertex random numbers ξ_y are generated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum RandomVariant {
