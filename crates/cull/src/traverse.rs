@@ -9,17 +9,24 @@
 //! Random numbers come from a counter-based hash keyed by `(key, node id, purpose)` with
 //! `bslc_math::hash_u64`, never from a sequential stream, so the assignment of every vertex is the
 //! same whether or not other subtrees are culled (the culled and the visit-all traversals accept
-//! identical sets). Node ids are indices in the compact layout; virtual nodes inside a
-//! multi-vertex leaf are `node | (j+1) << 32`; the root draw uses id `u64::MAX`. Purposes: the low
-//! 32 bits of `hash_u64(&[key, id])` choose the inheriting child, the high 32 bits give ξ′ (f32);
-//! the f64 variant takes ξ′ from `hash_u64(&[key, id, 1])`.
+//! identical sets). Node ids: an inner node's index in the stored layout; the virtual node that
+//! splits item `j` off a leaf starting at slot `f` is `2⁶³ | f | (j+1) << 32`; the root draw uses
+//! `u64::MAX`. Purposes: the low 32 bits of `hash_u64(&[key, id])` choose the inheriting child, the
+//! high 32 bits give ξ′ (f32); the f64 variant takes ξ′ from `hash_u64(&[key, id, 1])`.
+//!
+//! Traversal order: an inner node draws both children's `(m, hi)`, tests both child boxes (stored
+//! in the parent's cache line) and descends into the smaller surviving child, pushing the larger
+//! one; so a culled child is never fetched and the stack stays below log₂(N) + 1 entries.
 //!
 //! Node test (§b.6): in the space `T(x) = diag(1/A,1/B,1/B)·Rᵀ(x − z)` the spheroid `E(s)` is the
 //! sphere of radius `s` centred at `(s·e, 0, 0)`; the node box maps to a parallelepiped whose AABB
 //! (centre `T(b)`, half-extents `|M| h`) is tested against the sphere with Arvo's distance. It is
 //! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
-//! absorb the 4e‑8 slack of the lobe bound and the f32 rounding of `P`.
+//! absorb the ≈1e‑7 slack of the lobe bound (measured, `tests/bounds.rs`) and the f32 rounding of
+//! `P` and of the scale `s`. The rough test's false-positive rate on random boxes is ≈ 23 %
+//! (`tests/bounds.rs`); a second test frame (t₁, t₂ rotated 45° about r, the optional refinement of
+//! §b.6) removed only 2–4 % of the visited nodes in `examples/cullbench.rs` scenes and was not kept.
 
 use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
