@@ -5,8 +5,9 @@
 //! computes tight bounds, subtree counts and (optionally) per-node minima of precomputed numbers
 //! bottom-up.
 //!
-//! Layout conventions (why): nodes are stored in depth-first order with the **smaller** child
-//! (by vertex count) first, at `i + 1`, and the larger child's index stored in the node. The
+//! Layout conventions (why): inner nodes are stored in depth-first pre-order with the **smaller**
+//! child (by vertex count) as child 0, so an inner child 0 sits at the next index (cache-friendly),
+//! and vertices are stored in the same order, so every subtree is a contiguous slot range. The
 //! traversal descends into the smaller child and pushes the larger one, which bounds the pending
 //! stack by log₂(N) + 1 entries (every pending entry's parent is at most half the size of the
 //! previous one), so a fixed 64-entry stack can never overflow. Empty subtrees are dropped, and
