@@ -206,3 +206,35 @@ fn heavy_equivalence_large_cache() {
     }
     assert!(total > 10_000, "{total}");
 }
+
+#[test]
+fn equivalence_far_from_origin() {
+    // Scene offset by ~1e4: f32 positions have ~1e-3 spacing there, lobes at α = 1e-4 are ~1e-3
+    // wide at distance 10, so rounding of z and y matters; the f64 test must stay exact.
+    let n = 3000;
+    let mut rng = Pcg32::new(31, 2);
+    let off = Vec3::new(1.0e4, -3.0e3, 5.0e3);
+    let pts: Vec<Vec3> = surface_points(n, 5, &mut rng)
+        .into_iter()
+        .map(|p| p + off)
+        .collect();
+    let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let (nodes, idx) = median_topology(&pts, 4);
+    let bvh = CullBvh::from_topology(&nodes, &idx, &pts, Some(&xi)).unwrap();
+    let mut total = 0usize;
+    for case in cases(&pts, 200, 32) {
+        let (mut got, _) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
+        let mut want = Vec::new();
+        bvh.brute_force(
+            &case.lobe,
+            case.c,
+            |i| xi[i as usize],
+            |i, p| want.push((i, p.to_bits())),
+        );
+        got.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(got, want, "α = {}", case.lobe.alpha());
+        total += got.len();
+    }
+    assert!(total > 500, "{total}");
+}
