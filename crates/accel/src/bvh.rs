@@ -152,8 +152,9 @@ const LEAF_N_SHIFT: u32 = 28;
 const LEAF_INDEX: u32 = (1 << LEAF_N_SHIFT) - 1;
 /// Empty child slot: refers to the reserved empty leaf 0, so even a spurious box hit is harmless.
 const EMPTY: u32 = LEAF;
-/// Inline traversal stack entries; deeper stacks (pathological trees only) spill to the heap.
-const STACK: usize = 64;
+/// Inline traversal stack entries (small: zeroing it is part of the per-ray cost); deeper stacks
+/// spill to the heap (rare: needs many multi-child hits along one path).
+const STACK: usize = 24;
 /// Branching factor.
 const W: usize = 8;
 
@@ -963,5 +964,38 @@ impl Collapse<'_> {
         let li = g.leaves.len() as u32;
         g.leaves.push(leaf);
         LEAF | (li & LEAF_INDEX)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stack_spills_and_stays_lifo() {
+        let mut s = Stack::new(0u32);
+        for i in 0..(3 * STACK as u32) {
+            s.push(i);
+        }
+        for i in (0..(3 * STACK as u32)).rev() {
+            assert_eq!(s.pop(), Some(i));
+        }
+        assert_eq!(s.pop(), None);
+        // Interleaved pushes and pops across the inline/spill boundary.
+        for i in 0..(STACK as u32 + 2) {
+            s.push(i);
+        }
+        assert_eq!(s.pop(), Some(STACK as u32 + 1));
+        s.push(99);
+        assert_eq!(s.pop(), Some(99));
+        assert_eq!(s.pop(), Some(STACK as u32));
+        assert_eq!(s.pop(), Some(STACK as u32 - 1));
+    }
+
+    #[test]
+    fn nodes_are_256_bytes_and_aligned() {
+        assert_eq!(std::mem::size_of::<Node8>(), 256);
+        assert_eq!(std::mem::align_of::<Node8>(), 64);
+        assert_eq!(std::mem::size_of::<TriPacket>(), 160);
     }
 }
