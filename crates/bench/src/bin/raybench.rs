@@ -1,8 +1,12 @@
 //! Ray-throughput benchmark of the bslc geometry BVH (and, with `--features embree`, of Embree 3 on
 //! the very same ray sets, in the same run).
 //!
-//! Usage: `cargo run --profile bench -p bslc-bench --bin raybench [--features embree] --
-//!         [--tris N] [--res N] [--reps N] [--no-synthetic] [SCENE.xml ...]`
+//! Usage (Embree comparison needs `apt-get install -y libembree-dev`, Embree 3):
+//! `cargo run --profile bench -p bslc-bench --bin raybench [--features embree] --
+//!  [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT]
+//!  [--portable] [SCENE.xml ...]`, e.g. with
+//! `/work/shared/scenes/bitterli-veach-ajar/scene_v3.xml` (all its OBJ/PLY shapes, transformed).
+//! `--portable` forces the SSE2 box test instead of the runtime-detected AVX one.
 //!
 //! Ray sets per scene: (i) closest hit of coherent pinhole primary rays (res x res, scan order),
 //! (ii) closest hit of cosine-distributed diffuse bounce rays from the primary hits (origins offset
@@ -27,6 +31,7 @@ struct Args {
     synthetic: bool,
     scenes: Vec<PathBuf>,
     cfg: BuildConfig,
+    portable: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -37,6 +42,7 @@ fn parse_args() -> Result<Args, String> {
         synthetic: true,
         scenes: Vec::new(),
         cfg: GeometryBvh::default_config(),
+        portable: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -51,12 +57,13 @@ fn parse_args() -> Result<Args, String> {
             "--res" => a.res = num("--res")? as u32,
             "--reps" => a.reps = num("--reps")?.max(1),
             "--no-synthetic" => a.synthetic = false,
+            "--portable" => a.portable = true,
             "--leaf" => a.cfg.max_leaf_size = num("--leaf")?,
             "--bins" => a.cfg.bins = num("--bins")?,
             "--tcost" => a.cfg.traversal_cost = num("--tcost")? as f32 / 100.0,
             "-h" | "--help" => {
                 println!(
-                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [SCENE.xml ...]"
+                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [--portable] [SCENE.xml ...]"
                 );
                 std::process::exit(0);
             }
@@ -294,7 +301,19 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     let c_bin = (pool_cpu_ns(&p1) - c0) as f64 * 1e-9;
     let c0 = pool_cpu_ns(&p1);
     let t0 = Instant::now();
-    let bvh = p1.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
+    let mut bvh =
+        p1.install(|| GeometryBvh::build_with(&mesh.positions, &mesh.triangles, &[], &cfg));
+    if args.portable {
+        bvh.force_portable();
+    }
+    println!(
+        "traversal: {}",
+        if bvh.uses_avx() {
+            "AVX 8-wide box test"
+        } else {
+            "portable (SSE2) box test"
+        }
+    );
     let t_geo = t0.elapsed().as_secs_f64();
     let c_geo = (pool_cpu_ns(&p1) - c0) as f64 * 1e-9;
     let p2 = pool(2);
