@@ -208,6 +208,12 @@ fn closed_meshes_are_watertight_at_edges_and_vertices() {
         uv_sphere(Vec3::new(0.3, -0.2, 0.1), 2.0, 37, 23),
         grid_box(Vec3::splat(-1.0), Vec3::new(2.0, 1.5, 1.0), 9),
         uv_sphere(Vec3::splat(1.0e4), 3.0, 64, 32),
+        // Flat, axis-aligned faces far from the origin: exercises the conservative box test.
+        grid_box(
+            Vec3::new(1.0e4, -2.0e4, 5.0e3),
+            Vec3::new(1.0e4 + 7.0, -2.0e4 + 3.0, 5.0e3 + 5.0),
+            7,
+        ),
     ];
     for (pos, tris) in &meshes {
         let bvh = GeometryBvh::build(pos, tris, &[]);
