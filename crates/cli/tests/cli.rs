@@ -1,0 +1,319 @@
+//! Command-line behaviour on good and bad input: exit codes, located messages, atomic output.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bslc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bslc"))
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bslc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SENSOR: &str = r#"<sensor type="perspective"><float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0,0,4" target="0,0,0" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="$w"/><integer name="height" value="8"/></film></sensor>"#;
+
+fn scene_with(body: &str) -> String {
+    format!("<scene version=\"3.0.0\">\n<default name=\"w\" value=\"8\"/>\n{SENSOR}\n{body}\n</scene>\n")
+}
+
+struct Run {
+    code: i32,
+    stderr: String,
+}
+
+fn run(dir: &Path, args: &[&str]) -> Run {
+    let out = bslc().current_dir(dir).args(args).output().unwrap();
+    Run {
+        code: out.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// Renders `xml` (written as scene.xml) over an existing good image and checks the failure.
+fn expect_bad(
+    name: &str,
+    xml: &str,
+    extra_files: &[(&str, &[u8])],
+    args: &[&str],
+    needle: &str,
+    location: Option<&str>,
+) {
+    let dir = scratch(name);
+    std::fs::write(dir.join("scene.xml"), xml).unwrap();
+    for (f, data) in extra_files {
+        std::fs::write(dir.join(f), data).unwrap();
+    }
+    std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
+    let mut all = vec![
+        "render",
+        "scene.xml",
+        "-o",
+        "good.exr",
+        "--quiet",
+        "--integrator",
+        "ao",
+    ];
+    all.extend_from_slice(args);
+    let r = run(&dir, &all);
+    assert_eq!(
+        r.code, 2,
+        "{name}: exit code {} (stderr: {})",
+        r.code, r.stderr
+    );
+    assert!(
+        r.stderr.contains(needle),
+        "{name}: message lacks '{needle}':\n{}",
+        r.stderr
+    );
+    if let Some(loc) = location {
+        assert!(
+            r.stderr.contains(loc),
+            "{name}: message lacks location '{loc}':\n{}",
+            r.stderr
+        );
+    }
+    assert!(
+        !r.stderr.contains("panicked"),
+        "{name}: panic:\n{}",
+        r.stderr
+    );
+    // The previous output is untouched and no temporary file is left behind.
+    assert_eq!(
+        std::fs::read(dir.join("good.exr")).unwrap(),
+        b"previous good image",
+        "{name}: output clobbered"
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "scene.xml" && n != "good.exr" && !extra_files.iter().any(|(f, _)| f == n))
+        .collect();
+    assert!(leftovers.is_empty(), "{name}: stray files {leftovers:?}");
+}
+
+const RECT: &str = r#"<shape type="rectangle"/>"#;
+
+#[test]
+fn malformed_xml() {
+    expect_bad(
+        "malformed",
+        "<scene version=\"3.0.0\">\n<shape type=\"rectangle\">\n</scene>\n",
+        &[],
+        &[],
+        "error",
+        Some("scene.xml:3:"),
+    );
+}
+
+#[test]
+fn unknown_plugin_names_the_supported_ones() {
+    let xml = scene_with(r#"<shape type="teapot"/>"#);
+    expect_bad(
+        "unknown",
+        &xml,
+        &[],
+        &[],
+        "unsupported: shape 'teapot' (supported: obj, ply",
+        Some("scene.xml:6:"),
+    );
+}
+
+#[test]
+fn missing_required_property() {
+    let xml = scene_with(r#"<shape type="obj"/>"#);
+    expect_bad("missing", &xml, &[], &[], "filename", Some("scene.xml:6:"));
+}
+
+#[test]
+fn wrong_value_type() {
+    let xml = scene_with(r#"<shape type="sphere"><float name="radius" value="big"/></shape>"#);
+    expect_bad("wrongtype", &xml, &[], &[], "radius", Some("scene.xml:6:"));
+    let xml = scene_with(r#"<shape type="sphere"><string name="radius" value="1"/></shape>"#);
+    expect_bad(
+        "wrongtype2",
+        &xml,
+        &[],
+        &[],
+        "expected float",
+        Some("scene.xml:6:"),
+    );
+}
+
+#[test]
+fn unresolved_parameter() {
+    let xml = scene_with(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#);
+    expect_bad("unresolved", &xml, &[], &[], "$r", Some("scene.xml:6:"));
+}
+
+#[test]
+fn include_cycle() {
+    let xml = scene_with(r#"<include filename="a.xml"/>"#);
+    let a = b"<scene version=\"3.0.0\"><include filename=\"b.xml\"/></scene>";
+    let b = b"<scene version=\"3.0.0\"><include filename=\"a.xml\"/></scene>";
+    expect_bad(
+        "cycle",
+        &xml,
+        &[("a.xml", a), ("b.xml", b)],
+        &[],
+        "cycle",
+        Some(".xml:1:"),
+    );
+}
+
+#[test]
+fn duplicate_id_and_dangling_ref() {
+    let xml = scene_with(r#"<bsdf type="diffuse" id="m"/><bsdf type="diffuse" id="m"/>"#);
+    expect_bad("dupid", &xml, &[], &[], "duplicate", Some("scene.xml:6:"));
+    let xml = scene_with(r#"<shape type="rectangle"><ref id="nope"/></shape>"#);
+    expect_bad("dangling", &xml, &[], &[], "nope", Some("scene.xml:6:"));
+}
+
+#[test]
+fn missing_truncated_and_invalid_meshes() {
+    let xml = scene_with(r#"<shape type="obj"><string name="filename" value="m.obj"/></shape>"#);
+    expect_bad("nomesh", &xml, &[], &[], "m.obj", Some("scene.xml:6:"));
+    let bad_index = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
+    expect_bad(
+        "badindex",
+        &xml,
+        &[("m.obj", bad_index)],
+        &[],
+        "m.obj",
+        Some("scene.xml:6:"),
+    );
+    let nan = b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n";
+    expect_bad(
+        "nan",
+        &xml,
+        &[("m.obj", nan)],
+        &[],
+        "m.obj",
+        Some("scene.xml:6:"),
+    );
+    let ply_xml =
+        scene_with(r#"<shape type="ply"><string name="filename" value="m.ply"/></shape>"#);
+    let truncated = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\x00\x00\x00\x00";
+    expect_bad(
+        "truncated",
+        &ply_xml,
+        &[("m.ply", truncated)],
+        &[],
+        "m.ply",
+        Some("scene.xml:6:"),
+    );
+}
+
+#[test]
+fn zero_resolution_and_spp() {
+    let xml = scene_with(RECT);
+    expect_bad(
+        "zerores",
+        &xml,
+        &[],
+        &["-D", "w=0"],
+        "width",
+        Some("scene.xml:5:"),
+    );
+    expect_bad("zerospp", &xml, &[], &["--spp", "0"], "spp", None);
+    expect_bad(
+        "negres",
+        &xml,
+        &[],
+        &["-D", "w=-4"],
+        "width",
+        Some("scene.xml:5:"),
+    );
+}
+
+#[test]
+fn unwritable_output_fails_before_rendering() {
+    let dir = scratch("unwritable");
+    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
+    let r = run(
+        &dir,
+        &[
+            "render",
+            "scene.xml",
+            "-o",
+            "no/such/dir/out.exr",
+            "--quiet",
+            "--integrator",
+            "ao",
+        ],
+    );
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert!(r.stderr.contains("does not exist"), "{}", r.stderr);
+    let r = run(
+        &dir,
+        &[
+            "render",
+            "scene.xml",
+            "-o",
+            "out.tga",
+            "--quiet",
+            "--integrator",
+            "ao",
+        ],
+    );
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("unsupported extension"), "{}", r.stderr);
+}
+
+#[test]
+fn good_render_writes_exr_png_and_pfm_with_metadata() {
+    let dir = scratch("good");
+    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
+    for out in ["a.exr", "a.png", "a.pfm"] {
+        let r = run(
+            &dir,
+            &[
+                "render",
+                "scene.xml",
+                "-o",
+                out,
+                "--quiet",
+                "--integrator",
+                "ao",
+                "--spp",
+                "2",
+                "--seed",
+                "5",
+            ],
+        );
+        assert_eq!(r.code, 0, "{}", r.stderr);
+    }
+    let img = bslc_imageio::read_image(dir.join("a.exr")).unwrap();
+    assert_eq!((img.width, img.height), (8, 8));
+    // An open rectangle seen from the front: AO is 1 inside it, 0 outside, filtered in between.
+    let rgb = img.to_rgb_interleaved().unwrap();
+    assert!(rgb.iter().all(|&v| (0.0..=1.0).contains(&v)));
+    let centre = img.rgb_at(4, 4).unwrap();
+    assert!(centre.iter().all(|&v| (v - 1.0).abs() < 1e-6), "{centre:?}");
+    assert!(img.rgb_at(0, 0).unwrap().iter().all(|&v| v < 0.05));
+    let pfm = bslc_imageio::read_image(dir.join("a.pfm")).unwrap();
+    assert_eq!(pfm.to_rgb_interleaved().unwrap(), rgb);
+    assert!(std::fs::metadata(dir.join("a.png")).unwrap().len() > 0);
+}
+
+#[test]
+fn info_describes_the_scene() {
+    let dir = scratch("info");
+    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
+    let out = bslc()
+        .current_dir(&dir)
+        .args(["info", "scene.xml"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("resolution: 8x8"), "{s}");
+    assert!(s.contains("shapes: 1 (2 triangles, 0 spheres)"), "{s}");
+}

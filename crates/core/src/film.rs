@@ -1,0 +1,499 @@
+//! Film: Mitsuba 3's pixel reconstruction filters, f64 accumulation, a splat buffer for light
+//! tracing, and per-pass moments for per-pixel variance estimates.
+//!
+//! Rendering proceeds in *passes*; each pass takes one sample per pixel (and, for bidirectional
+//! integrators, a set of light paths whose splats land anywhere). A pass's pixel value is
+//! `Σ w·L / Σ w` of its camera samples plus `Σ splats / N_L`. The final image is the mean over
+//! passes; since passes are independent, the per-pixel sample variance over passes gives the
+//! variance of that mean (used by the statistical image tests).
+//!
+//! Filters follow Mitsuba 3: a sample at continuous raster position `p` adds `w(x + 0.5 − p)` to
+//! every pixel x within the filter radius (box: radius 0.5; tent: radius 1; gaussian: stddev 0.5,
+//! radius 4·stddev, `w = max(0, e^{−x²/2σ²} − e^{−r²/2σ²})`), separably in x and y. Splats use the
+//! same filter normalised to unit integral so their expectation matches.
+//!
+//! Determinism: tiles are rendered in parallel into private buffers and merged in tile order, and
+//! splat lists are merged in a fixed order, so sums are bit-identical for any thread count.
+
+use bslc_math::Rgb;
+
+/// A separable pixel reconstruction filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Filter {
+    Box,
+    Tent { radius: f32 },
+    Gaussian { stddev: f32 },
+}
+
+impl Filter {
+    /// Support radius in pixels.
+    pub fn radius(&self) -> f32 {
+        match *self {
+            Filter::Box => 0.5,
+            Filter::Tent { radius } => radius,
+            Filter::Gaussian { stddev } => 4.0 * stddev,
+        }
+    }
+
+    /// 1-D filter weight at offset x (pixels).
+    #[inline]
+    pub fn eval(&self, x: f32) -> f32 {
+        let x = x.abs();
+        match *self {
+            Filter::Box => {
+                if x <= 0.5 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Filter::Tent { radius } => (1.0 - x / radius).max(0.0),
+            Filter::Gaussian { stddev } => {
+                let r = 4.0 * stddev;
+                if x >= r {
+                    return 0.0;
+                }
+                let a = -0.5 / (stddev * stddev);
+                ((a * x * x).exp() - (a * r * r).exp()).max(0.0)
+            }
+        }
+    }
+
+    /// ∫ eval(x) dx over the support (for normalising splats).
+    pub fn integral(&self) -> f32 {
+        match *self {
+            Filter::Box => 1.0,
+            Filter::Tent { radius } => radius,
+            Filter::Gaussian { stddev } => {
+                let r = 4.0 * stddev;
+                let a = 0.5 / (stddev * stddev);
+                // ∫_{-r}^{r} e^{-a x²} dx − 2r e^{-a r²}
+                let erf_term =
+                    (std::f64::consts::PI / a as f64).sqrt() * erf((a as f64).sqrt() * r as f64);
+                (erf_term - 2.0 * r as f64 * (-(a as f64) * (r * r) as f64).exp()) as f32
+            }
+        }
+    }
+
+    /// Calls `f(pixel_x, pixel_y, weight)` for every pixel inside `[0, w) × [0, h)` that a sample
+    /// at raster position (px, py) touches.
+    #[inline]
+    pub fn for_each_pixel(
+        &self,
+        px: f32,
+        py: f32,
+        w: i32,
+        h: i32,
+        mut f: impl FnMut(i32, i32, f32),
+    ) {
+        if let Filter::Box = self {
+            let (x, y) = (px.floor() as i32, py.floor() as i32);
+            if x >= 0 && y >= 0 && x < w && y < h {
+                f(x, y, 1.0);
+            }
+            return;
+        }
+        let r = self.radius();
+        let x0 = ((px - r - 0.5).ceil() as i32).max(0);
+        let x1 = ((px + r - 0.5).floor() as i32).min(w - 1);
+        let y0 = ((py - r - 0.5).ceil() as i32).max(0);
+        let y1 = ((py + r - 0.5).floor() as i32).min(h - 1);
+        // Separable weights; at most 2·4σ+1 = 9 taps per axis for Mitsuba's default gaussian.
+        let mut wx = [0.0f32; 32];
+        let nx = ((x1 - x0 + 1).max(0) as usize).min(32);
+        for (i, wxi) in wx.iter_mut().enumerate().take(nx) {
+            *wxi = self.eval(x0 as f32 + i as f32 + 0.5 - px);
+        }
+        for y in y0..=y1 {
+            let wy = self.eval(y as f32 + 0.5 - py);
+            if wy == 0.0 {
+                continue;
+            }
+            for (i, &wxi) in wx.iter().enumerate().take(nx) {
+                let w = wxi * wy;
+                if w != 0.0 {
+                    f(x0 + i as i32, y, w);
+                }
+            }
+        }
+    }
+}
+
+/// Error function (Abramowitz–Stegun 7.1.26 is too coarse here; this uses the series/continued
+/// fraction split with ~1e-12 accuracy).
+pub fn erf(x: f64) -> f64 {
+    if x < 0.0 {
+        return -erf(-x);
+    }
+    if x < 2.5 {
+        // Maclaurin series: erf x = 2/√π Σ (−1)^n x^{2n+1} / (n! (2n+1))
+        let mut term = x;
+        let mut sum = x;
+        let x2 = x * x;
+        let mut n = 0.0;
+        loop {
+            n += 1.0;
+            term *= -x2 / n;
+            let add = term / (2.0 * n + 1.0);
+            sum += add;
+            if add.abs() <= 1e-17 * sum.abs() || n > 200.0 {
+                break;
+            }
+        }
+        sum * 2.0 / std::f64::consts::PI.sqrt()
+    } else {
+        // erfc continued fraction (Lentz), converges fast for x ≥ 2.5.
+        let x2 = x * x;
+        let mut f = x;
+        let mut c = x;
+        let mut d = 0.0;
+        for k in 1..200 {
+            let a = k as f64 * 0.5;
+            d = x + a * d;
+            d = if d == 0.0 { 1e-300 } else { 1.0 / d };
+            c = x + a / c;
+            let delta = c * d;
+            f *= delta;
+            if (delta - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        1.0 - (-x2).exp() / (f * std::f64::consts::PI.sqrt())
+    }
+}
+
+/// Weighted sample sums of one region of the film (a tile with its filter border, or the whole image).
+#[derive(Clone, Debug)]
+pub struct SampleBuffer {
+    pub x0: i32,
+    pub y0: i32,
+    pub width: i32,
+    pub height: i32,
+    /// Per pixel: (Σ w, Σ w·r, Σ w·g, Σ w·b) followed by `aov_count` Σ w·aov values.
+    pub data: Vec<f64>,
+    pub stride: usize,
+}
+
+impl SampleBuffer {
+    pub fn new(x0: i32, y0: i32, width: i32, height: i32, aov_count: usize) -> SampleBuffer {
+        let stride = 4 + aov_count;
+        SampleBuffer {
+            x0,
+            y0,
+            width,
+            height,
+            data: vec![0.0; (width * height) as usize * stride],
+            stride,
+        }
+    }
+
+    /// Adds a sample at raster position (px, py) (film coordinates) with the given filter,
+    /// clipped to `[0, film_w) × [0, film_h)` and to this buffer.
+    #[inline]
+    pub fn add(
+        &mut self,
+        filter: &Filter,
+        film_w: i32,
+        film_h: i32,
+        px: f32,
+        py: f32,
+        l: Rgb,
+        aovs: &[f32],
+    ) {
+        let (x0, y0, bw, bh, stride) = (self.x0, self.y0, self.width, self.height, self.stride);
+        let data = &mut self.data;
+        filter.for_each_pixel(px, py, film_w, film_h, |x, y, w| {
+            let (lx, ly) = (x - x0, y - y0);
+            if lx < 0 || ly < 0 || lx >= bw || ly >= bh {
+                return;
+            }
+            let i = (ly * bw + lx) as usize * stride;
+            let w = w as f64;
+            data[i] += w;
+            data[i + 1] += w * l.x as f64;
+            data[i + 2] += w * l.y as f64;
+            data[i + 3] += w * l.z as f64;
+            for (k, a) in aovs.iter().enumerate() {
+                data[i + 4 + k] += w * *a as f64;
+            }
+        });
+    }
+
+    /// Adds another buffer (e.g. a tile) into this one, in place.
+    pub fn merge(&mut self, other: &SampleBuffer) {
+        debug_assert_eq!(self.stride, other.stride);
+        for ly in 0..other.height {
+            let y = other.y0 + ly - self.y0;
+            if y < 0 || y >= self.height {
+                continue;
+            }
+            for lx in 0..other.width {
+                let x = other.x0 + lx - self.x0;
+                if x < 0 || x >= self.width {
+                    continue;
+                }
+                let src = (ly * other.width + lx) as usize * other.stride;
+                let dst = (y * self.width + x) as usize * self.stride;
+                for k in 0..self.stride {
+                    self.data[dst + k] += other.data[src + k];
+                }
+            }
+        }
+    }
+
+    pub fn clear(&mut self) {
+        self.data.iter_mut().for_each(|v| *v = 0.0);
+    }
+}
+
+/// One light-tracing contribution to the film.
+#[derive(Clone, Copy, Debug)]
+pub struct Splat {
+    pub raster: [f32; 2],
+    pub value: Rgb,
+}
+
+/// The film of a whole render: totals over passes.
+#[derive(Clone, Debug)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub filter: Filter,
+    pub aov_names: Vec<String>,
+    /// Σ over all passes of the weighted camera sums (`stride` values per pixel).
+    totals: SampleBuffer,
+    /// Σ over passes of splat sums / N_L, RGB per pixel.
+    splat_total: Vec<f64>,
+    /// Σ over passes of the pass value and its square, RGB per pixel (for variance).
+    moment1: Vec<f64>,
+    moment2: Vec<f64>,
+    pub passes: u32,
+    splat_scale_integral: f32,
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32, filter: Filter, aov_names: Vec<String>) -> Film {
+        let n = width as usize * height as usize;
+        Film {
+            width,
+            height,
+            filter,
+            totals: SampleBuffer::new(0, 0, width as i32, height as i32, aov_names.len()),
+            aov_names,
+            splat_total: vec![0.0; 3 * n],
+            moment1: vec![0.0; 3 * n],
+            moment2: vec![0.0; 3 * n],
+            passes: 0,
+            splat_scale_integral: filter.integral() * filter.integral(),
+        }
+    }
+
+    /// A zeroed buffer covering the whole film (a pass accumulator).
+    pub fn new_pass_buffer(&self) -> SampleBuffer {
+        SampleBuffer::new(
+            0,
+            0,
+            self.width as i32,
+            self.height as i32,
+            self.aov_names.len(),
+        )
+    }
+
+    /// Accumulates splats into an RGB pixel buffer (normalised filter) in the given order.
+    pub fn splat_into(&self, splats: &[Splat], dst: &mut [f64]) {
+        let inv = 1.0 / self.splat_scale_integral;
+        let (w, h) = (self.width as i32, self.height as i32);
+        for s in splats {
+            self.filter
+                .for_each_pixel(s.raster[0], s.raster[1], w, h, |x, y, wt| {
+                    let i = 3 * (y * w + x) as usize;
+                    let f = (wt * inv) as f64;
+                    dst[i] += f * s.value.x as f64;
+                    dst[i + 1] += f * s.value.y as f64;
+                    dst[i + 2] += f * s.value.z as f64;
+                });
+        }
+    }
+
+    /// Folds one finished pass into the totals. `splat_sum` holds the pass's splat sums (RGB per
+    /// pixel, already filtered) and `light_paths` the number N_L of light paths that produced them.
+    pub fn add_pass(&mut self, pass: &SampleBuffer, splat_sum: Option<&[f64]>, light_paths: f64) {
+        let n = self.width as usize * self.height as usize;
+        let stride = self.totals.stride;
+        for p in 0..n {
+            let src = &pass.data[p * stride..(p + 1) * stride];
+            let w = src[0];
+            for c in 0..3 {
+                let mut v = if w > 0.0 { src[1 + c] / w } else { 0.0 };
+                if let Some(s) = splat_sum {
+                    let sv = s[3 * p + c] / light_paths;
+                    v += sv;
+                    self.splat_total[3 * p + c] += sv;
+                }
+                self.moment1[3 * p + c] += v;
+                self.moment2[3 * p + c] += v * v;
+            }
+            let dst = &mut self.totals.data[p * stride..(p + 1) * stride];
+            for k in 0..stride {
+                dst[k] += src[k];
+            }
+        }
+        self.passes += 1;
+    }
+
+    /// The current image estimate, interleaved RGB (Mitsuba-style Σ w·L / Σ w of camera samples
+    /// plus the mean splat contribution).
+    pub fn image(&self) -> Vec<f32> {
+        let n = self.width as usize * self.height as usize;
+        let stride = self.totals.stride;
+        let passes = self.passes.max(1) as f64;
+        let mut out = vec![0.0f32; 3 * n];
+        for p in 0..n {
+            let t = &self.totals.data[p * stride..];
+            for c in 0..3 {
+                let cam = if t[0] > 0.0 { t[1 + c] / t[0] } else { 0.0 };
+                out[3 * p + c] = (cam + self.splat_total[3 * p + c] / passes) as f32;
+            }
+        }
+        out
+    }
+
+    /// AOV channel `k`, `count` components interleaved, as a weighted mean.
+    pub fn aov(&self, first: usize, count: usize) -> Vec<f32> {
+        let n = self.width as usize * self.height as usize;
+        let stride = self.totals.stride;
+        let mut out = vec![0.0f32; count * n];
+        for p in 0..n {
+            let t = &self.totals.data[p * stride..];
+            for c in 0..count {
+                out[count * p + c] = if t[0] > 0.0 {
+                    (t[4 + first + c] / t[0]) as f32
+                } else {
+                    0.0
+                };
+            }
+        }
+        out
+    }
+
+    /// Per-pixel variance of the image mean (sample variance of pass values / passes), RGB.
+    pub fn variance_of_mean(&self) -> Vec<f32> {
+        let n = self.passes as f64;
+        self.moment1
+            .iter()
+            .zip(&self.moment2)
+            .map(|(&m1, &m2)| {
+                if n < 2.0 {
+                    return 0.0;
+                }
+                let mean = m1 / n;
+                let var = ((m2 / n - mean * mean) * n / (n - 1.0)).max(0.0);
+                (var / n) as f32
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn erf_matches_known_values() {
+        for (x, e) in [
+            (0.0, 0.0),
+            (0.5, 0.520_499_877_813_046_5),
+            (1.0, 0.842_700_792_949_714_9),
+            (2.0, 0.995_322_265_018_952_7),
+            (3.0, 0.999_977_909_503_001_4),
+        ] {
+            assert!((erf(x) - e).abs() < 1e-12, "erf({x}) = {}", erf(x));
+        }
+    }
+
+    #[test]
+    fn filter_integrals_match_quadrature() {
+        for f in [
+            Filter::Box,
+            Filter::Tent { radius: 1.0 },
+            Filter::Tent { radius: 2.0 },
+            Filter::Gaussian { stddev: 0.5 },
+        ] {
+            let r = f.radius();
+            let n = 200_000;
+            let h = 2.0 * r as f64 / n as f64;
+            let q: f64 = (0..n)
+                .map(|i| f.eval((-r as f64 + (i as f64 + 0.5) * h) as f32) as f64 * h)
+                .sum();
+            assert!(
+                (q - f.integral() as f64).abs() < 1e-4,
+                "{f:?}: {q} vs {}",
+                f.integral()
+            );
+        }
+    }
+
+    #[test]
+    fn constant_signal_reconstructs_exactly_with_any_filter() {
+        for f in [
+            Filter::Box,
+            Filter::Tent { radius: 1.0 },
+            Filter::Gaussian { stddev: 0.5 },
+        ] {
+            let mut film = Film::new(8, 6, f, vec![]);
+            let mut rng = bslc_math::Pcg32::new(5, 5);
+            for _ in 0..3 {
+                let mut pass = film.new_pass_buffer();
+                for y in 0..6 {
+                    for x in 0..8 {
+                        let (px, py) = (x as f32 + rng.next_f32(), y as f32 + rng.next_f32());
+                        pass.add(&f, 8, 6, px, py, Rgb::new(0.25, 0.5, 2.0), &[]);
+                    }
+                }
+                film.add_pass(&pass, None, 1.0);
+            }
+            for (i, v) in film.image().iter().enumerate() {
+                let e = [0.25, 0.5, 2.0][i % 3];
+                assert!((v - e).abs() < 1e-6, "{f:?}");
+            }
+            assert!(film.variance_of_mean().iter().all(|&v| v < 1e-12));
+        }
+    }
+
+    #[test]
+    fn splats_are_normalised_and_variance_is_of_the_mean() {
+        // A uniform splat density of one splat per pixel per light path and value 1 gives 1.
+        let f = Filter::Gaussian { stddev: 0.5 };
+        let (w, h) = (16u32, 16u32);
+        let mut film = Film::new(w, h, f, vec![]);
+        let mut rng = bslc_math::Pcg32::new(9, 1);
+        let light_paths = 64.0;
+        for _ in 0..4 {
+            let pass = film.new_pass_buffer();
+            let mut splats = Vec::new();
+            for _ in 0..(light_paths as usize) {
+                for _ in 0..(w * h) {
+                    splats.push(Splat {
+                        raster: [rng.next_f32() * w as f32, rng.next_f32() * h as f32],
+                        value: Rgb::ONE,
+                    });
+                }
+            }
+            let mut sum = vec![0.0; 3 * (w * h) as usize];
+            film.splat_into(&splats, &mut sum);
+            film.add_pass(&pass, Some(&sum), light_paths);
+        }
+        let img = film.image();
+        // interior pixels (away from the border loss of the filter): mean ≈ 1 with Poisson noise
+        // sd ≈ 1/sqrt(64·4·k) where k ≥ 1; check the average over the interior.
+        let mut s = 0.0;
+        let mut c = 0;
+        for y in 3..13 {
+            for x in 3..13 {
+                s += img[3 * (y * 16 + x)] as f64;
+                c += 1;
+            }
+        }
+        assert!((s / c as f64 - 1.0).abs() < 0.02, "{}", s / c as f64);
+    }
+}

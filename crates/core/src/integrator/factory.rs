@@ -1,0 +1,180 @@
+//! Creates integrators by name from the scene's `<integrator>` node and command-line overrides,
+//! and renders with whichever was chosen (enum dispatch over the concrete integrator types).
+
+use super::ao::{AoIntegrator, AoMode};
+use super::path::PathIntegrator;
+use super::{render, Budget, Progress, RenderOutput};
+use crate::scene::Scene;
+use bslc_scene::{Diagnostic, ObjectId, Props, SceneDesc};
+
+/// The integrators that can be instantiated.
+pub enum AnyIntegrator {
+    Ao(AoIntegrator),
+    Path(PathIntegrator),
+}
+
+/// Command-line / API overrides of integrator settings.
+#[derive(Clone, Debug, Default)]
+pub struct IntegratorOverrides {
+    /// Replaces the scene's integrator type.
+    pub type_name: Option<String>,
+    pub max_depth: Option<i64>,
+    /// Write AOV channels where the integrator supports them.
+    pub aovs: bool,
+}
+
+/// Builds the integrator. Unknown names give an error naming the available ones; properties of
+/// the XML node that the integrator does not read are returned as warnings.
+pub fn create_integrator(
+    desc: &SceneDesc,
+    node: Option<ObjectId>,
+    overrides: &IntegratorOverrides,
+) -> Result<(AnyIntegrator, Vec<Diagnostic>), Diagnostic> {
+    // Mitsuba's `moment` wraps the integrator that does the work: bslc always records per-pixel
+    // moments, so the wrapper is transparent.
+    let mut node = node;
+    while let Some(n) = node {
+        let o = desc.object(n);
+        if o.type_name != "moment" {
+            break;
+        }
+        let p = Props::new(desc, n);
+        let inner = p.children_of_class(bslc_scene::PluginClass::Integrator);
+        node = inner.first().copied();
+        if node.is_none() {
+            return Err(Diagnostic::error(
+                "moment: needs a nested integrator",
+                Some(o.span),
+            ));
+        }
+    }
+    let xml_type = node.map(|n| desc.object(n).type_name.clone());
+    let name = overrides
+        .type_name
+        .clone()
+        .or(xml_type.clone())
+        .unwrap_or_else(|| "path".to_string());
+    // XML properties only apply when the XML's integrator type is the one being built.
+    let props = node
+        .filter(|_| xml_type.as_deref() == Some(name.as_str()))
+        .map(|n| Props::new(desc, n));
+    let mut warnings = Vec::new();
+    let integrator = match name.as_str() {
+        "ao" | "normals" => {
+            let (samples, dist) = match &props {
+                Some(p) => (
+                    p.int_or("shading_samples", 1)?,
+                    p.float_or("max_distance", f64::INFINITY)?,
+                ),
+                None => (1, f64::INFINITY),
+            };
+            if samples <= 0 {
+                return Err(Diagnostic::error(
+                    "shading_samples must be positive",
+                    props
+                        .as_ref()
+                        .and_then(|p| p.property("shading_samples").map(|x| x.value_span)),
+                ));
+            }
+            AnyIntegrator::Ao(AoIntegrator {
+                mode: if name == "ao" {
+                    AoMode::AmbientOcclusion
+                } else {
+                    AoMode::Normals
+                },
+                shading_samples: samples as u32,
+                max_distance: dist as f32,
+            })
+        }
+        // `direct` and `ptracer` have the same expectation as `path` limited to the same depth
+        // (direct: max_depth 2); bslc renders them with its path tracer.
+        "path" | "direct" | "ptracer" => {
+            let mut pt = PathIntegrator::default();
+            if name == "direct" {
+                pt.max_depth = 2;
+                if let Some(p) = &props {
+                    let _ = p.int("emitter_samples")?;
+                    let _ = p.int("bsdf_samples")?;
+                    let _ = p.int("shading_samples")?;
+                    pt.hide_emitters = p.bool_or("hide_emitters", false)?;
+                }
+            } else if let Some(p) = &props {
+                if name == "ptracer" {
+                    let _ = p.int("samples_per_pass")?;
+                }
+                pt.max_depth = p.int_or("max_depth", -1)? as i32;
+                pt.rr_depth = p.int_or("rr_depth", 5)? as i32;
+                pt.hide_emitters = p.bool_or("hide_emitters", false)?;
+            }
+            if let Some(d) = overrides.max_depth {
+                pt.max_depth = d as i32;
+            }
+            if pt.max_depth < -1 {
+                return Err(Diagnostic::error(
+                    "max_depth must be -1 (unbounded) or >= 0",
+                    props
+                        .as_ref()
+                        .and_then(|p| p.property("max_depth").map(|x| x.value_span)),
+                ));
+            }
+            if pt.rr_depth <= 0 {
+                return Err(Diagnostic::error(
+                    "rr_depth must be positive",
+                    props
+                        .as_ref()
+                        .and_then(|p| p.property("rr_depth").map(|x| x.value_span)),
+                ));
+            }
+            pt.aovs = overrides.aovs;
+            AnyIntegrator::Path(pt)
+        }
+        other => {
+            let span = node.map(|n| desc.object(n).type_span);
+            return Err(Diagnostic::error(
+                format!("unsupported: integrator '{other}' (available in this build: ao, normals, path; direct and ptracer run as path)"),
+                span.filter(|_| overrides.type_name.is_none()),
+            ));
+        }
+    };
+    if let Some(p) = &props {
+        // max_depth belongs to every Mitsuba integrator; read it so it is not reported unused.
+        let _ = p.int("max_depth")?;
+        let _ = p.bool("hide_emitters")?;
+        warnings.extend(p.unused());
+    }
+    let _ = overrides.max_depth;
+    Ok((integrator, warnings))
+}
+
+impl AnyIntegrator {
+    pub fn name(&self) -> &'static str {
+        use super::Integrator;
+        match self {
+            AnyIntegrator::Ao(i) => i.name(),
+            AnyIntegrator::Path(i) => i.name(),
+        }
+    }
+
+    /// AOV channel names of the integrator.
+    pub fn aov_names(&self) -> Vec<String> {
+        use super::Integrator;
+        match self {
+            AnyIntegrator::Ao(i) => i.aov_names(),
+            AnyIntegrator::Path(i) => i.aov_names(),
+        }
+    }
+
+    /// Renders with the chosen integrator.
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        budget: Budget,
+        seed: u64,
+        progress: impl FnMut(&Progress),
+    ) -> RenderOutput {
+        match self {
+            AnyIntegrator::Ao(i) => render(scene, i, budget, seed, progress),
+            AnyIntegrator::Path(i) => render(scene, i, budget, seed, progress),
+        }
+    }
+}
