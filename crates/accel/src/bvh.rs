@@ -1,22 +1,30 @@
-//! The geometry BVH used for rendering: a 4-wide BVH collapsed from the binary SAH tree, with
-//! structure-of-arrays child bounds and leaves of SoA packets of 4 triangles, plus analytic
-//! spheres.
+//! The geometry BVH used for rendering: an 8-wide BVH collapsed from the binary SAH tree (the
+//! largest inner child is opened until a node has 8 children), with structure-of-arrays child
+//! bounds (256-byte nodes, siblings stored contiguously) and leaves of SoA packets of 4
+//! triangles, plus analytic spheres.
 //!
-//! Traversal (one ray, 4 boxes at a time with SSE, see [`crate::simd`]):
+//! Traversal (one ray, 8 boxes at a time):
 //! - Box test: slab test with per-ray near/far plane selection by direction sign. The far-plane
 //!   reciprocal is scaled by `1 + 2 gamma(3)` (Ize, "Robust BVH Ray Traversal", JCGT 2013), so
 //!   rounding can never cull a box the ray really touches, which keeps the watertight triangle test
-//!   watertight through the tree (flat boxes of axis-aligned triangles included). Zero direction
-//!   components are replaced by a tiny value so no NaN appears (`0 * inf`).
-//! - Closest hit visits hit children nearest-first (sorted entry distances) and skips popped nodes
-//!   whose entry distance is beyond the current closest hit. Any hit exits at the first hit.
-//! - Triangle packets run the watertight test of [`crate::prim::intersect_triangle`] with exactly
-//!   the same operations in each lane, so results are bit-identical to the scalar routine. Lanes
-//!   where an edge function is exactly 0 (ray through an edge or vertex) are redone by the scalar
-//!   routine, which resolves them in `f64`. Unused lanes hold NaN vertices, which never hit.
+//!   watertight through the tree (flat boxes of axis-aligned triangles included; the test
+//!   `closed_meshes_are_watertight_at_edges_and_vertices` fails without the scale). Zero direction
+//!   components are replaced by a tiny value so no NaN appears (`0 * inf`). No FMA: it would break
+//!   that error bound for origins far from zero.
+//! - The 8 lanes run as one AVX register when `is_x86_feature_detected!("avx")` held at build time
+//!   (stored in the struct), otherwise as two SSE2 halves (x86_64 baseline) or two `[f32; 4]`
+//!   halves (other targets). Both paths give identical results (tested).
+//! - Closest hit visits hit children nearest-first (sorted entry distances), prefetches them, and
+//!   skips popped nodes whose entry distance is beyond the current closest hit. Any hit visits the
+//!   nearest child first and exits at the first hit.
+//! - Triangle packets (4-wide SSE) run the watertight test of
+//!   [`crate::prim::intersect_triangle`] with exactly the same operations in each lane, so results
+//!   are bit-identical to the scalar routine. Lanes where an edge function is exactly 0 (ray
+//!   through an edge or vertex) are redone by the scalar routine, which resolves them in `f64`.
+//!   Unused lanes hold NaN vertices, which never hit (and fail the early-out sign test).
 //!
-//! Width 4 / SSE was chosen because SSE2 is the x86_64 baseline (no runtime dispatch needed) and the
-//! same code maps onto a portable `[f32; 4]` fallback elsewhere.
+//! Width 8 was chosen by measurement against the first 4-wide SSE version (about 1.3-1.5x
+//! faster on the benchmark scenes with the AVX box test; see `crates/bench`).
 //!
 //! Primitive ids: `0..num_triangles` are triangle indices (into the input slice), and
 //! `num_triangles + i` is sphere `i`. Triangles with out-of-range indices, non-finite vertices or

@@ -4,7 +4,8 @@
 //! - [`prim`]: watertight triangle test (Woop et al. 2013), robust sphere test (Ray Tracing Gems
 //!   ch. 7), ray-origin offset (Ray Tracing Gems ch. 6).
 //! - [`build`]: generic parallel binned-SAH binary BVH builder (also for points).
-//! - [`bvh`]: the 4-wide geometry BVH over triangles and spheres with SIMD traversal.
+//! - [`bvh`]: the 8-wide geometry BVH over triangles and spheres with SIMD traversal (AVX when
+//!   detected at run time, SSE2 / portable otherwise).
 
 // `!(x > 0.0)` is used on purpose throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
