@@ -23,8 +23,9 @@
 //!   through an edge or vertex) are redone by the scalar routine, which resolves them in `f64`.
 //!   Unused lanes hold NaN vertices, which never hit (and fail the early-out sign test).
 //!
-//! Width 8 was chosen by measurement against the first 4-wide SSE version (about 1.3-1.5x
-//! faster on the benchmark scenes with the AVX box test; see `crates/bench`).
+//! Width 8 was chosen by measurement: the first 4-wide SSE version reached 0.4-0.7x of Embree's
+//! throughput in the same runs, the 8-wide one (with the AVX box test) 0.6-0.9x before further
+//! tuning (see `crates/bench`; the shared machine makes absolute numbers noisy).
 //!
 //! Primitive ids: `0..num_triangles` are triangle indices (into the input slice), and
 //! `num_triangles + i` is sphere `i`. Triangles with out-of-range indices, non-finite vertices or
