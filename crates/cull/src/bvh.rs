@@ -21,6 +21,7 @@
 //! first slot` plus the child's vertex count (known during traversal) describes them.
 
 use crate::lobe::EyeLobe;
+use bslc_accel::{build_binary, Aabb, BinaryBvh, BuildConfig};
 use glam::Vec3;
 use std::fmt;
 
@@ -160,6 +161,53 @@ impl CullBvh {
         precomputed_xi: Option<&[f32]>,
     ) -> Result<CullBvh, CullBuildError> {
         Self::from_topology_with(nodes, indices, points, precomputed_xi, DEFAULT_COLLAPSE_MAX)
+    }
+
+    /// Builds the culling BVH over `points` with the project's shared binned-SAH builder
+    /// ([`bslc_accel::build_binary`] on zero-extent boxes, configured by [`cull_build_config`]) and
+    /// converts its topology ([`topology_from_binary`]) as [`CullBvh::from_topology`] does.
+    /// Deterministic (the shared builder's output does not depend on the thread count).
+    ///
+    /// Errors: a NaN/∞ coordinate ([`CullBuildError::NonFinitePoint`]), ≥ 2³¹ points, or bad
+    /// `precomputed_xi` (see [`CullBvh::from_topology`]). An empty `points` gives an empty BVH.
+    pub fn build(
+        points: &[Vec3],
+        precomputed_xi: Option<&[f32]>,
+    ) -> Result<CullBvh, CullBuildError> {
+        Self::build_with(
+            points,
+            precomputed_xi,
+            &cull_build_config(),
+            DEFAULT_COLLAPSE_MAX,
+        )
+    }
+
+    /// As [`CullBvh::build`] with an explicit builder configuration and collapse threshold (for
+    /// benchmarks and tests).
+    pub fn build_with(
+        points: &[Vec3],
+        precomputed_xi: Option<&[f32]>,
+        cfg: &BuildConfig,
+        collapse_max: u32,
+    ) -> Result<CullBvh, CullBuildError> {
+        if points.len() >= LEAF_BIT as usize {
+            return Err(CullBuildError::TooManyVertices);
+        }
+        // Checked before the builder sees the points: NaN centroids would make its binning
+        // meaningless.
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(CullBuildError::NonFinitePoint { point: i as u32 });
+        }
+        if let Some(xi) = precomputed_xi {
+            if xi.len() != points.len() || xi.iter().any(|x| x.is_nan()) {
+                return Err(CullBuildError::BadPrecomputedXi);
+            }
+        }
+        let boxes: Vec<Aabb> = points.iter().map(|&p| Aabb::from_point(p)).collect();
+        let bin = build_binary(&boxes, points, cfg);
+        drop(boxes);
+        let nodes = topology_from_binary(&bin);
+        Self::from_topology_with(&nodes, &bin.indices, points, precomputed_xi, collapse_max)
     }
 
     /// As [`CullBvh::from_topology`] with an explicit collapse threshold (0 or 1 keeps the input
@@ -390,6 +438,39 @@ impl CullBvh {
             }
         }
     }
+}
+
+/// Leaf size of the shared builder used by [`CullBvh::build`] (chosen by `examples/cullbench.rs`;
+/// the result is then collapsed to leaves of ≤ [`DEFAULT_COLLAPSE_MAX`] vertices).
+pub const BUILD_MAX_LEAF: usize = 4;
+
+/// The [`BuildConfig`] used by [`CullBvh::build`]: binned SAH, leaves of ≤ [`BUILD_MAX_LEAF`]
+/// points, one point per SAH intersection unit.
+pub fn cull_build_config() -> BuildConfig {
+    BuildConfig {
+        max_leaf_size: BUILD_MAX_LEAF,
+        block_size: 1,
+        ..BuildConfig::default()
+    }
+}
+
+/// Converts a shared-builder [`BinaryBvh`] (root 0, each node a contiguous range of `indices`)
+/// into the [`TopoNode`] list accepted by [`CullBvh::from_topology`] (same node numbering; use
+/// `bin.indices` as the index list).
+pub fn topology_from_binary(bin: &BinaryBvh) -> Vec<TopoNode> {
+    bin.nodes
+        .iter()
+        .map(|n| match n.children() {
+            Some([left, right]) => TopoNode::Inner { left, right },
+            None => {
+                let r = n.items();
+                TopoNode::Leaf {
+                    first: r.start as u32,
+                    count: (r.end - r.start) as u32,
+                }
+            }
+        })
+        .collect()
 }
 
 /// Bottom-up bounds (children have larger indices than their parent in pre-order); returns the

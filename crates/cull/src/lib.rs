@@ -26,7 +26,10 @@ pub mod lobe;
 pub mod minofn;
 pub mod traverse;
 
-pub use bvh::{CullBuildError, CullBvh, CullVertex, TopoNode, DEFAULT_COLLAPSE_MAX};
+pub use bvh::{
+    cull_build_config, topology_from_binary, CullBuildError, CullBvh, CullVertex, TopoNode,
+    BUILD_MAX_LEAF, DEFAULT_COLLAPSE_MAX,
+};
 pub use lobe::{accept_prob, EyeLobe, Spheroid};
 pub use minofn::{min_iid_cdf, min_iid_f32, min_iid_f64, min_stratified};
 pub use traverse::{cull_key, CullStats, NodeTest, RandomVariant, NODE_TEST_MARGIN};

@@ -12,6 +12,18 @@
 //!   axis along the mirror direction `r = 2(n·v)n − v`, semi-axes
 //!   `A = sqrt(k_s)(1+α²)/(4 sqrt(π) α sqrt(n·v))`, `B = sqrt(k_s)/(2 sqrt(π) sqrt(n·v))`,
 //!   eccentricity `e = (1−α²)/(1+α²)` and radial function `ρ_E(ω) = p / (1 − e ω·r)`, `p = B²/A`.
+//! * Out-of-plane slab \[D, this crate\]: the spheroid is exact in the plane of incidence but at
+//!   oblique incidence the lobe is ≈ cos θ_v narrower across it. With `b = normalize(n × v)`,
+//!   every `ω` satisfies `sqrt(q(ω)) |ω·b| ≤ W := B (cos θ_v/sqrt(1−α²) + α sin θ_v/(1−α²))`, so
+//!   the acceptance region of scale `s` also lies in the slab `|b·(x − z)| ≤ s W`. Proof: write
+//!   `h = (sin θ_h cos φ, sin θ_h sin φ, cos θ_h)` in the frame (in-plane tangent, b, n) with
+//!   `v = (sin θ_v, 0, cos θ_v)`; then `ω = 2(v·h)h − v`, `ω·b = 2(v·h) sin θ_h sin φ` with
+//!   `v·h = sin θ_v sin θ_h cos φ + cos θ_v cos θ_h ≥ 0`, and `sqrt(q) = B α/(α² + (1−α²) S²)`,
+//!   `S = sin θ_h` (the GGX NDF rewritten). Using `|sin φ cos φ| ≤ 1/2`, `|sin φ| ≤ 1`,
+//!   `cos θ_h ≤ 1`: `sqrt(q)|ω·b| ≤ B α (sin θ_v S² + 2 cos θ_v S)/(α² + (1−α²)S²)`, and
+//!   `S²/(α²+(1−α²)S²) ≤ 1/(1−α²)`, `S/(α²+(1−α²)S²) ≤ 1/(2α sqrt(1−α²))` give `W`. ∎ It is
+//!   used only when `W < B` (i.e. not near normal incidence or for α → 1); `tests/bounds.rs`
+//!   checks it numerically and that it is nearly attained for small α.
 //!
 //! Precision choice: everything here is evaluated in **f64** from the f32 inputs. For α = 1e‑4 the
 //! lobe is 1e‑4 rad wide and `D` varies over 16 orders of magnitude; in f32 the half-vector's
@@ -64,6 +76,13 @@ pub struct Spheroid {
     pub one_minus_e: f64,
     /// Semi-latus rectum p = B²/A.
     pub p: f64,
+    /// Unit normal of the plane of incidence, `normalize(n × v)` (the spheroid's `t2` when
+    /// `v ∥ n`).
+    pub slab_normal: DVec3,
+    /// Half-width `W` of the out-of-plane slab `|slab_normal · (x − z)| ≤ s W` that also contains
+    /// the acceptance region of scale `s` (see [`EyeLobe::new`] for the bound); `∞` when the slab
+    /// would not be tighter than the spheroid (`W ≥ B`).
+    pub slab_half: f64,
 }
 
 impl Spheroid {
@@ -87,6 +106,12 @@ impl Spheroid {
             d.dot(self.t1) / self.b,
             d.dot(self.t2) / self.b,
         )
+    }
+
+    /// Exact point-in-slab test: `|slab_normal · (x − z)| ≤ s W` (true when `W = ∞`). Test oracle.
+    #[inline]
+    pub fn in_slab(&self, s: f64, x: DVec3) -> bool {
+        (self.slab_normal.dot(x - self.focus)).abs() <= s * self.slab_half
     }
 
     /// Exact point-in-`E(s)` test (`E(s)` = `E₁` scaled by `s` about the focus). Test oracle.
@@ -185,6 +210,16 @@ impl EyeLobe {
         };
         let t1 = (ek - ek.dot(axis) * axis).normalize();
         let t2 = axis.cross(t1);
+        // Out-of-plane slab (see the module doc): W = B (cos θ_v / sqrt(1−α²) + α sin θ_v / (1−α²)).
+        let nxv = n.cross(v);
+        let sin_v = nxv.length();
+        let a2 = alpha * alpha;
+        let w = b * (cos_v / (1.0 - a2).sqrt() + alpha * sin_v / (1.0 - a2));
+        let (slab_normal, slab_half) = if sin_v > 1e-9 && w < b {
+            (nxv / sin_v, w)
+        } else {
+            (t2, f64::INFINITY)
+        };
         Spheroid {
             focus: z,
             axis,
@@ -195,6 +230,8 @@ impl EyeLobe {
             e,
             one_minus_e,
             p: b * b / a,
+            slab_normal,
+            slab_half,
         }
     }
 

@@ -93,6 +93,10 @@ pub struct NodeTest {
     abs_rows: [DVec3; 3],
     e: f64,
     c: f32,
+    /// Out-of-plane slab normal and its absolute value, and `W²(1 + margin)` (1e300 = no slab).
+    slab: DVec3,
+    slab_abs: DVec3,
+    w2: f64,
 }
 
 impl NodeTest {
@@ -105,6 +109,13 @@ impl NodeTest {
             abs_rows: [rows[0].abs(), rows[1].abs(), rows[2].abs()],
             e: sph.e,
             c,
+            slab: sph.slab_normal,
+            slab_abs: sph.slab_normal.abs(),
+            w2: if sph.slab_half < 1e100 {
+                sph.slab_half * sph.slab_half * (1.0 + NODE_TEST_MARGIN)
+            } else {
+                1e300
+            },
         }
     }
 
@@ -150,7 +161,8 @@ impl NodeTest {
         let d0 = ((s * self.e - t0).abs() - h0).max(0.0);
         let d1 = (t1.abs() - h1).max(0.0);
         let d2 = (t2.abs() - h2).max(0.0);
-        d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)
+        let db = (self.slab.dot(center).abs() - self.slab_abs.dot(half)).max(0.0);
+        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)) & (db * db <= s2 * self.w2)
     }
 }
 
@@ -183,11 +195,15 @@ impl NodeTest {
                     + self.abs_rows[i].y * h[1]
                     + self.abs_rows[i].z * h[2];
             }
+            let tb = self.slab.x * c[0] + self.slab.y * c[1] + self.slab.z * c[2];
+            let eb = self.slab_abs.x * h[0] + self.slab_abs.y * h[1] + self.slab_abs.z * h[2];
             let sk = s[k];
             let d0 = ((sk * self.e - t[0]).abs() - e[0]).max(0.0);
             let d1 = (t[1].abs() - e[1]).max(0.0);
             let d2 = (t[2].abs() - e[2]).max(0.0);
-            let hit = d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN);
+            let db = (tb.abs() - eb).max(0.0);
+            let hit = (d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN))
+                & (db * db <= sk * sk * self.w2);
             out[k] = inside | !(sk < 1e150) | hit;
         }
         out

@@ -1,7 +1,8 @@
 //! algorithm.md §d.5–d.6: the lobe bound `sqrt(q) ≤ ρ_E` (equality at ω = r and in the plane of
 //! incidence, exactness at v = n) and the conservativeness of the stretched-space Arvo node test
 //! against an exact oracle (box-constrained least squares, solved by enumerating the 27 active
-//! sets), plus its false-positive rate (a performance metric, printed).
+//! sets), plus its false-positive rate (a performance metric, printed); the out-of-plane slab
+//! bound of `Spheroid::slab_half` and the node test's use of it.
 
 mod common;
 
@@ -92,6 +93,71 @@ fn lobe_is_bounded_by_spheroid() {
     println!("max sqrt(q)/ρ_E − 1 = {:e}", worst - 1.0);
 }
 
+/// The out-of-plane slab of `Spheroid::slab_half` (proof in `lobe.rs`): `sqrt(q(ω)) |ω·b| ≤ W`
+/// for every ω, `W` matches its closed form, and for small α it is nearly attained (≥ 80 % of
+/// W is reached by some direction), i.e. it really is ≈ cos θ_v · B.
+#[test]
+fn lobe_is_bounded_by_out_of_plane_slab() {
+    let mut rng = Pcg32::new(65, 1);
+    let mut used = 0;
+    for &alpha in &ALPHAS {
+        for &cv in &COS_V {
+            for _ in 0..20 {
+                let lobe = lobe_with(alpha, cv, &mut rng);
+                let sph = *lobe.spheroid();
+                let (n, v) = (lobe.normal(), lobe.view());
+                let (a, cos_v) = (lobe.alpha(), lobe.cos_v());
+                let sin_v = (1.0 - cos_v * cos_v).max(0.0).sqrt();
+                let w = sph.b * (cos_v / (1.0 - a * a).sqrt() + a * sin_v / (1.0 - a * a));
+                if sph.slab_half == f64::INFINITY {
+                    // Only allowed when the slab would not be tighter than the spheroid.
+                    assert!(
+                        w >= sph.b || sin_v <= 1e-6,
+                        "α={alpha} cv={cv}: slab unused"
+                    );
+                    continue;
+                }
+                used += 1;
+                assert!((sph.slab_half / w - 1.0).abs() < 1e-12);
+                let b = sph.slab_normal;
+                assert!(b.dot(n).abs() < 1e-9 && b.dot(v).abs() < 1e-9);
+                let f = |om: DVec3| {
+                    if om.dot(n) <= 0.0 {
+                        0.0
+                    } else {
+                        lobe.q(om).sqrt() * om.dot(b).abs()
+                    }
+                };
+                let mut best: f64 = 0.0;
+                let ut = (v - v.dot(n) * n).normalize_or_zero();
+                for k in 0..3000 {
+                    let om = if k < 1000 {
+                        square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3()
+                    } else {
+                        // Half vectors near n, mostly out of the plane of incidence.
+                        let th = a * 4.0 * rng.next_f64() / (1.0 - a * a).max(1e-3).sqrt();
+                        let ph = std::f64::consts::FRAC_PI_2 + (rng.next_f64() - 0.5) * 0.6;
+                        let h =
+                            (ut * (th.sin() * ph.cos()) + b * (th.sin() * ph.sin())) + n * th.cos();
+                        let h = h.normalize();
+                        (2.0 * v.dot(h) * h - v).normalize()
+                    };
+                    let x = f(om);
+                    assert!(
+                        x <= w * (1.0 + 1e-9),
+                        "α={alpha} cv={cv}: {x} > W = {w} at {om:?}"
+                    );
+                    best = best.max(x);
+                }
+                if alpha <= 1e-2 && cv >= 0.1 {
+                    assert!(best >= 0.8 * w, "α={alpha} cv={cv}: max {best} vs W {w}");
+                }
+            }
+        }
+    }
+    assert!(used > 300, "{used}");
+}
+
 #[test]
 fn spheroid_is_exact_at_normal_incidence() {
     let mut rng = Pcg32::new(62, 1);
@@ -142,6 +208,10 @@ fn accepted_vertices_lie_in_the_scaled_spheroid() {
                 assert!(
                     sph.contains(s * (1.0 + 1e-6), y.as_dvec3()),
                     "α={alpha} accepted outside"
+                );
+                assert!(
+                    sph.in_slab(s * (1.0 + 1e-6), y.as_dvec3()),
+                    "α={alpha} accepted outside the slab"
                 );
             }
         }
@@ -263,15 +333,20 @@ fn node_test_is_conservative_and_reports_false_positives() {
                 DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
             };
             let p = lo.as_dvec3() + (hi - lo).as_dvec3() * t;
-            sampled_inside |= sph.contains(s, p);
+            sampled_inside |= sph.contains(s, p) && sph.in_slab(s, p);
         }
+        // Exact box–slab test (the slab bounds the acceptance region too, see lobe.rs).
+        let (cb, hb) = ((lo + hi).as_dvec3() * 0.5, (hi - lo).as_dvec3() * 0.5);
+        let meets_slab = (sph.slab_normal.dot(cb - sph.focus)).abs()
+            - sph.slab_normal.abs().dot(hb)
+            <= s * sph.slab_half;
         if sampled_inside {
             assert!(
                 d2 <= s * s * (1.0 + 1e-9),
                 "oracle disagrees with sampled point"
             );
         }
-        if d2 <= s * s || sampled_inside {
+        if (d2 <= s * s && meets_slab) || sampled_inside {
             hits += 1;
             assert!(got, "false negative: α={alpha} s={s} d²={d2} s²={}", s * s);
         } else {

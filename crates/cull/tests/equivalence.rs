@@ -5,6 +5,7 @@
 //! * on-the-fly numbers (counter-based RNG): the culled traversal, the visit-all traversal and the
 //!   brute force over the numbers reported by `assign` accept identical sets with identical P.
 //!
+//! Both run on median-split topologies and on the shared SAH builder's tree (`CullBvh::build`).
 //! These are exact (bit-level) comparisons; they also assert that the cases are non-trivial (many
 //! vertices accepted overall) and that culling actually skips nodes.
 
@@ -53,9 +54,14 @@ fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
     out
 }
 
+/// `leaf_max = 0` means the shared SAH builder ([`CullBvh::build`]); otherwise a median-split
+/// topology with leaves of ≤ `leaf_max`.
 fn build(n: usize, leaf_max: usize, seed: u64, xi: Option<&[f32]>) -> (CullBvh, Vec<Vec3>) {
     let mut rng = Pcg32::new(seed, 1);
     let pts = surface_points(n, 5, &mut rng);
+    if leaf_max == 0 {
+        return (CullBvh::build(&pts, xi).unwrap(), pts);
+    }
     let (nodes, idx) = median_topology(&pts, leaf_max);
     (CullBvh::from_topology(&nodes, &idx, &pts, xi).unwrap(), pts)
 }
@@ -83,7 +89,7 @@ fn precomputed_culling_equals_brute_force() {
     let mut total_accepted = 0usize;
     let mut culled_cases = 0usize;
     let mut count = 0usize;
-    for (b, leaf_max) in [1usize, 4, 8].into_iter().enumerate() {
+    for (b, leaf_max) in [1usize, 4, 8, 0].into_iter().enumerate() {
         let (bvh, _pts) = build(n, leaf_max, 100 + b as u64, Some(&xi));
         let pts: Vec<Vec3> = bvh
             .vertices()
@@ -123,7 +129,7 @@ fn precomputed_culling_equals_brute_force() {
 fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
     let n = 3000;
     let mut total_accepted = 0usize;
-    for (b, leaf_max) in [1usize, 8].into_iter().enumerate() {
+    for (b, leaf_max) in [1usize, 8, 0].into_iter().enumerate() {
         let (bvh, _) = build(n, leaf_max, 300 + b as u64, None);
         let pts: Vec<Vec3> = bvh
             .vertices()
