@@ -5,8 +5,18 @@
 //! common case at a mirror vertex). `C` is calibrated per α at N = 1e4 for ≈ 16 accepted vertices
 //! and scaled as `C ∝ 1/N` (algorithm.md §b.7: constant cost per eye vertex when N_L changes).
 //!
-//! Run: `cargo run --release -p bslc-cull --example cullbench` (optional argument: queries per
-//! configuration, default 4000).
+//! The BVH comes from the shared SAH builder (`CullBvh::build`); `median` as an extra argument uses
+//! the median-split test topology instead (the pre-SAH baseline). The per-N-calibrated table also
+//! prints `ideal/q`, the number of boxes an *oracle* traversal of the same tree would test (the
+//! root plus both children of every inner node on the root-to-leaf paths of the accepted
+//! vertices), and the mean `P` of the accepted vertices: together they show how much of the growth
+//! is inherent (sparser acceptance at larger N) and how much is the node test's slack.
+//!
+//! Run: `cargo run --release -p bslc-cull --example cullbench -- 4000 [quick] [median]` (queries
+//! per configuration, default 4000; `quick` skips the variant/threshold/C sweeps), or
+//! `RAYON_NUM_THREADS=1 cargo run --release -p bslc-cull --example cullbench -- build` for the
+//! build timings only (CPU time is the process's user+system time, 10 ms granularity; on a shared
+//! machine it is the robust figure, wall time is printed too).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -143,6 +153,96 @@ fn bench(bvh: &CullBvh, lobes: &[EyeLobe], c: f32, v: RandomVariant) -> Row {
     }
 }
 
+/// Process CPU time (all threads) in ms from `/proc/self/stat` (0 if unavailable).
+fn process_cpu_ms() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let t = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (t(11) + t(12)) * 10.0
+}
+
+/// Oracle cost (see the module doc) and the sum of P over accepted vertices, for `count` queries.
+fn ideal_boxes(bvh: &CullBvh, lobes: &[EyeLobe], c: f32, count: usize) -> (f64, f64, u64) {
+    let mut slot_of = vec![0u32; bvh.len()];
+    for (sl, v) in bvh.vertices().iter().enumerate() {
+        slot_of[v.index as usize] = sl as u32;
+    }
+    let (mut ideal, mut sum_p, mut nacc) = (0u64, 0f64, 0u64);
+    let count = count.min(lobes.len());
+    for (k, l) in lobes.iter().take(count).enumerate() {
+        let key = hash_u64(&[7, k as u64]);
+        let mut acc: Vec<u32> = Vec::new();
+        let mut st = CullStats::default();
+        bvh.cull(
+            l,
+            c,
+            RandomVariant::SemiStratified,
+            key,
+            true,
+            &mut st,
+            |i, p| {
+                acc.push(slot_of[i as usize]);
+                sum_p += p as f64;
+                nacc += 1;
+            },
+        );
+        acc.sort_unstable();
+        // Every node's slot range (nested, pre-order after sorting); a range is a leaf iff the
+        // next one is not inside it.
+        let mut list: Vec<(u32, u32)> = Vec::new();
+        bvh.assign(
+            RandomVariant::SemiStratified,
+            key,
+            |r, _| list.push((r.start, r.end)),
+            |_, _| {},
+        );
+        list.sort_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)));
+        let mut inner_on = 0u64;
+        for (i, &(a, b)) in list.iter().enumerate() {
+            let leaf = !(i + 1 < list.len() && list[i + 1].1 <= b);
+            let j = acc.partition_point(|&x| x < a);
+            if !leaf && j < acc.len() && acc[j] < b {
+                inner_on += 1;
+            }
+        }
+        ideal += 1 + 2 * inner_on;
+    }
+    (ideal as f64 / count as f64, sum_p, nacc)
+}
+
+fn build_timings(base: &[Vec3]) {
+    let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "default".into());
+    println!("# CullBvh::build timings (RAYON_NUM_THREADS = {threads}), best of the repetitions:");
+    for &n in &[100_000usize, 1_000_000] {
+        let pts = &base[..n];
+        let reps = if n > 200_000 { 4 } else { 12 };
+        let (mut best_wall, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
+        let mut total_cpu = 0.0;
+        for _ in 0..reps {
+            let c0 = process_cpu_ms();
+            let t0 = Instant::now();
+            let b = CullBvh::build(pts, None);
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            let cpu = process_cpu_ms() - c0;
+            std::hint::black_box(b.map(|b| b.len()).unwrap_or(0));
+            best_wall = best_wall.min(wall);
+            best_cpu = best_cpu.min(cpu);
+            total_cpu += cpu;
+        }
+        println!(
+            "  N = {n:>8}: wall {best_wall:>7.1} ms (best), cpu {best_cpu:>7.1} ms (best), {:>7.1} ms (mean)",
+            total_cpu / reps as f64
+        );
+    }
+}
+
 fn per(x: u64, q: usize) -> f64 {
     x as f64 / q as f64
 }
@@ -154,21 +254,38 @@ fn main() {
         .unwrap_or(4000);
     let sizes = [10_000usize, 100_000, 1_000_000];
     let alphas = [1e-2f32, 1e-3, 1e-4];
+    let args: Vec<String> = std::env::args().collect();
+    let has = |w: &str| args.iter().skip(1).any(|a| a == w);
     let mut rng = Pcg32::new(2024, 1);
     let base = surface_points(sizes[2], 8, &mut rng);
-    println!("# cullbench: {nq} queries per configuration, median-split topology (leaves ≤ 4)");
+    if has("build") {
+        build_timings(&base);
+        return;
+    }
+    let median = has("median");
+    let tree = if median {
+        "median-split topology (leaves ≤ 4)"
+    } else {
+        "CullBvh::build (shared binned SAH)"
+    };
+    println!("# cullbench: {nq} queries per configuration, {tree}");
     let mut bvhs = Vec::new();
     for &n in &sizes {
         let pts = &base[..n];
         let t0 = Instant::now();
-        let (nodes, idx) = median_topology(pts, 4);
-        let t1 = Instant::now();
-        let bvh = CullBvh::from_topology(&nodes, &idx, pts, None).unwrap();
-        let t2 = Instant::now();
+        let bvh = if median {
+            let (nodes, idx) = median_topology(pts, 4);
+            CullBvh::from_topology(&nodes, &idx, pts, None)
+        } else {
+            CullBvh::build(pts, None)
+        };
+        let Ok(bvh) = bvh else {
+            println!("build failed");
+            return;
+        };
         println!(
-            "N = {n:>8}: topology {:.1} ms, from_topology {:.1} ms, {} nodes, {:.1} bytes/vertex",
-            (t1 - t0).as_secs_f64() * 1e3,
-            (t2 - t1).as_secs_f64() * 1e3,
+            "N = {n:>8}: build {:.1} ms (wall), {} nodes, {:.1} bytes/vertex",
+            t0.elapsed().as_secs_f64() * 1e3,
             bvh.node_count(),
             bvh.memory_bytes() as f64 / n as f64
         );
@@ -208,7 +325,9 @@ fn main() {
 
     println!();
     println!("C calibrated per N for 16 accepted vertices per query:");
-    println!("alpha      N        C        wall ns/q  cpu ns/q  nodes/q   tested/q  accepted/q");
+    println!(
+        "alpha      N        C        wall ns/q  cpu ns/q  nodes/q   tested/q  accepted/q  ideal/q  mean P"
+    );
     for &alpha in &alphas {
         let mut first = None;
         for (k, &n) in sizes.iter().enumerate() {
@@ -217,26 +336,37 @@ fn main() {
             let c = calibrate_cull(&bvhs[k], &cal, 16.0);
             let lobes = queries(pts, alpha, nq, 1 + k as u64);
             let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
+            let (ideal, sum_p, nacc) = ideal_boxes(&bvhs[k], &lobes, c, 200);
             println!(
-                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2}",
+                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2} {:>9.1} {:>7.3}",
                 r.ns,
                 r.cpu,
                 per(r.stats.nodes_visited, r.q),
                 per(r.stats.vertices_tested, r.q),
-                per(r.stats.accepted, r.q)
+                per(r.stats.accepted, r.q),
+                ideal,
+                sum_p / nacc.max(1) as f64
+            );
+            let row = (
+                r.cpu,
+                per(r.stats.nodes_visited, r.q),
+                per(r.stats.vertices_tested, r.q),
+                ideal,
             );
             match first {
-                None => first = Some((r.cpu, per(r.stats.nodes_visited, r.q))),
-                Some((ns0, nodes0)) if k == sizes.len() - 1 => println!(
-                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}",
-                    r.cpu / ns0,
-                    per(r.stats.nodes_visited, r.q) / nodes0
+                None => first = Some(row),
+                Some(f) if k == sizes.len() - 1 => println!(
+                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}, tested ×{:.2}, oracle boxes ×{:.2}",
+                    row.0 / f.0,
+                    row.1 / f.1,
+                    row.2 / f.2,
+                    row.3 / f.3
                 ),
                 _ => {}
             }
         }
     }
-    if std::env::args().nth(2).as_deref() == Some("quick") {
+    if has("quick") {
         return;
     }
 
@@ -249,8 +379,12 @@ fn main() {
     let c = calibrate(&base[..sizes[0]], &cal_lobes, 16.0) * (sizes[0] as f32 / pts.len() as f32);
     let mut xr = Pcg32::new(5, 5);
     let xi: Vec<f32> = (0..pts.len()).map(|_| xr.next_f32()).collect();
-    let (nodes, idx) = median_topology(pts, 4);
-    let bvh_pre = CullBvh::from_topology(&nodes, &idx, pts, Some(&xi)).unwrap();
+    let bvh_pre = if median {
+        let (nodes, idx) = median_topology(pts, 4);
+        CullBvh::from_topology(&nodes, &idx, pts, Some(&xi)).unwrap()
+    } else {
+        CullBvh::build(pts, Some(&xi)).unwrap()
+    };
     for v in [
         RandomVariant::SemiStratified,
         RandomVariant::NonStratifiedF32,

@@ -1,7 +1,8 @@
 //! The culling BVH over light-vertex positions (§b.3 item 4–5 of `algorithm.md`).
 //!
-//! The topology (which points go together) comes from the project's shared SAH builder as a list of
-//! [`TopoNode`]s; this module validates it, re-lays it out into a compact depth-first array and
+//! The topology (which points go together) comes from the project's shared SAH builder
+//! ([`CullBvh::build`] calls `bslc_accel::build_binary` and converts its tree with
+//! [`topology_from_binary`]) or from any caller as a list of [`TopoNode`]s; this module validates it, re-lays it out into a compact depth-first array and
 //! computes tight bounds, subtree counts and (optionally) per-node minima of precomputed numbers
 //! bottom-up.
 //!
@@ -448,8 +449,12 @@ pub const BUILD_MAX_LEAF: usize = 4;
 /// points, one point per SAH intersection unit.
 pub fn cull_build_config() -> BuildConfig {
     BuildConfig {
+        bins: 8,
         max_leaf_size: BUILD_MAX_LEAF,
         block_size: 1,
+        // Leaves of up to 4 points are then kept rather than split to singletons (which the
+        // collapse would undo): fewer nodes to build, same tree after collapsing.
+        traversal_cost: 4.0,
         ..BuildConfig::default()
     }
 }

@@ -15,8 +15,13 @@
 //! and the node test are evaluated in f64 internally (see [`lobe`]); `P` and the random numbers
 //! are f32. Every random number is a pure function of `(key, node id)` (see [`traverse`]).
 //!
-//! Glue to the shared SAH builder (crate `bslc-accel`) is left to the integrator: build its
-//! topology, convert it to [`TopoNode`]s, call [`CullBvh::from_topology`].
+//! Building: [`CullBvh::build`] runs the shared binned-SAH builder of `bslc-accel` over the
+//! points (zero-extent boxes, [`cull_build_config`]) and converts its tree
+//! ([`topology_from_binary`]); [`CullBvh::from_topology`] accepts any other binary topology.
+//! The node test combines three conservative tests (all must pass): Arvo's test in the
+//! stretched space of the spheroid (§b.6), an out-of-plane slab that bounds the lobe ≈ cos θ_v
+//! tighter than the spheroid at oblique incidence (proved in [`lobe`]), and the world AABB of the
+//! spheroid. Measured costs and their growth with the cache size: `examples/cullbench.rs`.
 
 // `!(x > 0.0)`-style tests are deliberate throughout: they treat NaN like the failing side.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

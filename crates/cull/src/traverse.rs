@@ -20,13 +20,19 @@
 //!
 //! Node test (§b.6): in the space `T(x) = diag(1/A,1/B,1/B)·Rᵀ(x − z)` the spheroid `E(s)` is the
 //! sphere of radius `s` centred at `(s·e, 0, 0)`; the node box maps to a parallelepiped whose AABB
-//! (centre `T(b)`, half-extents `|M| h`) is tested against the sphere with Arvo's distance. It is
+//! (centre `T(b)`, half-extents `|M| h`) is tested against the sphere with Arvo's distance. Two
+//! more conservative tests must pass as well (each is a necessary condition for the box to meet
+//! the acceptance region, so their conjunction is still conservative): the box must meet the
+//! out-of-plane slab `|b·(x − z)| ≤ s W` of [`Spheroid::slab_half`] (a proved bound of the lobe,
+//! ≈ cos θ_v times narrower than the spheroid across the plane of incidence), and the world AABB
+//! of `E(s)` (centre `z + s A e r`, half-extents `s sqrt(A² r_j² + B²(1 − r_j²))`). Everything is
 //! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
 //! absorb the ≈1e‑7 slack of the lobe bound (measured, `tests/bounds.rs`) and the f32 rounding of
-//! `P` and of the scale `s`. The rough test's false-positive rate on random boxes is ≈ 23 %
-//! (`tests/bounds.rs`); a second test frame (t₁, t₂ rotated 45° about r, the optional refinement of
-//! §b.6) removed only 2–4 % of the visited nodes in `examples/cullbench.rs` scenes and was not kept.
+//! `P` and of the scale `s`. Measured effect in `examples/cullbench.rs` (1e6 vertices, C for ~16
+//! accepted): the slab removes 17–20 % of the visited boxes at α = 1e‑2, 5–7 % at 1e‑3 and nothing
+//! at 1e‑4 (needle lobes), the world AABB another 2–3 %. A second Arvo frame (t₁, t₂ rotated 45°
+//! about r, the optional refinement of §b.6) removed only 2–4 % and was not kept.
 
 use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
@@ -97,6 +103,10 @@ pub struct NodeTest {
     slab: DVec3,
     slab_abs: DVec3,
     w2: f64,
+    /// World-space AABB of `E(1)` relative to z: centre `A e r`, half-extents
+    /// `sqrt(A² r_j² + B² (1 − r_j²))` (inflated); `E(s)`'s box is `s` times this.
+    wc: DVec3,
+    wh: DVec3,
 }
 
 impl NodeTest {
@@ -111,6 +121,12 @@ impl NodeTest {
             c,
             slab: sph.slab_normal,
             slab_abs: sph.slab_normal.abs(),
+            wc: sph.axis * (sph.a * sph.e),
+            wh: DVec3::new(
+                world_half(sph, sph.axis.x),
+                world_half(sph, sph.axis.y),
+                world_half(sph, sph.axis.z),
+            ),
             w2: if sph.slab_half < 1e100 {
                 sph.slab_half * sph.slab_half * (1.0 + NODE_TEST_MARGIN)
             } else {
@@ -162,7 +178,12 @@ impl NodeTest {
         let d1 = (t1.abs() - h1).max(0.0);
         let d2 = (t2.abs() - h2).max(0.0);
         let db = (self.slab.dot(center).abs() - self.slab_abs.dot(half)).max(0.0);
-        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)) & (db * db <= s2 * self.w2)
+        let world = ((center - self.wc * s).abs() - half - self.wh * s)
+            .cmple(DVec3::ZERO)
+            .all();
+        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
+            & (db * db <= s2 * self.w2)
+            & world
     }
 }
 
@@ -202,12 +223,25 @@ impl NodeTest {
             let d1 = (t[1].abs() - e[1]).max(0.0);
             let d2 = (t[2].abs() - e[2]).max(0.0);
             let db = (tb.abs() - eb).max(0.0);
+            let mut world = true;
+            for j in 0..3 {
+                world &= (c[j] - self.wc[j] * sk).abs() <= h[j] + self.wh[j] * sk;
+            }
             let hit = (d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN))
-                & (db * db <= sk * sk * self.w2);
+                & (db * db <= sk * sk * self.w2)
+                & world;
             out[k] = inside | !(sk < 1e150) | hit;
         }
         out
     }
+}
+
+/// Half-extent along a world axis of the unit-scale spheroid, `sqrt(A² r_j² + B²(1 − r_j²))`,
+/// inflated by the node-test margin.
+fn world_half(sph: &Spheroid, rj: f64) -> f64 {
+    let a2 = sph.a * sph.a;
+    let b2 = sph.b * sph.b;
+    (a2 * rj * rj + b2 * (1.0 - rj * rj).max(0.0)).sqrt() * (1.0 + NODE_TEST_MARGIN)
 }
 
 /// `hash_u64(&[key, id])` with the first folding round hoisted out of the traversal:
