@@ -81,7 +81,9 @@ pub const EMITTER_TYPES: &[&str] = &["area", "point", "spot", "directional", "co
 /// The texture plugins bslc supports.
 pub const TEXTURE_TYPES: &[&str] = &["bitmap", "checkerboard"];
 /// The integrators bslc has.
-pub const INTEGRATOR_TYPES: &[&str] = &["ao", "normals", "path", "direct", "ptracer", "moment"];
+pub const INTEGRATOR_TYPES: &[&str] = &[
+    "ao", "normals", "path", "direct", "ptracer", "moment", "bdpt", "lvcbpt",
+];
 
 /// Loads and builds a scene file. `params` are `-D name=value` overrides.
 pub fn build_scene(

@@ -2,6 +2,7 @@
 //! and renders with whichever was chosen (enum dispatch over the concrete integrator types).
 
 use super::ao::{AoIntegrator, AoMode};
+use super::bdpt::{BdptIntegrator, BdptSettings, LvcBptIntegrator, NoExtra};
 use super::path::PathIntegrator;
 use super::{render, Budget, Progress, RenderOutput};
 use crate::scene::Scene;
@@ -11,6 +12,8 @@ use bslc_scene::{Diagnostic, ObjectId, Props, SceneDesc};
 pub enum AnyIntegrator {
     Ao(AoIntegrator),
     Path(PathIntegrator),
+    Bdpt(BdptIntegrator),
+    Lvc(LvcBptIntegrator<NoExtra>),
 }
 
 /// Command-line / API overrides of integrator settings.
@@ -128,10 +131,30 @@ pub fn create_integrator(
             pt.aovs = overrides.aovs;
             AnyIntegrator::Path(pt)
         }
+        "bdpt" | "lvcbpt" => {
+            let set = bdpt_settings(props.as_ref(), overrides)?;
+            if name == "bdpt" {
+                AnyIntegrator::Bdpt(BdptIntegrator::new(set))
+            } else {
+                let (lp, nc) = match &props {
+                    Some(p) => (p.int_or("light_paths", 0)?, p.int_or("connections", 0)?),
+                    None => (0, 0),
+                };
+                if !(0..=u32::MAX as i64).contains(&lp) || !(0..=1 << 20).contains(&nc) {
+                    return Err(Diagnostic::error(
+                        "lvcbpt: light_paths and connections must be >= 0 (0 = automatic)",
+                        props
+                            .as_ref()
+                            .and_then(|p| p.property("light_paths").map(|x| x.value_span)),
+                    ));
+                }
+                AnyIntegrator::Lvc(LvcBptIntegrator::new(set, lp as u32, nc as u32, NoExtra))
+            }
+        }
         other => {
             let span = node.map(|n| desc.object(n).type_span);
             return Err(Diagnostic::error(
-                format!("unsupported: integrator '{other}' (available in this build: ao, normals, path; direct and ptracer run as path)"),
+                format!("unsupported: integrator '{other}' (available in this build: ao, normals, path, bdpt, lvcbpt; direct and ptracer run as path)"),
                 span.filter(|_| overrides.type_name.is_none()),
             ));
         }
@@ -152,6 +175,8 @@ impl AnyIntegrator {
         match self {
             AnyIntegrator::Ao(i) => i.name(),
             AnyIntegrator::Path(i) => i.name(),
+            AnyIntegrator::Bdpt(i) => i.name(),
+            AnyIntegrator::Lvc(i) => i.name(),
         }
     }
 
@@ -161,6 +186,8 @@ impl AnyIntegrator {
         match self {
             AnyIntegrator::Ao(i) => i.aov_names(),
             AnyIntegrator::Path(i) => i.aov_names(),
+            AnyIntegrator::Bdpt(i) => i.aov_names(),
+            AnyIntegrator::Lvc(i) => i.aov_names(),
         }
     }
 
@@ -175,6 +202,79 @@ impl AnyIntegrator {
         match self {
             AnyIntegrator::Ao(i) => render(scene, i, budget, seed, progress),
             AnyIntegrator::Path(i) => render(scene, i, budget, seed, progress),
+            AnyIntegrator::Bdpt(i) => render(scene, i, budget, seed, progress),
+            AnyIntegrator::Lvc(i) => render(scene, i, budget, seed, progress),
         }
     }
+}
+
+/// Reads the settings shared by `bdpt` and `lvcbpt` (see `integrator::bdpt` docs).
+fn bdpt_settings(
+    props: Option<&Props>,
+    overrides: &IntegratorOverrides,
+) -> Result<BdptSettings, Diagnostic> {
+    use super::bdpt::mis::Heuristic;
+    let mut set = BdptSettings::default();
+    if let Some(p) = props {
+        let span = |n: &str| p.property(n).map(|x| x.value_span);
+        set.max_depth = p.int_or("max_depth", -1)?.clamp(-2, i32::MAX as i64) as i32;
+        set.rr_depth = p
+            .int_or("rr_depth", 5)?
+            .clamp(i32::MIN as i64, i32::MAX as i64) as i32;
+        set.hide_emitters = p.bool_or("hide_emitters", false)?;
+        set.heuristic = match p.string("heuristic")? {
+            None | Some("balance") => Heuristic::Balance,
+            Some("power") => Heuristic::Power,
+            Some(other) => {
+                return Err(Diagnostic::error(
+                    format!("heuristic must be 'balance' or 'power', not '{other}'"),
+                    span("heuristic"),
+                ))
+            }
+        };
+        if p.bool_or("power_heuristic", false)? {
+            set.heuristic = Heuristic::Power;
+        }
+        if let Some(st) = p.string("strategy")? {
+            let parsed: Option<(u32, u32)> = st
+                .split_once(',')
+                .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+            match parsed {
+                Some((s, t)) if t >= 1 => set.strategy = Some((s, t)),
+                _ => {
+                    return Err(Diagnostic::error(
+                        format!("strategy must be 's,t' with t >= 1, not '{st}'"),
+                        span("strategy"),
+                    ))
+                }
+            }
+        }
+        set.unweighted = p.bool_or("unweighted", false)?;
+        let d = p.int_or("strategy_max_depth", 4)?;
+        if !(1..=16).contains(&d) {
+            return Err(Diagnostic::error(
+                "strategy_max_depth must be in 1..=16",
+                span("strategy_max_depth"),
+            ));
+        }
+        if p.bool_or("strategy_images", false)? {
+            set.strategy_max_depth = d as u32;
+        }
+        if set.rr_depth <= 0 {
+            return Err(Diagnostic::error(
+                "rr_depth must be positive",
+                span("rr_depth"),
+            ));
+        }
+    }
+    if let Some(d) = overrides.max_depth {
+        set.max_depth = d.clamp(-2, i32::MAX as i64) as i32;
+    }
+    if set.max_depth < -1 {
+        return Err(Diagnostic::error(
+            "max_depth must be -1 (unbounded) or >= 0",
+            props.and_then(|p| p.property("max_depth").map(|x| x.value_span)),
+        ));
+    }
+    Ok(set)
 }

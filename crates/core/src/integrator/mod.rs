@@ -14,6 +14,7 @@ use bslc_math::Rgb;
 use rayon::prelude::*;
 
 pub mod ao;
+pub mod bdpt;
 pub mod factory;
 pub mod path;
 use std::time::{Duration, Instant};

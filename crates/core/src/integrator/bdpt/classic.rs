@@ -1,0 +1,360 @@
+//! `bdpt`: Veach's bidirectional path tracer with all (s,t) techniques. Per camera sample one
+//! light subpath and one eye subpath are traced (light first, from the same per-pixel sampler
+//! stream), every pair of their vertices is connected, the eye subpath's emitter hits and NEE are
+//! added, and every light vertex is splatted to the camera (t = 1). MIS weights use the explicit
+//! O(k) form [`super::mis::weight_explicit`] on a path record assembled in scratch memory.
+
+use super::mis::{weight_explicit, MisVertex};
+use super::vertex::{random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
+use super::*;
+use crate::camera::CameraRay;
+use crate::integrator::{Integrator, SampleContext};
+use bslc_accel::Ray;
+
+/// The classic BPT integrator.
+#[derive(Debug, Default)]
+pub struct BdptIntegrator {
+    pub set: BdptSettings,
+    pub stats: Stats,
+    /// Pixel count seen by `li` (N_L of the light-tracing share).
+    pixels: std::sync::atomic::AtomicU64,
+}
+
+impl BdptIntegrator {
+    pub fn new(set: BdptSettings) -> Self {
+        BdptIntegrator {
+            set,
+            ..Default::default()
+        }
+    }
+}
+
+/// Per-tile scratch: subpaths and the MIS path record (reused, no allocation per sample).
+#[derive(Default)]
+pub struct BdptScratch {
+    pub light: Vec<Vertex>,
+    pub eye: Vec<Vertex>,
+    mis: Vec<MisVertex>,
+    counts: Vec<f32>,
+    stats: LocalStats,
+}
+
+/// The connection-dependent densities of one technique (see [`Connection`]).
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Overrides {
+    /// p← of x_{s−1}.
+    pub rev_s1: f32,
+    /// p← of x_{s−2}.
+    pub rev_s2: f32,
+    /// p→ of x_s.
+    pub fwd_s: f32,
+    /// p→ of x_{s+1}.
+    pub fwd_s1: f32,
+}
+
+impl BdptIntegrator {
+    /// Explicit MIS weight of technique s = light.len(), t = eye.len().
+    #[allow(clippy::too_many_arguments)]
+    fn weight(
+        &self,
+        light: &[Vertex],
+        eye: &[Vertex],
+        ov: Overrides,
+        nee_ratio: f32,
+        n_l: f32,
+        mis: &mut Vec<MisVertex>,
+        counts: &mut Vec<f32>,
+    ) -> f32 {
+        let (s, t) = (light.len(), eye.len());
+        let k = s + t - 1;
+        mis.clear();
+        mis.extend(light.iter().map(|y| MisVertex {
+            fwd: y.fwd,
+            rev: y.rev,
+            delta: y.delta(),
+        }));
+        mis.extend(eye.iter().rev().map(|z| MisVertex {
+            fwd: z.rev,
+            rev: z.fwd,
+            delta: z.delta(),
+        }));
+        if s >= 1 {
+            mis[s - 1].rev = ov.rev_s1;
+            // The light endpoint y_0 of NEE / light tracing is always connectable.
+            mis[s - 1].delta = mis[s - 1].delta && s > 1;
+        }
+        if s >= 2 {
+            mis[s - 2].rev = ov.rev_s2;
+        }
+        mis[s].fwd = ov.fwd_s;
+        if s < k {
+            mis[s + 1].fwd = ov.fwd_s1;
+        }
+        counts.clear();
+        counts.extend((0..=k).map(|j| {
+            if j == k {
+                n_l
+            } else if j == 1 {
+                nee_ratio
+            } else {
+                1.0
+            }
+        }));
+        let light_delta = s >= 1 && light[0].flags & UNHITTABLE != 0;
+        weight_explicit(mis, counts, s, light_delta, self.set.heuristic)
+    }
+}
+
+impl Integrator for BdptIntegrator {
+    type Scratch = BdptScratch;
+
+    fn name(&self) -> &'static str {
+        "bdpt"
+    }
+
+    fn aov_names(&self) -> Vec<String> {
+        self.set.aov_names()
+    }
+
+    fn li(
+        &self,
+        scene: &Scene,
+        cam_ray: &CameraRay,
+        ctx: &mut SampleContext,
+        sc: &mut BdptScratch,
+    ) -> Rgb {
+        let set = &self.set;
+        let cam = &scene.camera;
+        let n_l = cam.pixel_count() as f32;
+        let h = set.heuristic;
+        let BdptScratch {
+            light,
+            eye,
+            mis,
+            counts,
+            stats,
+        } = sc;
+        let sampler = &mut ctx.sampler;
+        // Light subpath.
+        light.clear();
+        if set.light_vertices() > 0 && !scene.lights.is_empty() {
+            if let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, sampler) {
+                light.push(y0);
+                let ws = WalkSettings {
+                    mode: TransportMode::Importance,
+                    max_vertices: set.light_vertices(),
+                    rr_depth: set.rr_depth,
+                    hook: &NoExtra,
+                };
+                random_walk(scene, sampler, ray, beta, pdf_dir, false, light, 0, &ws);
+            }
+        }
+        // Eye subpath.
+        eye.clear();
+        eye.push(camera_vertex(scene));
+        let ws = WalkSettings {
+            mode: TransportMode::Radiance,
+            max_vertices: set.eye_vertices(),
+            rr_depth: set.rr_depth,
+            hook: &NoExtra,
+        };
+        let ray = Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
+        let pdf0 = cam.pdf_direction(cam_ray.cos_theta);
+        let escape = random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws);
+        stats.samples += 1;
+        let mut l = Rgb::ZERO;
+        for i in 1..eye.len() {
+            let z = eye[i];
+            let t = i + 1;
+            stats.eye_vertices += 1;
+            // s = 0: emitter hit.
+            if !(i == 1 && set.hide_emitters) {
+                if let Some(pol) = set.policy(0, t) {
+                    if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
+                        let w = if pol {
+                            let ov = Overrides {
+                                fwd_s: hit.fwd0,
+                                fwd_s1: hit.fwd1,
+                                ..Default::default()
+                            };
+                            self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
+                        } else {
+                            1.0
+                        };
+                        l += hit.contrib * w;
+                        stats.add(Class::Hit, hit.contrib * w);
+                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                    }
+                }
+            }
+            if z.delta() {
+                continue;
+            }
+            // s = 1: next-event estimation.
+            if set.depth_ok(i + 1) && !scene.lights.is_empty() {
+                if let Some(pol) = set.policy(1, t) {
+                    if let Some(n) = nee(scene, &z, sampler) {
+                        let w = if !pol {
+                            1.0
+                        } else if let Some((pl, pb)) = n.infinite {
+                            if n.delta_light {
+                                1.0
+                            } else {
+                                let (a, b) = (h.apply(pl), h.apply(pb));
+                                a / (a + b)
+                            }
+                        } else {
+                            let ov = Overrides {
+                                rev_s1: n.y_rev,
+                                rev_s2: 0.0,
+                                fwd_s: n.z_rev,
+                                fwd_s1: n.z_prev_rev,
+                            };
+                            let y0 = [n.y0];
+                            self.weight(&y0, &eye[..=i], ov, n.nee_ratio, n_l, mis, counts)
+                        };
+                        l += n.contrib * w;
+                        stats.add(Class::Nee, n.contrib * w);
+                        record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                    }
+                }
+            }
+            // s ≥ 2: connections with the light subpath.
+            for m in 1..light.len() {
+                let s = m + 1;
+                if !set.depth_ok(m + i + 1) {
+                    break;
+                }
+                let y = light[m];
+                if y.delta() {
+                    continue;
+                }
+                let Some(pol) = set.policy(s, t) else {
+                    continue;
+                };
+                stats.connections += 1;
+                let Some(c) = connect(scene, &y, &z) else {
+                    continue;
+                };
+                let w = if pol {
+                    let ov = Overrides {
+                        rev_s1: c.y_rev,
+                        rev_s2: c.y_prev_rev,
+                        fwd_s: c.z_rev,
+                        fwd_s1: c.z_prev_rev,
+                    };
+                    self.weight(
+                        &light[..s],
+                        &eye[..=i],
+                        ov,
+                        light[1].nee_ratio,
+                        n_l,
+                        mis,
+                        counts,
+                    )
+                } else {
+                    1.0
+                };
+                l += c.contrib * w;
+                stats.add(Class::Connect, c.contrib * w);
+                record_aov(set, ctx.aovs, s, t, c.contrib, w);
+            }
+        }
+        // t = 1: light tracing.
+        for m in 0..light.len() {
+            let y = light[m];
+            if y.kind == VertexKind::Surface && y.delta() {
+                continue;
+            }
+            let Some(pol) = set.policy(m + 1, 1) else {
+                continue;
+            };
+            let Some(tc) = to_camera(scene, &y) else {
+                continue;
+            };
+            let w = if pol {
+                let ov = Overrides {
+                    rev_s1: tc.y_rev,
+                    rev_s2: tc.y_prev_rev,
+                    fwd_s: 0.0,
+                    fwd_s1: 0.0,
+                };
+                let nr = if m >= 1 { light[1].nee_ratio } else { 1.0 };
+                self.weight(&light[..=m], &eye[..1], ov, nr, n_l, mis, counts)
+            } else {
+                1.0
+            };
+            let v = tc.contrib * w;
+            if v != Rgb::ZERO {
+                ctx.splats.push(splat(tc.splat_raster, v));
+                stats.add(Class::LightTrace, v);
+            }
+        }
+        // Environment seen by the eye subpath (s = 0 against NEE only).
+        if let (Some(esc), Some(env)) = (escape, scene.environment) {
+            l += env_hit(scene, set, eye, &esc, env, stats);
+        }
+        if last_in_tile(scene, ctx.pixel) {
+            self.pixels.store(
+                cam.pixel_count() as u64,
+                std::sync::atomic::Ordering::Relaxed,
+            );
+            self.stats.flush(stats);
+        }
+        l
+    }
+
+    fn statistics(&self) -> Vec<(String, String)> {
+        let st = self.stats.snapshot();
+        let mut out = Vec::new();
+        let n_l = self
+            .pixels
+            .load(std::sync::atomic::Ordering::Relaxed)
+            .max(1) as f64;
+        class_share_lines(&st, n_l, &mut out);
+        out.push((
+            "connections per eye vertex".into(),
+            format!(
+                "{:.3}",
+                st.connections as f64 / (st.eye_vertices.max(1)) as f64
+            ),
+        ));
+        out.push((
+            "eye vertices per sample".into(),
+            format!("{:.3}", st.eye_vertices as f64 / (st.samples.max(1)) as f64),
+        ));
+        out
+    }
+}
+
+/// Contribution of an eye subpath escaping to the environment light `env` (s = 0), weighted
+/// against NEE only (infinite lights start no light subpaths).
+pub(crate) fn env_hit(
+    scene: &Scene,
+    set: &BdptSettings,
+    eye: &[Vertex],
+    esc: &super::vertex::Escape,
+    env: u32,
+    stats: &mut LocalStats,
+) -> Rgb {
+    if esc.depth == 1 && set.hide_emitters {
+        return Rgb::ZERO;
+    }
+    let Some(pol) = set.policy(0, esc.depth as usize + 1) else {
+        return Rgb::ZERO;
+    };
+    let light = &scene.lights[env as usize];
+    let le = light.environment_radiance(esc.dir);
+    let w = if !pol || esc.depth == 1 || esc.delta {
+        1.0
+    } else {
+        let prev = eye[eye.len() - 1].p();
+        let pl =
+            light.pdf_li(scene, prev, prev + esc.dir, -esc.dir) * scene.light_selection.pmf(env);
+        let (a, b) = (set.heuristic.apply(esc.pdf), set.heuristic.apply(pl));
+        a / (a + b)
+    };
+    let v = esc.beta * le * w;
+    stats.add(Class::Hit, v);
+    v
+}

@@ -1,0 +1,573 @@
+//! `lvcbpt`: bidirectional path tracing with a light vertex cache (Davidovič et al. 2014), MIS as
+//! algorithm.md §c with explicit count factors, evaluated with the recursive form of
+//! [`super::mis`] (Q at light vertices, W at eye vertices).
+//!
+//! Per pass ([`Integrator::begin_pass`]): N_L light subpaths are traced in parallel, each from its
+//! own sampler keyed by (seed, pass, path index), into per-chunk buffers that are concatenated in
+//! path-index order (thread-count independent). Once |V| (the non-delta surface vertices, index ≥ 1)
+//! is known, n_C (default: the average cached vertices per light path, rounded, ≥ 1) and
+//! n_VC = n_C·N_L/|V| are fixed, the Q partials are computed along each path and the t = 1
+//! connections are splatted (returned from `begin_pass`, divided by N_L by the driver).
+//!
+//! Per camera sample ([`Integrator::li`]): the eye subpath is traced, its W partials computed, and
+//! every non-delta eye vertex gets NEE (s = 1), its emitter hit (s = 0) and n_C connections to
+//! cache vertices chosen uniformly, each weighted by |V|/(n_C·N_L).
+//!
+//! The culling integrator plugs into the generic parameter `H` ([`ExtraCount`]); the places that
+//! call it are the light walk (c_m of Q, lobe toward the successor), the eye walk (stored W terms,
+//! `y_index = None`), and at connection time `conn_counts` (c_{s−1}, c_s, c_{s+1}), `lt_weight`
+//! (c_{s−1}), `nee_weight` and `hit_weight` (c_2).
+
+use super::mis::{eye_sum, light_sum, weight_from_sums};
+use super::vertex::{
+    eye_partials, light_partials, random_walk, Counts, Vertex, VertexKind, WalkSettings, DELTA,
+    PREV_DELTA, UNHITTABLE,
+};
+use super::*;
+use crate::camera::CameraRay;
+use crate::integrator::{Integrator, SampleContext};
+use crate::sampler::Sampler;
+use bslc_accel::Ray;
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Light paths per parallel chunk of the light pass.
+const CHUNK: usize = 256;
+/// Sampler tag of LVC light paths.
+const LVC_TAG: u64 = 0x4c56_4350_4154_4853;
+
+/// Per-pass cache and timing state.
+#[derive(Debug, Default)]
+struct PassState {
+    cache: Vec<Vertex>,
+    n_l: f64,
+    n_c: u32,
+    n_vc: f32,
+    light_time: Duration,
+    cache_time: Duration,
+    eye_time: Duration,
+    eye_start: Option<Instant>,
+    passes: u64,
+    cache_total: u64,
+    light_vertices_total: u64,
+}
+
+/// LVC-BPT integrator with an extra-technique hook `H`.
+#[derive(Debug, Default)]
+pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
+    pub set: BdptSettings,
+    /// N_L per pass (0: the pixel count).
+    pub light_paths: u32,
+    /// n_C (0: average cached vertices per light path).
+    pub connections: u32,
+    pub hook: H,
+    pub stats: Stats,
+    state: PassState,
+}
+
+/// Per-tile scratch.
+#[derive(Default)]
+pub struct LvcScratch {
+    pub eye: Vec<Vertex>,
+    stats: LocalStats,
+}
+
+impl<H: ExtraCount> LvcBptIntegrator<H> {
+    pub fn new(set: BdptSettings, light_paths: u32, connections: u32, hook: H) -> Self {
+        LvcBptIntegrator {
+            set,
+            light_paths,
+            connections,
+            hook,
+            stats: Stats::default(),
+            state: PassState::default(),
+        }
+    }
+
+    /// The light vertex cache of the current pass.
+    pub fn cache(&self) -> &[Vertex] {
+        &self.state.cache
+    }
+
+    fn counts(&self) -> Counts {
+        Counts {
+            n_vc: self.state.n_vc,
+            n_l: self.state.n_l as f32,
+            h: self.set.heuristic,
+        }
+    }
+
+    /// Traces light path `i` of a pass into `out` (all its vertices, y_0 first).
+    fn trace_light_path(
+        &self,
+        scene: &Scene,
+        seed: u64,
+        pass: u32,
+        i: usize,
+        out: &mut Vec<Vertex>,
+    ) {
+        if self.set.light_vertices() == 0 || scene.lights.is_empty() {
+            return;
+        }
+        let mut sampler = Sampler::for_key(&[seed, LVC_TAG, pass as u64, i as u64]);
+        let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, &mut sampler) else {
+            return;
+        };
+        let base = out.len();
+        out.push(y0);
+        let ws = WalkSettings {
+            mode: TransportMode::Importance,
+            max_vertices: self.set.light_vertices(),
+            rr_depth: self.set.rr_depth,
+            hook: &self.hook,
+        };
+        random_walk(
+            scene,
+            &mut sampler,
+            ray,
+            beta,
+            pdf_dir,
+            false,
+            out,
+            base,
+            &ws,
+        );
+    }
+
+    /// c_m (β applied) of the technique whose eye endpoint is light vertex `y` (index m ≥ 1) with
+    /// its lobe viewing `view`.
+    #[inline]
+    fn light_endpoint_count(&self, scene: &Scene, y: &Vertex, view: Vec3, c: &Counts) -> f32 {
+        if y.index == 1 {
+            c.h.apply(y.nee_ratio)
+        } else if y.flags & PREV_DELTA != 0 {
+            0.0
+        } else {
+            let extra = self.hook.extra_count(
+                scene,
+                y,
+                view,
+                y.wo,
+                y.prev_dist,
+                false,
+                Some(y.index as u32 - 1),
+            );
+            c.h.apply(c.n_vc + extra)
+        }
+    }
+
+    /// c (β applied) of the technique with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
+    /// `eye[j+1]` at light index `y_index`.
+    #[inline]
+    fn eye_endpoint_count(
+        &self,
+        scene: &Scene,
+        eye: &[Vertex],
+        j: usize,
+        y_index: u32,
+        c: &Counts,
+    ) -> f32 {
+        if j == 0 {
+            return c.h.apply(c.n_l);
+        }
+        let (z, y) = (&eye[j], &eye[j + 1]);
+        if z.delta() {
+            return 0.0;
+        }
+        let extra =
+            self.hook
+                .extra_count(scene, z, z.wo, -y.wo, y.prev_dist, y.delta(), Some(y_index));
+        c.h.apply(c.n_vc + extra)
+    }
+
+    /// Weight of light tracing from light vertex `y` (s = index + 1 = k).
+    fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
+        let h = c.h;
+        let cs = h.apply(c.n_l);
+        let light = if y.kind == VertexKind::Light {
+            let c0 = if y.flags & UNHITTABLE != 0 { 0.0 } else { 1.0 };
+            h.apply(ratio(tc.y_rev, y.fwd)) * c0
+        } else {
+            let cm = self.light_endpoint_count(scene, y, tc.dir, c);
+            light_sum(
+                y.partial,
+                cm,
+                h.apply(ratio(tc.y_rev, y.fwd)),
+                h.apply(ratio(tc.y_prev_rev, y.fwd_prev)),
+            )
+        };
+        weight_from_sums(cs, light, 0.0)
+    }
+
+    /// Weight of NEE at eye vertex `eye[i]` (s = 1).
+    fn nee_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, n: &Nee, c: &Counts) -> f32 {
+        let h = c.h;
+        let z = &eye[i];
+        let c0 = if n.y0.flags & UNHITTABLE != 0 {
+            0.0
+        } else {
+            1.0
+        };
+        let light = h.apply(ratio(n.y_rev, n.y0.fwd)) * c0;
+        let c1 = h.apply(n.nee_ratio);
+        let c2 = self.eye_endpoint_count(scene, eye, i - 1, 1, c);
+        let eye_s = eye_sum(
+            z.partial,
+            c2,
+            h.apply(ratio(n.z_rev, z.fwd)),
+            h.apply(ratio(n.z_prev_rev, z.fwd_prev)),
+        );
+        weight_from_sums(c1, light, eye_s)
+    }
+
+    /// Weight of the emitter hit at eye vertex `eye[i]` (s = 0).
+    fn hit_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, hit: &Hit, c: &Counts) -> f32 {
+        let h = c.h;
+        let z = &eye[i];
+        let u0 = h.apply(ratio(hit.fwd0, z.fwd));
+        let eye_s = if i == 1 {
+            u0 * h.apply(c.n_l)
+        } else {
+            let zp = &eye[i - 1];
+            let c1 = if zp.delta() {
+                0.0
+            } else {
+                h.apply(hit.nee_ratio)
+            };
+            let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
+            // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
+            let zpp = &eye[i - 2];
+            let c2 = if i - 2 == 0 {
+                h.apply(c.n_l)
+            } else if zpp.delta() || zp.delta() {
+                0.0
+            } else {
+                let extra = self.hook.extra_count(
+                    scene,
+                    zpp,
+                    zpp.wo,
+                    -zp.wo,
+                    zp.prev_dist,
+                    zp.delta(),
+                    Some(1),
+                );
+                h.apply(c.n_vc + extra)
+            };
+            let u2 = h.apply(ratio(zpp.rev, zpp.fwd));
+            let w0 = c2 + u2 * zp.partial;
+            eye_sum(w0, c1, u0, u1)
+        };
+        weight_from_sums(h.apply(1.0), 0.0, eye_s)
+    }
+
+    /// Weight of the connection of cache vertex `y` with eye vertex `eye[i]`.
+    fn conn_weight(
+        &self,
+        scene: &Scene,
+        y: &Vertex,
+        eye: &[Vertex],
+        i: usize,
+        cn: &Connection,
+        c: &Counts,
+    ) -> f32 {
+        let h = c.h;
+        let z = &eye[i];
+        let m = y.index as u32;
+        let s = m + 1;
+        let cm = self.light_endpoint_count(scene, y, cn.dir, c);
+        let light = light_sum(
+            y.partial,
+            cm,
+            h.apply(ratio(cn.y_rev, y.fwd)),
+            h.apply(ratio(cn.y_prev_rev, y.fwd_prev)),
+        );
+        let extra_s = self
+            .hook
+            .extra_count(scene, z, z.wo, -cn.dir, cn.dist, false, Some(m));
+        let cs = h.apply(c.n_vc + extra_s);
+        let c_next = self.eye_endpoint_count(scene, eye, i - 1, s, c);
+        let eye_s = eye_sum(
+            z.partial,
+            c_next,
+            h.apply(ratio(cn.z_rev, z.fwd)),
+            h.apply(ratio(cn.z_prev_rev, z.fwd_prev)),
+        );
+        weight_from_sums(cs, light, eye_s)
+    }
+}
+
+impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
+    type Scratch = LvcScratch;
+
+    fn name(&self) -> &'static str {
+        "lvcbpt"
+    }
+
+    fn aov_names(&self) -> Vec<String> {
+        self.set.aov_names()
+    }
+
+    fn light_paths_per_pass(&self, scene: &Scene) -> f64 {
+        if self.light_paths > 0 {
+            self.light_paths as f64
+        } else {
+            scene.camera.pixel_count() as f64
+        }
+    }
+
+    fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
+        let t0 = Instant::now();
+        if let Some(s) = self.state.eye_start.take() {
+            self.state.eye_time += t0.duration_since(s);
+        }
+        let n_l = self.light_paths_per_pass(scene) as usize;
+        let chunks: Vec<usize> = (0..n_l).step_by(CHUNK).collect();
+        let this: &Self = self;
+        // Phase 1: trace (parallel, per-chunk buffers in path order).
+        let mut traced: Vec<(Vec<Vertex>, Vec<u32>)> = chunks
+            .par_iter()
+            .map(|&start| {
+                let end = (start + CHUNK).min(n_l);
+                let mut verts = Vec::new();
+                let mut offsets = Vec::with_capacity(end - start + 1);
+                offsets.push(0u32);
+                for i in start..end {
+                    this.trace_light_path(scene, seed, pass, i, &mut verts);
+                    offsets.push(verts.len() as u32);
+                }
+                (verts, offsets)
+            })
+            .collect();
+        let t1 = Instant::now();
+        // Counts of the pass.
+        let cacheable = |v: &Vertex| v.kind == VertexKind::Surface && v.flags & DELTA == 0;
+        let n_cache: usize = traced
+            .iter()
+            .map(|(v, _)| v.iter().filter(|v| cacheable(v)).count())
+            .sum();
+        let n_c = if self.connections > 0 {
+            self.connections
+        } else {
+            ((n_cache as f64 / n_l.max(1) as f64).round() as u32).max(1)
+        };
+        self.state.n_l = n_l as f64;
+        self.state.n_c = n_c;
+        self.state.n_vc = if n_cache > 0 {
+            (n_c as f64 * n_l as f64 / n_cache as f64) as f32
+        } else {
+            0.0
+        };
+        let counts = self.counts();
+        // Q partials along every path, then the flat cache in path order.
+        let mut cache = std::mem::take(&mut self.state.cache);
+        cache.clear();
+        cache.reserve(n_cache);
+        let mut total_vertices = 0u64;
+        for (verts, offsets) in traced.iter_mut() {
+            for w in offsets.windows(2) {
+                light_partials(&mut verts[w[0] as usize..w[1] as usize], &counts);
+            }
+            total_vertices += verts.len() as u64;
+            cache.extend(verts.iter().filter(|v| cacheable(v)).copied());
+        }
+        let t2 = Instant::now();
+        // t = 1 splats (parallel per chunk, concatenated in order).
+        let this: &Self = self;
+        let splat_parts: Vec<(Vec<Splat>, f64)> = traced
+            .par_iter()
+            .map(|(verts, _)| {
+                let mut out = Vec::new();
+                let mut sum = 0.0f64;
+                for y in verts {
+                    if y.kind == VertexKind::Surface && y.delta() {
+                        continue;
+                    }
+                    if this.set.policy(y.index as usize + 1, 1).is_none() {
+                        continue;
+                    }
+                    let Some(tc) = to_camera(scene, y) else {
+                        continue;
+                    };
+                    let w = if this.set.policy(y.index as usize + 1, 1) == Some(true) {
+                        this.lt_weight(scene, y, &tc, &counts)
+                    } else {
+                        1.0
+                    };
+                    let v = tc.contrib * w;
+                    if v != Rgb::ZERO {
+                        sum += luminance(v) as f64;
+                        out.push(splat(tc.splat_raster, v));
+                    }
+                }
+                (out, sum)
+            })
+            .collect();
+        let mut splats = Vec::with_capacity(splat_parts.iter().map(|p| p.0.len()).sum());
+        let mut lt_sum = 0.0;
+        for (p, s) in splat_parts {
+            splats.extend(p);
+            lt_sum += s;
+        }
+        let t3 = Instant::now();
+        self.state.cache_total += cache.len() as u64;
+        self.state.light_vertices_total += total_vertices;
+        self.state.cache = cache;
+        self.state.light_time += (t1 - t0) + (t3 - t2);
+        self.state.cache_time += t2 - t1;
+        self.state.passes += 1;
+        if let Ok(mut g) = self.stats.inner.lock() {
+            g.class_sum[Class::LightTrace as usize] += lt_sum;
+        }
+        self.state.eye_start = Some(Instant::now());
+        splats
+    }
+
+    fn li(
+        &self,
+        scene: &Scene,
+        cam_ray: &CameraRay,
+        ctx: &mut SampleContext,
+        sc: &mut LvcScratch,
+    ) -> Rgb {
+        let set = &self.set;
+        let cam = &scene.camera;
+        let c = self.counts();
+        let LvcScratch { eye, stats } = sc;
+        let sampler = &mut ctx.sampler;
+        eye.clear();
+        eye.push(camera_vertex(scene));
+        let ws = WalkSettings {
+            mode: TransportMode::Radiance,
+            max_vertices: set.eye_vertices(),
+            rr_depth: set.rr_depth,
+            hook: &self.hook,
+        };
+        let ray = Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
+        let pdf0 = cam.pdf_direction(cam_ray.cos_theta);
+        let escape = random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws);
+        eye_partials(eye, &c);
+        stats.samples += 1;
+        let cache = &self.state.cache;
+        let n_cache = cache.len();
+        let conn_scale = n_cache as f32 / (self.state.n_c as f32 * c.n_l);
+        let mut l = Rgb::ZERO;
+        for i in 1..eye.len() {
+            let z = eye[i];
+            let t = i + 1;
+            stats.eye_vertices += 1;
+            if !(i == 1 && set.hide_emitters) {
+                if let Some(pol) = set.policy(0, t) {
+                    if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
+                        let w = if pol {
+                            self.hit_weight(scene, eye, i, &hit, &c)
+                        } else {
+                            1.0
+                        };
+                        l += hit.contrib * w;
+                        stats.add(Class::Hit, hit.contrib * w);
+                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                    }
+                }
+            }
+            if z.delta() {
+                continue;
+            }
+            if set.depth_ok(i + 1) && !scene.lights.is_empty() {
+                if let Some(pol) = set.policy(1, t) {
+                    if let Some(n) = nee(scene, &z, sampler) {
+                        let w = if !pol {
+                            1.0
+                        } else if let Some((pl, pb)) = n.infinite {
+                            if n.delta_light {
+                                1.0
+                            } else {
+                                let (a, b) = (c.h.apply(pl), c.h.apply(pb));
+                                a / (a + b)
+                            }
+                        } else {
+                            self.nee_weight(scene, eye, i, &n, &c)
+                        };
+                        l += n.contrib * w;
+                        stats.add(Class::Nee, n.contrib * w);
+                        record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                    }
+                }
+            }
+            if n_cache == 0 || !set.depth_ok(i + 2) {
+                continue;
+            }
+            for _ in 0..self.state.n_c {
+                let y = &cache[sampler.next_index(n_cache as u32) as usize];
+                let s = y.index as usize + 1;
+                stats.connections += 1;
+                if !set.depth_ok(s + i) {
+                    continue;
+                }
+                let Some(pol) = set.policy(s, t) else {
+                    continue;
+                };
+                let Some(cn) = connect(scene, y, &z) else {
+                    continue;
+                };
+                let w = if pol {
+                    self.conn_weight(scene, y, eye, i, &cn, &c)
+                } else {
+                    1.0
+                };
+                let v = cn.contrib * (w * conn_scale);
+                l += v;
+                stats.add(Class::Connect, v);
+                record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
+            }
+        }
+        if let (Some(esc), Some(env)) = (escape, scene.environment) {
+            l += super::classic::env_hit(scene, set, eye, &esc, env, stats);
+        }
+        if last_in_tile(scene, ctx.pixel) {
+            self.stats.flush(stats);
+        }
+        l
+    }
+
+    fn statistics(&self) -> Vec<(String, String)> {
+        let st = self.stats.snapshot();
+        let ps = &self.state;
+        let mut out = Vec::new();
+        class_share_lines(&st, ps.n_l.max(1.0), &mut out);
+        let passes = ps.passes.max(1) as f64;
+        out.push((
+            "connections per eye vertex".into(),
+            format!(
+                "{:.3}",
+                st.connections as f64 / (st.eye_vertices.max(1)) as f64
+            ),
+        ));
+        out.push(("light paths per pass (N_L)".into(), format!("{}", ps.n_l)));
+        out.push(("connections per vertex (n_C)".into(), format!("{}", ps.n_c)));
+        out.push((
+            "cache size (mean |V| per pass)".into(),
+            format!("{:.1}", ps.cache_total as f64 / passes),
+        ));
+        out.push((
+            "light vertices per path (all)".into(),
+            format!(
+                "{:.3}",
+                ps.light_vertices_total as f64 / (passes * ps.n_l.max(1.0))
+            ),
+        ));
+        let eye_time = ps.eye_time + ps.eye_start.map(|s| s.elapsed()).unwrap_or(Duration::ZERO);
+        out.push((
+            "time light pass (trace + t=1)".into(),
+            format!("{:.3} s", ps.light_time.as_secs_f64()),
+        ));
+        out.push((
+            "time cache build".into(),
+            format!("{:.3} s", ps.cache_time.as_secs_f64()),
+        ));
+        out.push((
+            "time eye pass".into(),
+            format!("{:.3} s", eye_time.as_secs_f64()),
+        ));
+        out
+    }
+}

@@ -1,0 +1,646 @@
+//! Bidirectional path tracing: `bdpt` (Veach 1997 ch. 10, all (s,t) techniques, one light subpath
+//! per camera sample) and `lvcbpt` (light vertex cache BPT, Davidovič et al. 2014), with MIS
+//! weights from the pure functions of [`mis`] (algorithm.md §c).
+//!
+//! Techniques (s light vertices, t eye vertices, k = s+t−1 segments):
+//! * s = 0: the eye subpath hits an emitter (count 1);
+//! * s = 1, t ≥ 2: next-event estimation with a fresh light sample (count 1; its different x_0
+//!   density is folded into the count as p_NEE/p_emit);
+//! * s ≥ 2, t ≥ 2: vertex connections (count 1 in `bdpt`, n_VC = n_C·N_L/|V| in `lvcbpt`, plus the
+//!   culling hook's extra count, [`ExtraCount`]);
+//! * t = 1: light tracing, splatted through the camera's importance and raster mapping (count N_L
+//!   with per-pixel camera densities; `bdpt` pushes one light path's splats per camera sample into
+//!   `ctx.splats`, the driver divides by N_L = pixel count).
+//!
+//! Environment and directional lights are only sampled by s = 0 and s = 1 (light subpaths that
+//! start on them are dropped), and their paths use the two-technique weight of those two: the
+//! weights stay a partition of unity, so the estimator is unbiased.
+//!
+//! Options (XML properties of `<integrator type="bdpt"|"lvcbpt">`):
+//! `max_depth` (segments, −1 unbounded, as `path`), `rr_depth` (5), `hide_emitters`,
+//! `heuristic` ("balance" default | "power") or `power_heuristic` (bool),
+//! `strategy` ("s,t": render only that technique) with `unweighted` (bool: without MIS weight),
+//! `strategy_images` (bool) + `strategy_max_depth` (int, default 4): AOV channels
+//! `st_<s>_<t>.R/G/B` (weighted) and `st_<s>_<t>_unweighted.R/G/B` for every technique with t ≥ 2
+//! and k ≤ strategy_max_depth (t = 1 goes through splats and cannot be an AOV: use `strategy`).
+//! `lvcbpt` adds `light_paths` (N_L per pass, 0 = pixel count) and `connections` (n_C, 0 = the
+//! average number of cached vertices per light path, rounded, at least 1).
+
+pub mod classic;
+pub mod lvc;
+pub mod mis;
+pub mod vertex;
+
+use crate::camera::CameraProjection;
+use crate::film::Splat;
+use crate::scene::Scene;
+use bslc_bsdf::TransportMode;
+use bslc_math::{luminance, Rgb, Vec3};
+use mis::{ratio, Heuristic};
+use std::sync::Mutex;
+use vertex::{Vertex, VertexKind, POINT_LIGHT, UNHITTABLE};
+
+pub use classic::BdptIntegrator;
+pub use lvc::LvcBptIntegrator;
+
+/// Hook for the count factor of one extra technique per (eye endpoint, light-side neighbour): the
+/// backward-culling technique n^cull_j = N_L · P(x_j, x_{j−1}) · e_j (algorithm.md §c). Both MIS
+/// forms include it for every regular connection technique j (2 ≤ j ≤ k−1); hit, NEE and light
+/// tracing never call it.
+pub trait ExtraCount: Send + Sync {
+    /// Raw (not β-powered) extra count of the technique whose eye endpoint is `z` = x_j, with the
+    /// "view" direction `view` (unit, from z toward x_{j+1}, its eye-side neighbour) and light
+    /// endpoint y = x_{j−1} in unit direction `to_y` from z at distance `dist_y`. `y_delta`: y is
+    /// delta (then the technique is invalid anyway). `y_index` = j−1, the light-subpath index of
+    /// y, when known; `None` for terms stored on eye subpaths, whose use guarantees j−1 ≥ 2.
+    #[allow(clippy::too_many_arguments)]
+    fn extra_count(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        to_y: Vec3,
+        dist_y: f32,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32;
+}
+
+/// No extra technique (plain BPT / LVC-BPT).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoExtra;
+
+impl ExtraCount for NoExtra {
+    #[inline]
+    fn extra_count(
+        &self,
+        _: &Scene,
+        _: &Vertex,
+        _: Vec3,
+        _: Vec3,
+        _: f32,
+        _: bool,
+        _: Option<u32>,
+    ) -> f32 {
+        0.0
+    }
+}
+
+/// Settings shared by both integrators.
+#[derive(Clone, Debug)]
+pub struct BdptSettings {
+    /// Maximum number of path segments (−1: unbounded).
+    pub max_depth: i32,
+    pub rr_depth: i32,
+    pub hide_emitters: bool,
+    pub heuristic: Heuristic,
+    /// Render only this (s, t) technique.
+    pub strategy: Option<(u32, u32)>,
+    /// With `strategy`: drop the MIS weight.
+    pub unweighted: bool,
+    /// Write per-technique AOV images (t ≥ 2) up to this path length (0: off).
+    pub strategy_max_depth: u32,
+}
+
+impl Default for BdptSettings {
+    fn default() -> Self {
+        BdptSettings {
+            max_depth: -1,
+            rr_depth: 5,
+            hide_emitters: false,
+            heuristic: Heuristic::Balance,
+            strategy: None,
+            unweighted: false,
+            strategy_max_depth: 0,
+        }
+    }
+}
+
+/// Hard cap on subpath vertices when `max_depth` is unbounded (RR ends paths long before).
+const UNBOUNDED_VERTICES: usize = 1024;
+
+impl BdptSettings {
+    /// Vertices of an eye subpath (camera + max_depth surface vertices).
+    pub fn eye_vertices(&self) -> usize {
+        if self.max_depth < 0 {
+            UNBOUNDED_VERTICES
+        } else {
+            self.max_depth as usize + 1
+        }
+    }
+    /// Vertices of a light subpath (y_0 .. y_{max_depth−1}).
+    pub fn light_vertices(&self) -> usize {
+        if self.max_depth < 0 {
+            UNBOUNDED_VERTICES
+        } else {
+            self.max_depth as usize
+        }
+    }
+    /// Path of `k` segments allowed.
+    #[inline]
+    pub fn depth_ok(&self, k: usize) -> bool {
+        self.max_depth < 0 || k <= self.max_depth as usize
+    }
+    /// Weight multiplier policy for technique (s, t): None = skip, Some(true) = use the MIS
+    /// weight, Some(false) = weight 1.
+    #[inline]
+    pub fn policy(&self, s: usize, t: usize) -> Option<bool> {
+        match self.strategy {
+            Some((ss, tt)) if (ss as usize, tt as usize) != (s, t) => None,
+            Some(_) => Some(!self.unweighted),
+            None => Some(true),
+        }
+    }
+    /// AOV channel names of the strategy images.
+    pub fn aov_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        for k in 1..=self.strategy_max_depth as usize {
+            for s in 0..k {
+                let t = k + 1 - s;
+                for suffix in ["", "_unweighted"] {
+                    for c in ["R", "G", "B"] {
+                        names.push(format!("st_{s}_{t}{suffix}.{c}"));
+                    }
+                }
+            }
+        }
+        names
+    }
+    /// Offset of technique (s, t ≥ 2) in the AOV array (6 floats per technique), if written.
+    #[inline]
+    pub fn aov_offset(&self, s: usize, t: usize) -> Option<usize> {
+        let k = s + t - 1;
+        if t < 2 || k == 0 || k > self.strategy_max_depth as usize {
+            return None;
+        }
+        // Techniques with t ≥ 2 of lengths 1..k−1 come first: Σ_{k'<k} k' = k(k−1)/2.
+        Some(6 * (k * (k - 1) / 2 + s))
+    }
+}
+
+/// Records a weighted contribution of technique (s, t) in the strategy AOVs.
+#[inline]
+pub(crate) fn record_aov(
+    set: &BdptSettings,
+    aovs: &mut [f32],
+    s: usize,
+    t: usize,
+    unweighted: Rgb,
+    w: f32,
+) {
+    if let Some(o) = set.aov_offset(s, t) {
+        let wv = unweighted * w;
+        aovs[o] += wv.x;
+        aovs[o + 1] += wv.y;
+        aovs[o + 2] += wv.z;
+        aovs[o + 3] += unweighted.x;
+        aovs[o + 4] += unweighted.y;
+        aovs[o + 5] += unweighted.z;
+    }
+}
+
+/// Technique classes for the statistics.
+#[derive(Clone, Copy, Debug)]
+pub enum Class {
+    Hit = 0,
+    Nee = 1,
+    Connect = 2,
+    LightTrace = 3,
+}
+
+/// Per-thread statistics, flushed into [`Stats`] once per tile.
+#[derive(Clone, Debug, Default)]
+pub struct LocalStats {
+    /// Σ luminance of weighted contributions per class (light tracing: splat values).
+    pub class_sum: [f64; 4],
+    pub eye_vertices: u64,
+    pub connections: u64,
+    pub samples: u64,
+}
+
+impl LocalStats {
+    pub fn merge(&mut self, o: &LocalStats) {
+        for i in 0..4 {
+            self.class_sum[i] += o.class_sum[i];
+        }
+        self.eye_vertices += o.eye_vertices;
+        self.connections += o.connections;
+        self.samples += o.samples;
+    }
+    #[inline]
+    pub fn add(&mut self, c: Class, v: Rgb) {
+        self.class_sum[c as usize] += luminance(v) as f64;
+    }
+}
+
+/// Accumulated statistics of an integrator.
+#[derive(Debug, Default)]
+pub struct Stats {
+    pub inner: Mutex<LocalStats>,
+}
+
+impl Stats {
+    pub fn flush(&self, local: &mut LocalStats) {
+        if let Ok(mut g) = self.inner.lock() {
+            g.merge(local);
+        }
+        *local = LocalStats::default();
+    }
+    pub fn snapshot(&self) -> LocalStats {
+        self.inner.lock().map(|g| g.clone()).unwrap_or_default()
+    }
+}
+
+/// Whether `pixel` is the last pixel of its 16×16 driver tile (statistics flush point).
+#[inline]
+pub(crate) fn last_in_tile(scene: &Scene, pixel: u32) -> bool {
+    let w = scene.camera.width;
+    let h = scene.camera.height;
+    let (x, y) = (pixel % w, pixel / w);
+    (x % 16 == 15 || x + 1 == w) && (y % 16 == 15 || y + 1 == h)
+}
+
+/// Shares of the image per technique class (light tracing divided by N_L per pass).
+pub(crate) fn class_share_lines(st: &LocalStats, n_l: f64, out: &mut Vec<(String, String)>) {
+    let camera_norm = 1.0;
+    let lt_norm = if n_l > 0.0 { 1.0 / n_l } else { 0.0 };
+    // Per pass, camera samples are summed over pixels and splats over light paths/N_L·pixels;
+    // both sums relate to the image mean by the same pixel count.
+    let parts = [
+        st.class_sum[0] * camera_norm,
+        st.class_sum[1] * camera_norm,
+        st.class_sum[2] * camera_norm,
+        st.class_sum[3] * lt_norm * 1.0,
+    ];
+    let total: f64 = parts.iter().sum();
+    for (name, v) in [
+        "hit (s=0)",
+        "nee (s=1)",
+        "connection (s>=2,t>=2)",
+        "light tracing (t=1)",
+    ]
+    .iter()
+    .zip(parts)
+    {
+        out.push((
+            format!("share {name}"),
+            format!("{:.2} %", if total > 0.0 { 100.0 * v / total } else { 0.0 }),
+        ));
+    }
+}
+
+/// A light subpath endpoint y_0 from emission sampling, with the first ray. None for infinite
+/// lights (their paths are sampled by s = 0 and s = 1 only) or failed samples.
+pub(crate) fn start_light_path(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+) -> Option<(Vertex, bslc_accel::Ray, Rgb, f32, bool)> {
+    let (li, sel, _) = scene.light_selection.sample(sampler.next_1d())?;
+    let u_pos = sampler.next_2d();
+    let u_dir = sampler.next_2d();
+    let light = &scene.lights[li as usize];
+    if light.is_infinite() {
+        return None;
+    }
+    let le = light.sample_le(scene, u_pos, u_dir)?;
+    if !(le.pdf_pos > 0.0 && le.pdf_dir > 0.0) || le.le == Rgb::ZERO {
+        return None;
+    }
+    let point = light.is_delta_position();
+    let mut flags = 0;
+    if point {
+        flags |= POINT_LIGHT | UNHITTABLE;
+    }
+    let fwd = le.pdf_pos * sel;
+    let y0 = Vertex {
+        its: Vertex::point(le.p, le.n),
+        wo: Vec3::ZERO,
+        beta: le.le / fwd,
+        fwd,
+        rev: 0.0,
+        fwd_prev: 0.0,
+        g_prev: 0.0,
+        prev_dist: 0.0,
+        extra: 0.0,
+        partial: 0.0,
+        nee_ratio: 1.0,
+        light: li,
+        index: 0,
+        flags,
+        kind: VertexKind::Light,
+    };
+    let cos = if point { 1.0 } else { le.n.dot(le.dir).abs() };
+    let beta = le.le * (cos / (fwd * le.pdf_dir));
+    let origin = bslc_accel::offset_ray_origin(le.p, le.n, le.dir);
+    let ray = bslc_accel::Ray::new(origin, le.dir, f32::INFINITY);
+    Some((y0, ray, beta, le.pdf_dir, false))
+}
+
+/// The camera endpoint z_0 of an eye subpath.
+pub(crate) fn camera_vertex(scene: &Scene) -> Vertex {
+    let cam = &scene.camera;
+    Vertex {
+        its: Vertex::point(cam.origin, cam.forward),
+        wo: Vec3::ZERO,
+        beta: Rgb::ONE,
+        fwd: 1.0,
+        rev: 0.0,
+        fwd_prev: 0.0,
+        g_prev: 0.0,
+        prev_dist: 0.0,
+        extra: 0.0,
+        partial: 0.0,
+        nee_ratio: 1.0,
+        light: 0,
+        index: 0,
+        flags: 0,
+        kind: VertexKind::Camera,
+    }
+}
+
+/// A vertex connection (unoccluded contribution and the four connection-dependent densities).
+pub(crate) struct Connection {
+    pub contrib: Rgb,
+    /// p← of y (z's BSDF sampling y), area.
+    pub y_rev: f32,
+    /// p← of y's predecessor (y's BSDF given the direction from z), area.
+    pub y_prev_rev: f32,
+    /// p→ of z (y's BSDF sampling z), area.
+    pub z_rev: f32,
+    /// p→ of z's predecessor (z's BSDF given the direction from y), area.
+    pub z_prev_rev: f32,
+    /// Unit direction y → z and distance.
+    pub dir: Vec3,
+    pub dist: f32,
+}
+
+/// Connects surface light vertex `y` (index ≥ 1) with surface eye vertex `z` (index ≥ 1); both
+/// non-delta. Visibility is tested only if the contribution is nonzero.
+pub(crate) fn connect(scene: &Scene, y: &Vertex, z: &Vertex) -> Option<Connection> {
+    let v = z.p() - y.p();
+    let d2 = v.length_squared();
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let dir = v / dist;
+    let by = y.bsdf(scene);
+    let bz = z.bsdf(scene);
+    let fy = by.eval(y.wo, dir, TransportMode::Importance);
+    if fy == Rgb::ZERO {
+        return None;
+    }
+    let fz = bz.eval(z.wo, -dir, TransportMode::Radiance);
+    if fz == Rgb::ZERO {
+        return None;
+    }
+    let contrib = y.beta * fy * z.beta * fz * (by.cos_shading(dir) * bz.cos_shading(dir) / d2);
+    if contrib == Rgb::ZERO || !contrib.is_finite() {
+        return None;
+    }
+    let o = y.its.spawn_point(dir);
+    let target = bslc_accel::offset_ray_origin(z.p(), z.its.ng, -dir);
+    if scene.occluded_segment(o, target) {
+        return None;
+    }
+    let (py_fwd, py_rev) = by.pdf_pair(y.wo, dir, TransportMode::Importance);
+    let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, -dir, TransportMode::Radiance);
+    Some(Connection {
+        contrib,
+        y_rev: pz_fwd * y.its.ng.dot(dir).abs() / d2,
+        y_prev_rev: py_rev * y.g_prev,
+        z_rev: py_fwd * z.its.ng.dot(dir).abs() / d2,
+        z_prev_rev: pz_rev * z.g_prev,
+        dir,
+        dist,
+    })
+}
+
+/// Next-event estimation at eye vertex `z` (surface, non-delta).
+pub(crate) struct Nee {
+    pub contrib: Rgb,
+    /// Light endpoint x_0 (fwd = emission area density incl. selection).
+    pub y0: Vertex,
+    pub nee_ratio: f32,
+    /// p← of x_0 (z's BSDF sampling the light point), area.
+    pub y_rev: f32,
+    /// p→ of z (emission toward z), area.
+    pub z_rev: f32,
+    /// p→ of z's predecessor, area.
+    pub z_prev_rev: f32,
+    /// Infinite light: (light density, BSDF density) in solid angle; None for finite lights.
+    pub infinite: Option<(f32, f32)>,
+    /// Delta light (position or direction).
+    pub delta_light: bool,
+}
+
+pub(crate) fn nee(scene: &Scene, z: &Vertex, sampler: &mut crate::sampler::Sampler) -> Option<Nee> {
+    let u_sel = sampler.next_1d();
+    let u = sampler.next_2d();
+    let (li, sel, _) = scene.light_selection.sample(u_sel)?;
+    let light = &scene.lights[li as usize];
+    let ls = light.sample_li(scene, z.p(), u)?;
+    if !(ls.pdf > 0.0) || ls.radiance == Rgb::ZERO {
+        return None;
+    }
+    let bz = z.bsdf(scene);
+    let f = bz.eval(z.wo, ls.wi, TransportMode::Radiance);
+    if f == Rgb::ZERO {
+        return None;
+    }
+    let contrib = z.beta * f * ls.radiance * (bz.cos_shading(ls.wi) / (ls.pdf * sel));
+    if !contrib.is_finite() {
+        return None;
+    }
+    let o = z.its.spawn_point(ls.wi);
+    let visible = if ls.infinite {
+        !scene.occluded(&bslc_accel::Ray::new(o, ls.wi, f32::INFINITY))
+    } else {
+        let target = bslc_accel::offset_ray_origin(ls.p, ls.n, -ls.wi);
+        !scene.occluded_segment(o, target)
+    };
+    if !visible {
+        return None;
+    }
+    let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, ls.wi, TransportMode::Radiance);
+    let point = light.is_delta_position();
+    let mut flags = 0;
+    if point {
+        flags |= POINT_LIGHT | UNHITTABLE;
+    }
+    if ls.infinite {
+        return Some(Nee {
+            contrib,
+            y0: camera_vertex(scene),
+            nee_ratio: 1.0,
+            y_rev: 0.0,
+            z_rev: 0.0,
+            z_prev_rev: 0.0,
+            infinite: Some((ls.pdf * sel, pz_fwd)),
+            delta_light: ls.delta,
+        });
+    }
+    let (pos, pdir) = light.pdf_le(scene, ls.n, -ls.wi);
+    let fwd0 = if point { sel } else { pos * sel };
+    let d2 = ls.dist * ls.dist;
+    let cos_l = if point { 1.0 } else { ls.n.dot(ls.wi).abs() };
+    let p_nee_area = if point {
+        sel
+    } else {
+        ls.pdf * sel * cos_l / d2
+    };
+    let y0 = Vertex {
+        its: Vertex::point(ls.p, ls.n),
+        wo: Vec3::ZERO,
+        beta: Rgb::ZERO,
+        fwd: fwd0,
+        rev: 0.0,
+        fwd_prev: 0.0,
+        g_prev: 0.0,
+        prev_dist: 0.0,
+        extra: 0.0,
+        partial: 0.0,
+        nee_ratio: 1.0,
+        light: li,
+        index: 0,
+        flags,
+        kind: VertexKind::Light,
+    };
+    Some(Nee {
+        contrib,
+        y0,
+        nee_ratio: ratio(p_nee_area, fwd0),
+        y_rev: pz_fwd * cos_l / d2,
+        z_rev: pdir * z.its.ng.dot(ls.wi).abs() / d2,
+        z_prev_rev: pz_rev * z.g_prev,
+        infinite: None,
+        delta_light: ls.delta,
+    })
+}
+
+/// Emitter hit at eye vertex `z` (surface with an area emitter), predecessor `zp`.
+pub(crate) struct Hit {
+    pub contrib: Rgb,
+    /// p→ of z = x_0 (emission area density incl. selection).
+    pub fwd0: f32,
+    /// p→ of x_1 = zp (emission direction density toward zp, area); unused if zp is the camera.
+    pub fwd1: f32,
+    /// NEE ratio p_NEE(x_0 | x_1)/p_emit(x_0) (1 if zp is the camera).
+    pub nee_ratio: f32,
+}
+
+pub(crate) fn hit_emitter(scene: &Scene, z: &Vertex, zp: &Vertex) -> Option<Hit> {
+    let e = scene.shapes[z.its.shape as usize].emitter?;
+    let light = &scene.lights[e as usize];
+    let le = light.emitted(&z.its, z.wo);
+    if le == Rgb::ZERO {
+        return None;
+    }
+    let sel = scene.light_selection.pmf(e);
+    let n = z.its.frame.n;
+    let (pos, pdir) = light.pdf_le(scene, n, z.wo);
+    let fwd0 = pos * sel;
+    let mut h = Hit {
+        contrib: z.beta * le,
+        fwd0,
+        fwd1: pdir * z.g_prev,
+        nee_ratio: 1.0,
+    };
+    if zp.kind == VertexKind::Surface {
+        let d2 = z.prev_dist * z.prev_dist;
+        let cos = n.dot(z.wo).abs();
+        let p_nee = light.pdf_li(scene, zp.p(), z.p(), n) * sel * cos / d2;
+        h.nee_ratio = ratio(p_nee, fwd0);
+    }
+    Some(h)
+}
+
+/// Light tracing of light vertex `y` to the camera (t = 1).
+pub(crate) struct ToCamera {
+    pub splat_raster: [f32; 2],
+    pub contrib: Rgb,
+    /// p← of y (camera sampling y), area.
+    pub y_rev: f32,
+    /// p← of y's predecessor (y's BSDF given the direction from the camera), area.
+    pub y_prev_rev: f32,
+    /// Unit direction from y toward the camera.
+    pub dir: Vec3,
+}
+
+pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
+    let cam = &scene.camera;
+    let CameraProjection {
+        raster,
+        dir,
+        distance,
+        cos_theta,
+        importance,
+    } = cam.project(y.p())?;
+    let w = -dir; // from y toward the camera
+    let d2 = distance * distance;
+    let (f_cos, y_prev_rev) = match y.kind {
+        VertexKind::Surface => {
+            let b = y.bsdf(scene);
+            let f = b.eval(y.wo, w, TransportMode::Importance);
+            let (_, prev) = b.pdf_pair(y.wo, w, TransportMode::Importance);
+            (f * b.cos_shading(w), prev * y.g_prev)
+        }
+        VertexKind::Light => (emission_toward(scene, y, w), 0.0),
+        VertexKind::Camera => return None,
+    };
+    if f_cos == Rgb::ZERO {
+        return None;
+    }
+    let contrib = y.beta * f_cos * (importance * cos_theta / d2);
+    if !contrib.is_finite() || contrib == Rgb::ZERO {
+        return None;
+    }
+    let o = if y.kind == VertexKind::Surface {
+        y.its.spawn_point(w)
+    } else {
+        bslc_accel::offset_ray_origin(y.p(), y.its.ng, w)
+    };
+    if scene.occluded_segment(o, cam.origin) {
+        return None;
+    }
+    let cos_y = if y.flags & POINT_LIGHT != 0 {
+        1.0
+    } else {
+        y.its.ng.dot(w).abs()
+    };
+    Some(ToCamera {
+        splat_raster: raster,
+        contrib,
+        y_rev: cam.pdf_direction(cos_theta) * cos_y / d2,
+        y_prev_rev,
+        dir: w,
+    })
+}
+
+/// Le(y_0 → w)·cos relative to the value stored in y_0's throughput (which holds Le along the
+/// sampled emission direction): area lights emit uniformly over the front hemisphere, point lights
+/// isotropically, spot lights with their falloff.
+fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
+    use crate::light::LightKind;
+    let light = &scene.lights[y0.light as usize];
+    match &light.kind {
+        LightKind::Area { .. } => {
+            let c = y0.its.ng.dot(w);
+            if c > 0.0 {
+                Rgb::splat(c)
+            } else {
+                Rgb::ZERO
+            }
+        }
+        LightKind::Point { .. } => Rgb::ONE,
+        // Spot lights are points: no camera ray can see them, so (s = 1, t = 1) paths of spot
+        // lights do not exist (the stored Le holds the falloff of the sampled direction only).
+        _ => Rgb::ZERO,
+    }
+}
+
+/// Splat pushed for a light-tracing contribution.
+#[inline]
+pub(crate) fn splat(raster: [f32; 2], value: Rgb) -> Splat {
+    Splat { raster, value }
+}

@@ -1,0 +1,367 @@
+//! Subpath vertices of bidirectional path tracing and the random walks that create them.
+//!
+//! Conventions: a light subpath is y_0 (on the emitter) … y_m; an eye subpath is z_0 (the pinhole
+//! camera) … z_n. Every [`Vertex`] stores two area-measure densities: `fwd`, the density with
+//! which its own subpath sampled it, and `rev`, the density of sampling it from the other side
+//! (filled in when the walk has gone two vertices further; the two connection-dependent ones are
+//! recomputed at each connection). In the path notation of [`super::mis`] a light vertex has
+//! p→ = `fwd`, p← = `rev` and an eye vertex p→ = `rev`, p← = `fwd`, so the ratio `rev/fwd` is r_i
+//! on the light side and u_i on the eye side.
+//!
+//! Densities are converted from solid angle to area with the *geometric* cosine at the receiving
+//! vertex over the squared distance; throughputs use shading cosines (the adjoint BSDF correction
+//! lives in `SurfaceBsdf`). Russian roulette follows `path` (from `rr_depth`, q = min(max β·η²,
+//! 0.95); light subpaths use β relative to β(y_1)); it is *not* part of the MIS densities (RR
+//! probabilities depend on the throughput, so reverse ones are undefined), which keeps the weights a
+//! partition of unity and the estimator unbiased.
+//!
+//! `extra` holds the raw extra count factor (the culling hook's n^cull) of the technique whose eye
+//! endpoint is this vertex: on light subpaths with the lobe viewing the light-path successor and the
+//! predecessor as light endpoint, on eye subpaths with the lobe viewing the eye predecessor and the
+//! eye successor as light endpoint. `partial` is Q (light) or W (eye) of the recursive MIS form.
+
+use super::mis::{ratio, Heuristic};
+use super::ExtraCount;
+use crate::scene::{Interaction, Scene};
+use bslc_accel::Ray;
+use bslc_bsdf::{BsdfFlags, SurfaceBsdf, TransportMode};
+use bslc_math::{max_component, Frame, Rgb, Vec3};
+
+/// Kind of a subpath vertex.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VertexKind {
+    Surface,
+    /// y_0 of a light subpath.
+    Light,
+    /// z_0 of an eye subpath.
+    Camera,
+}
+
+/// Vertex flag: the BSDF is delta-only (no connection can end here).
+pub const DELTA: u8 = 1;
+/// Vertex flag: the predecessor on the own subpath is delta.
+pub const PREV_DELTA: u8 = 2;
+/// Vertex flag (light vertex y_0): the emitter cannot be hit by rays (delta position).
+pub const UNHITTABLE: u8 = 4;
+/// Vertex flag (light vertex y_0): point-like light (no cosine at the emitter).
+pub const POINT_LIGHT: u8 = 8;
+
+/// One subpath vertex (≈150 bytes; the BSDF is re-evaluated from the material when needed).
+#[derive(Clone, Copy, Debug)]
+pub struct Vertex {
+    /// Surface point (for y_0: position, geometric normal = emitter normal; for z_0 the camera
+    /// origin with the forward axis as normal).
+    pub its: Interaction,
+    /// Unit direction toward the predecessor on the own subpath.
+    pub wo: Vec3,
+    /// Throughput of the own subpath up to this vertex (for y_0: Le / (p_pos · p_select)).
+    pub beta: Rgb,
+    /// Own-subpath area density of this vertex.
+    pub fwd: f32,
+    /// Other-side area density of this vertex.
+    pub rev: f32,
+    /// `fwd` of the predecessor.
+    pub fwd_prev: f32,
+    /// |cos_geo(predecessor)| / d²: turns a solid-angle density at this vertex toward the
+    /// predecessor into the predecessor's area density (0 for a camera predecessor).
+    pub g_prev: f32,
+    /// Distance to the predecessor.
+    pub prev_dist: f32,
+    /// Raw extra count factor (see the module docs).
+    pub extra: f32,
+    /// Q (light) or W (eye) partial sum of the recursive MIS form (β already applied).
+    pub partial: f32,
+    /// Light y_1: p_NEE(y_0 | y_1) / p_emit(y_0), the NEE count folded into c_1.
+    pub nee_ratio: f32,
+    /// Light index for y_0 (and the light of the subpath for the other light vertices).
+    pub light: u32,
+    /// Index on the own subpath.
+    pub index: u16,
+    pub flags: u8,
+    pub kind: VertexKind,
+}
+
+impl Vertex {
+    #[inline]
+    pub fn delta(&self) -> bool {
+        self.flags & DELTA != 0
+    }
+    #[inline]
+    pub fn p(&self) -> Vec3 {
+        self.its.p
+    }
+    /// World BSDF of a surface vertex.
+    #[inline]
+    pub fn bsdf(&self, scene: &Scene) -> SurfaceBsdf {
+        let shape = &scene.shapes[self.its.shape as usize];
+        SurfaceBsdf::new(
+            scene.materials[shape.material as usize].bsdf(self.its.uv),
+            self.its.frame,
+            self.its.ng,
+        )
+    }
+    /// Pseudo interaction for a light or camera endpoint.
+    pub fn point(p: Vec3, n: Vec3) -> Interaction {
+        Interaction {
+            p,
+            t: 0.0,
+            ng: n,
+            frame: Frame::from_normal(n),
+            uv: bslc_math::Vec2::ZERO,
+            shape: u32::MAX,
+            prim: 0,
+        }
+    }
+}
+
+/// Where an eye subpath left the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct Escape {
+    pub dir: Vec3,
+    pub beta: Rgb,
+    /// Solid-angle density of `dir` at the last vertex.
+    pub pdf: f32,
+    /// The direction was sampled from a delta lobe (or is the camera ray).
+    pub delta: bool,
+    /// Segments of the path up to the environment.
+    pub depth: u32,
+}
+
+/// Settings of a random walk.
+pub struct WalkSettings<'a, H: ExtraCount> {
+    pub mode: TransportMode,
+    /// Maximum number of vertices of the subpath (including its endpoint y_0 / z_0).
+    pub max_vertices: usize,
+    pub rr_depth: i32,
+    pub hook: &'a H,
+}
+
+/// Extends the subpath `path[base..]` (which holds its endpoint) by a random walk. Returns the escape record of eye
+/// subpaths that leave the scene.
+pub fn random_walk<H: ExtraCount>(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+    mut ray: Ray,
+    mut beta: Rgb,
+    mut pdf_dir: f32,
+    mut dir_delta: bool,
+    path: &mut Vec<Vertex>,
+    base: usize,
+    ws: &WalkSettings<H>,
+) -> Option<Escape> {
+    let mut eta_scale = 1.0f32;
+    let beta_ref = match ws.mode {
+        TransportMode::Radiance => 1.0,
+        TransportMode::Importance => max_component(beta).max(1e-30),
+    };
+    let light = path[base].light;
+    loop {
+        if path.len() - base >= ws.max_vertices {
+            return None;
+        }
+        let hit = scene.intersect(&ray);
+        let n = path.len() - base;
+        let prev = path[base + n - 1];
+        let Some(its) = hit else {
+            return (ws.mode == TransportMode::Radiance).then_some(Escape {
+                dir: ray.d,
+                beta,
+                pdf: pdf_dir,
+                delta: dir_delta,
+                depth: n as u32,
+            });
+        };
+        let d2 = (its.p - prev.p()).length_squared();
+        if !(d2 > 0.0) {
+            return None;
+        }
+        let cos_here = its.ng.dot(ray.d).abs();
+        let g_prev = match prev.kind {
+            VertexKind::Camera => 0.0,
+            VertexKind::Light if prev.flags & POINT_LIGHT != 0 => 1.0 / d2,
+            _ => prev.its.ng.dot(ray.d).abs() / d2,
+        };
+        let shape = &scene.shapes[its.shape as usize];
+        let bsdf = SurfaceBsdf::new(
+            scene.materials[shape.material as usize].bsdf(its.uv),
+            its.frame,
+            its.ng,
+        );
+        let mut flags = if bsdf.is_delta() { DELTA } else { 0 };
+        if dir_delta {
+            flags |= PREV_DELTA;
+        }
+        let wo = -ray.d;
+        let mut v = Vertex {
+            its,
+            wo,
+            beta,
+            fwd: pdf_dir * cos_here / d2,
+            rev: 0.0,
+            fwd_prev: prev.fwd,
+            g_prev,
+            prev_dist: d2.sqrt(),
+            extra: 0.0,
+            partial: 0.0,
+            nee_ratio: 1.0,
+            light,
+            index: n as u16,
+            flags,
+            kind: VertexKind::Surface,
+        };
+        if ws.mode == TransportMode::Importance && n == 1 {
+            v.nee_ratio = nee_ratio(scene, &path[base], v.p());
+        }
+        // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
+        // endpoint (the predecessor's lobe views its own predecessor).
+        if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
+            path[base + n - 1].extra =
+                ws.hook
+                    .extra_count(scene, &prev, prev.wo, ray.d, v.prev_dist, v.delta(), None);
+        }
+        path.push(v);
+        if path.len() - base >= ws.max_vertices {
+            return None;
+        }
+        let u_lobe = sampler.next_1d();
+        let u = sampler.next_2d();
+        let Some(s) = bsdf.sample(wo, u_lobe, [u.x, u.y], ws.mode) else {
+            return None;
+        };
+        if !(s.pdf > 0.0) {
+            return None;
+        }
+        let delta = s.is_delta();
+        let pdf_rev = if delta {
+            s.pdf
+        } else {
+            bsdf.pdf(s.wi, wo, ws.mode)
+        };
+        if n >= 1 {
+            path[base + n - 1].rev = pdf_rev * v.g_prev;
+        }
+        if ws.mode == TransportMode::Importance && n >= 2 {
+            // Light side: the extra count of this vertex as eye endpoint (lobe toward the successor)
+            // with the predecessor (light index n − 1) as light endpoint.
+            path[base + n].extra = ws.hook.extra_count(
+                scene,
+                &v,
+                s.wi,
+                wo,
+                v.prev_dist,
+                prev.delta(),
+                Some((n - 1) as u32),
+            );
+        }
+        beta *= s.weight(bsdf.cos_shading(s.wi));
+        if beta == Rgb::ZERO || !beta.is_finite() {
+            return None;
+        }
+        if ws.mode == TransportMode::Radiance && s.lobe.intersects(BsdfFlags::TRANSMISSION) {
+            eta_scale *= s.eta * s.eta;
+        }
+        if n as i32 >= ws.rr_depth {
+            let q = (max_component(beta) / beta_ref * eta_scale).min(0.95);
+            if sampler.next_1d() >= q {
+                return None;
+            }
+            beta /= q;
+        }
+        pdf_dir = s.pdf;
+        dir_delta = delta;
+        ray = Ray::new(its.spawn_point(s.wi), s.wi, f32::INFINITY);
+    }
+}
+
+/// p_NEE(y_0 | x) / p_emit(y_0) in area measure for a light endpoint `y0` and a receiver at `x`.
+pub fn nee_ratio(scene: &Scene, y0: &Vertex, x: Vec3) -> f32 {
+    if y0.flags & POINT_LIGHT != 0 {
+        return 1.0;
+    }
+    let light = &scene.lights[y0.light as usize];
+    let v = x - y0.p();
+    let d2 = v.length_squared();
+    let cos = y0.its.ng.dot(v).abs() / d2.sqrt();
+    let sel = scene.light_selection.pmf(y0.light);
+    let p_nee = light.pdf_li(scene, x, y0.p(), y0.its.ng) * sel * cos / d2;
+    ratio(p_nee, y0.fwd)
+}
+
+/// Count factors of the regular techniques: n_VC for connections, N_L for light tracing.
+#[derive(Clone, Copy, Debug)]
+pub struct Counts {
+    pub n_vc: f32,
+    pub n_l: f32,
+    pub h: Heuristic,
+}
+
+/// c_m (β applied) of the technique with eye endpoint `path[m]` on a *light* subpath (lobe toward
+/// `path[m+1]`), as stored: m = 0 hit, m = 1 NEE (with the NEE ratio), m ≥ 2 n_VC + extra.
+#[inline]
+pub fn light_count(path: &[Vertex], m: usize, c: &Counts) -> f32 {
+    match m {
+        0 => {
+            if path[0].flags & UNHITTABLE != 0 {
+                0.0
+            } else {
+                1.0
+            }
+        }
+        1 => {
+            if path[1].delta() {
+                0.0
+            } else {
+                c.h.apply(path[1].nee_ratio)
+            }
+        }
+        _ => {
+            if path[m].delta() || path[m - 1].delta() {
+                0.0
+            } else {
+                c.h.apply(c.n_vc + path[m].extra)
+            }
+        }
+    }
+}
+
+/// Fills Q_m (`partial`) along a light subpath: Q_0 = 0, Q_{m+1} = c_m + r_{m−1}·Q_m.
+pub fn light_partials(path: &mut [Vertex], c: &Counts) {
+    if path.is_empty() {
+        return;
+    }
+    path[0].partial = 0.0;
+    for n in 1..path.len() {
+        let r_prev = if n >= 2 {
+            c.h.apply(ratio(path[n - 2].rev, path[n - 2].fwd))
+        } else {
+            0.0
+        };
+        let cm = light_count(path, n - 1, c);
+        path[n].partial = super::mis::light_partial_next(path[n - 1].partial, cm, r_prev);
+    }
+}
+
+/// c (β applied) of the technique with eye endpoint `path[j]` on an *eye* subpath and light
+/// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
+#[inline]
+pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
+    if j == 0 {
+        c.h.apply(c.n_l)
+    } else if path[j].delta() || path[j + 1].delta() {
+        0.0
+    } else {
+        c.h.apply(c.n_vc + path[j].extra)
+    }
+}
+
+/// Fills W (`partial`) along an eye subpath: W(z_1) = 0, W(z_n) = c(z_{n−2}) + u(z_{n−2})·W(z_{n−1}).
+pub fn eye_partials(path: &mut [Vertex], c: &Counts) {
+    for n in 0..path.len() {
+        path[n].partial = if n < 2 {
+            0.0
+        } else {
+            let u = c.h.apply(ratio(path[n - 2].rev, path[n - 2].fwd));
+            super::mis::eye_partial_next(path[n - 1].partial, eye_count(path, n - 2, c), u)
+        };
+    }
+}
