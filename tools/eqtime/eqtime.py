@@ -1,0 +1,360 @@
+#!/usr/bin/env python3
+"""Equal-time comparison harness: scenes x methods x time budgets (x seeds) -> results.json + report.
+
+Methods (a config's "methods" list; strings "kind:name" or objects with id/kind/integrator/...):
+  bslc:<integrator>     `bslc render SCENE --integrator NAME --time T --res WxH -D k=v --seed S`
+                        (names that the binary does not know are skipped with a note, so configs
+                        can list integrators that are still being written: path, bdpt, lvcbpt, bslc)
+  mitsuba:<integrator>  Mitsuba 3 (path, ptracer, ...) via peer_mitsuba.py, if `mitsuba` imports
+  luxcore:<engine>      LuxCore (PATHCPU, BIDIRCPU, ...) via peer_luxcore.py + the mi2lux converter,
+                        if `pyluxcore` imports
+Budget semantics: a budget T is the wall time of the whole run including preprocessing (scene load,
+BVH build, Mitsuba's JIT). bslc is given `--time T - setup`, where setup is measured once per
+scene by a 1-spp probe (wall time minus the EXR's `render_time`); every run records its wall time,
+render time and setup, and the plots use the measured wall time.
+
+Errors: `bslc compare REF IMG... --json` (relMSE, robust relMSE, mean ratios, false-colour maps).
+Reference: per scene, a long run of a chosen method (config "reference"), cached next to the
+results with the settings it was made with, or an existing file ("file").
+
+Usage:
+  python3 tools/eqtime/eqtime.py --preset talk          # the talk figures (a few minutes)
+  python3 tools/eqtime/eqtime.py --preset smoke --out /tmp/x   # tiny, seconds (browser test)
+  python3 tools/eqtime/eqtime.py --config my.json
+  python3 tools/eqtime/eqtime.py --preset talk --report-only   # rebuild the HTML from results.json
+"""
+import argparse
+import hashlib
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+import report  # noqa: E402
+
+
+def log(*a):
+    print("[eqtime]", *a, file=sys.stderr, flush=True)
+
+
+def load_config(args):
+    path = args.config or os.path.join(HERE, "presets", args.preset + ".json")
+    with open(path) as f:
+        cfg = json.load(f)
+    if args.budgets:
+        cfg["budgets"] = [float(b) for b in args.budgets.split(",")]
+    if args.seeds:
+        cfg["seeds"] = [int(s) for s in args.seeds.split(",")]
+    if args.methods:
+        cfg["methods"] = args.methods.split(",")
+    if args.scenes:
+        keep = set(args.scenes.split(","))
+        cfg["scenes"] = [s for s in cfg["scenes"] if s["id"] in keep]
+    if args.ref_time:
+        for s in cfg["scenes"]:
+            s.setdefault("reference", {})["time"] = args.ref_time
+    if args.name:
+        cfg["name"] = args.name
+    return cfg
+
+
+def method_spec(m):
+    """Normalises a method entry to a dict with id, kind, integrator (+ optional overrides)."""
+    if isinstance(m, str):
+        kind, _, name = m.partition(":")
+        m = {"kind": kind, "integrator": name}
+    m = dict(m)
+    m.setdefault("id", "%s-%s" % (m["kind"], m["integrator"].lower()))
+    m.setdefault("label", "%s %s" % (m["kind"], m["integrator"]))
+    return m
+
+
+def scene_path(s):
+    p = s["file"]
+    return p if os.path.isabs(p) else os.path.join(ROOT, p)
+
+
+def has_module(name):
+    return importlib.util.find_spec(name) is not None
+
+
+# ---------------------------------------------------------------- bslc
+
+
+class Bslc:
+    def __init__(self, exe, threads):
+        self.exe = exe
+        self.threads = threads
+        self.known = {}
+
+    def cmd(self, s, integrator, out, seed, time_s=None, spp=None, max_depth=None):
+        c = [self.exe, "render", scene_path(s), "--integrator", integrator, "-o", out,
+             "--seed", str(seed), "--quiet"]
+        if "res" in s:
+            c += ["--res", "%dx%d" % tuple(s["res"])]
+        for k, v in s.get("params", {}).items():
+            c += ["-D", "%s=%s" % (k, v)]
+        if self.threads:
+            c += ["--threads", str(self.threads)]
+        if time_s is not None:
+            c += ["--time", "%.3f" % time_s]
+        if spp is not None:
+            c += ["--spp", str(spp)]
+        md = max_depth if max_depth is not None else s.get("max_depth")
+        if md is not None:
+            c += ["--max-depth", str(md)]
+        return c
+
+    def run(self, cmd, out):
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if p.returncode != 0:
+            return {"ok": False, "error": (p.stderr or p.stdout).strip()[-2000:]}
+        meta = exr_meta(self.exe, out)
+        rt = float(meta.get("render_time", "nan"))
+        return {"ok": True, "wall": wall, "render_time": rt, "setup": wall - rt,
+                "spp": int(meta.get("spp", "0")), "renderer": meta.get("renderer", "bslc"),
+                "command": " ".join(cmd)}
+
+    def probe(self, s, m, tmp):
+        """1-spp run: is the integrator known, and how long is setup (load + BVH) here?"""
+        key = (s["id"], m["integrator"], m.get("max_depth"))
+        if key not in self.known:
+            out = os.path.join(tmp, "probe-%s-%s.exr" % (s["id"], m["id"]))
+            r = self.run(self.cmd(s, m["integrator"], out, 0, spp=1,
+                                  max_depth=m.get("max_depth")), out)
+            self.known[key] = r
+        return self.known[key]
+
+    def render(self, s, m, budget, seed, out, tmp):
+        pr = self.probe(s, m, tmp)
+        if not pr["ok"]:
+            return pr
+        setup = max(pr["setup"], 0.0)
+        t = max(budget - setup, 0.05)
+        return self.run(self.cmd(s, m["integrator"], out, seed, time_s=t,
+                                 max_depth=m.get("max_depth")), out)
+
+
+def exr_meta(exe, path):
+    """EXR string metadata via `bslc compare --json` (the image against itself)."""
+    p = subprocess.run([exe, "compare", path, path, "--json"], capture_output=True, text=True)
+    if p.returncode != 0:
+        return {}
+    return json.loads(p.stdout)["reference"]["metadata"]
+
+
+# ---------------------------------------------------------------- peers (own processes)
+
+
+def run_peer(script, args, timeout):
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, os.path.join(HERE, script), json.dumps(args)],
+                           capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"ok": False, "error": "timed out after %.0f s" % timeout}
+    outer = time.perf_counter() - t0
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        return {"ok": False, "error": (p.stderr or "no output").strip()[-2000:]}
+    r = json.loads(lines[-1])
+    r["process_wall"] = outer
+    if not r.get("ok"):
+        r["error"] = r.get("error", "") + "\n" + p.stderr.strip()[-1500:]
+    return r
+
+
+def peer_render(cfg, s, m, budget, seed, out):
+    args = {"scene": scene_path(s), "params": s.get("params", {}), "integrator": m["integrator"],
+            "max_depth": m.get("max_depth", s.get("max_depth")), "budget": budget, "seed": seed,
+            "threads": cfg.get("threads", 0), "out": out, "res": s.get("res")}
+    if m["kind"] == "mitsuba":
+        args["variant"] = m.get("variant", cfg.get("mitsuba_variant", "llvm_ad_rgb"))
+        r = run_peer("peer_mitsuba.py", args, timeout=budget * 4 + 120)
+        if r.get("ok"):
+            r["command"] = "peer_mitsuba.py (Mitsuba %s, %s, %s, max_depth %s)" % (
+                r.get("renderer", ""), r.get("variant"), m["integrator"], args["max_depth"])
+        return r
+    if m["kind"] == "luxcore":
+        args["engine"] = m["integrator"]
+        args["workdir"] = os.path.join(os.path.dirname(out), "lux-" + s["id"])
+        r = run_peer("peer_luxcore.py", args, timeout=budget * 4 + 120)
+        if r.get("ok"):
+            r["command"] = "peer_luxcore.py (LuxCore %s, %s via mi2lux, max_depth %s)" % (
+                r.get("renderer", ""), m["integrator"], args["max_depth"])
+        return r
+    return {"ok": False, "error": "unknown method kind '%s'" % m["kind"]}
+
+
+def available(m):
+    if m["kind"] == "bslc":
+        return True, ""
+    mod = {"mitsuba": "mitsuba", "luxcore": "pyluxcore"}.get(m["kind"])
+    if mod is None:
+        return False, "unknown kind"
+    if not has_module(mod):
+        return False, "%s not installed" % mod
+    return True, ""
+
+
+# ---------------------------------------------------------------- driver
+
+
+def make_reference(cfg, s, bslc, sdir, tmp):
+    ref = dict(cfg.get("reference", {}))
+    ref.update(s.get("reference", {}))
+    if "file" in ref:
+        path = ref["file"] if os.path.isabs(ref["file"]) else os.path.join(ROOT, ref["file"])
+        return path, {"how": "existing file %s" % ref["file"], **ref}
+    # "method" may be a list: the first one that is available here (e.g. Mitsuba, else bslc).
+    choices = ref.get("method", "bslc:path")
+    choices = [method_spec(c) for c in (choices if isinstance(choices, list) else [choices])]
+    m = next((c for c in choices if available(c)[0]), choices[-1])
+    budget = float(ref.get("time", 60))
+    seed = int(ref.get("seed", 1000003))
+    desc = {"method": m, "time": budget, "seed": seed, "scene": s}
+    key = hashlib.sha1(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:12]
+    out = os.path.join(sdir, "reference.exr" if m["kind"] == "bslc" else "reference.pfm")
+    side = os.path.join(sdir, "reference.json")
+    if os.path.exists(out) and os.path.exists(side):
+        with open(side) as f:
+            old = json.load(f)
+        if old.get("key") == key:
+            log("reference for %s: cached (%s)" % (s["id"], old["how"]))
+            return out, old
+    log("reference for %s: %s for %.0f s" % (s["id"], m["label"], budget))
+    if m["kind"] == "bslc":
+        r = bslc.render(s, m, budget, seed, out, tmp)
+    else:
+        r = peer_render(cfg, s, m, budget, seed, out)
+    if not r.get("ok"):
+        raise SystemExit("reference for %s failed: %s" % (s["id"], r.get("error")))
+    info = {"key": key, "how": "%s, %.0f s wall, %d spp, seed %d" % (
+        m["label"], r["wall"], r["spp"], seed), "run": r}
+    with open(side, "w") as f:
+        json.dump(info, f, indent=1)
+    return out, info
+
+
+def compare(exe, ref, images, sdir, s, exposure):
+    cmd = [exe, "compare", ref] + images + ["--json", "--error-images",
+                                            os.path.join(sdir, "png"), "--previews",
+                                            os.path.join(sdir, "png"), "--exposure",
+                                            str(exposure)]
+    if s.get("crop"):
+        cmd += ["--region", ",".join(str(v) for v in s["crop"])]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit("bslc compare failed: " + p.stderr)
+    return json.loads(p.stdout)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="talk")
+    ap.add_argument("--config")
+    ap.add_argument("--name")
+    ap.add_argument("--out", default=os.path.join(ROOT, "out", "eqtime"))
+    ap.add_argument("--bslc", default=os.environ.get("BSLC"),
+                    help="bslc binary (default: $BSLC, else target/release/bslc)")
+    ap.add_argument("--budgets", help="comma-separated seconds, overrides the config")
+    ap.add_argument("--seeds")
+    ap.add_argument("--methods", help="comma-separated kind:name list, overrides the config")
+    ap.add_argument("--scenes", help="comma-separated scene ids to keep")
+    ap.add_argument("--ref-time", type=float, help="reference time in seconds (all scenes)")
+    ap.add_argument("--report-only", action="store_true")
+    a = ap.parse_args()
+    cfg = load_config(a)
+    name = cfg.get("name", a.preset)
+    odir = os.path.join(os.path.abspath(a.out), name)
+    os.makedirs(odir, exist_ok=True)
+    results_path = os.path.join(odir, "results.json")
+    if a.report_only:
+        with open(results_path) as f:
+            res = json.load(f)
+        report.write(res, odir)
+        log("report: " + os.path.join(odir, "index.html"))
+        return
+    exe = a.bslc or os.path.join(os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target")),
+                                 "release", "bslc")
+    if not os.path.exists(exe):
+        raise SystemExit("bslc binary not found at %s (cargo build --release, or --bslc PATH)" % exe)
+    exe = os.path.abspath(exe)
+    bslc = Bslc(exe, cfg.get("threads", 0))
+    tmp = os.path.join(odir, "tmp")
+    os.makedirs(tmp, exist_ok=True)
+    methods = [method_spec(m) for m in cfg["methods"]]
+    res = {"name": name, "config": cfg, "created": time.strftime("%Y-%m-%d %H:%M:%S UTC",
+                                                                 time.gmtime()),
+           "host": {"cpus": os.cpu_count(), "threads": cfg.get("threads", 0)},
+           "scenes": []}
+    for s in cfg["scenes"]:
+        sdir = os.path.join(odir, s["id"])
+        os.makedirs(os.path.join(sdir, "img"), exist_ok=True)
+        ref, ref_info = make_reference(cfg, s, bslc, sdir, tmp)
+        srec = {"id": s["id"], "title": s.get("title", s["id"]), "file": s["file"],
+                "params": s.get("params", {}), "res": s.get("res"), "crop": s.get("crop"),
+                "max_depth": s.get("max_depth"), "reference": ref_info, "methods": [],
+                "skipped": []}
+        images, where = [], []
+        for m in methods:
+            ok, why = available(m)
+            if ok and m["kind"] == "bslc":
+                pr = bslc.probe(s, m, tmp)
+                ok, why = pr["ok"], "" if pr["ok"] else pr["error"].splitlines()[-1]
+            if not ok:
+                log("skip %s on %s: %s" % (m["id"], s["id"], why))
+                srec["skipped"].append({"id": m["id"], "label": m["label"], "why": why})
+                continue
+            mrec = {"id": m["id"], "label": m["label"], "kind": m["kind"],
+                    "integrator": m["integrator"], "runs": []}
+            for budget in cfg["budgets"]:
+                for seed in cfg.get("seeds", [0]):
+                    ext = "exr" if m["kind"] == "bslc" else "pfm"
+                    out = os.path.join(sdir, "img", "%s-t%g-s%d.%s" % (m["id"], budget, seed, ext))
+                    if m["kind"] == "bslc":
+                        r = bslc.render(s, m, budget, seed, out, tmp)
+                    else:
+                        r = peer_render(cfg, s, m, budget, seed, out)
+                    if not r.get("ok"):
+                        log("FAILED %s %s %gs: %s" % (s["id"], m["id"], budget, r.get("error")))
+                        mrec["runs"].append({"budget": budget, "seed": seed, "ok": False,
+                                             "error": r.get("error")})
+                        continue
+                    log("%s %-16s %5.2fs budget: %5d spp, wall %.2fs, setup %.2fs" % (
+                        s["id"], m["id"], budget, r["spp"], r["wall"], r["setup"]))
+                    r.update({"budget": budget, "seed": seed, "image": out})
+                    mrec["runs"].append(r)
+                    images.append(out)
+                    where.append(r)
+            srec["methods"].append(mrec)
+        if images:
+            cmp = compare(exe, ref, images, sdir, s, s.get("exposure", 0.0))
+            srec["reference"]["preview"] = os.path.relpath(cmp["reference"]["preview"], odir)
+            srec["reference"]["mean"] = cmp["reference"]["mean"]
+            srec["definitions"] = cmp["definitions"]
+            for r, c in zip(where, cmp["images"]):
+                for k in ("mse", "rel_mse", "rel_mse_robust", "mean_ratio", "non_finite", "region"):
+                    r[k] = c[k]
+                r["preview"] = os.path.relpath(c["preview"], odir)
+                r["error_image"] = os.path.relpath(c["error_image"], odir)
+                r["image"] = os.path.relpath(r["image"], odir)
+        res["scenes"].append(srec)
+        with open(results_path, "w") as f:
+            json.dump(res, f, indent=1)
+    shutil.rmtree(tmp, ignore_errors=True)
+    report.write(res, odir)
+    log("results: " + results_path)
+    log("report: " + os.path.join(odir, "index.html"))
+
+
+if __name__ == "__main__":
+    main()
