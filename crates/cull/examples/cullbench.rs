@@ -12,6 +12,19 @@
 //! vertices), and the mean `P` of the accepted vertices: together they show how much of the growth
 //! is inherent (sparser acceptance at larger N) and how much is the node test's slack.
 //!
+//! Measured (per-N calibrated C, 4000 queries; shared 2-core machine at load ≈ 12, so CPU times are
+//! ±30 %; node and vertex counts are deterministic). nodes/q, tested/q, CPU µs/q at 1e4 → 1e6:
+//!
+//! | α    | before (median tree, spheroid test)   | after (SAH + slab + world AABB)     | oracle |
+//! |------|---------------------------------------|-------------------------------------|--------|
+//! | 1e-2 | 265→830 (×3.13), 80→153, 10.8→31.9    | 182→562 (×3.09), 62→73, 6.9→31.0    | ×2.78  |
+//! | 1e-3 | 241→516 (×2.14), 71→128, 11.8→19.8    | 173→361 (×2.09), 66→68, 5.5→17.7    | ×1.52  |
+//! | 1e-4 | 270→451 (×1.67), 79→105, 19.4→18.0    | 205→324 (×1.58), 74→70, 6.8→17.4    | ×1.29  |
+//!
+//! ("oracle" = growth of `ideal/q`.) At α = 1e‑2 the accepted vertices go from near-certain
+//! (mean P 0.60 at 1e4) to a sparse subsample (mean P 0.04 at 1e6), so even the oracle traversal
+//! grows ×2.8: each accepted vertex then needs its own root-to-leaf chain.
+//!
 //! Run: `cargo run --release -p bslc-cull --example cullbench -- 4000 [quick] [median]` (queries
 //! per configuration, default 4000; `quick` skips the variant/threshold/C sweeps), or
 //! `RAYON_NUM_THREADS=1 cargo run --release -p bslc-cull --example cullbench -- build` for the
