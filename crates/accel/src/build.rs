@@ -61,6 +61,8 @@ pub struct BinaryNode {
     first: u32,
     count: u32,
     child: [u32; 2],
+    /// Inner node that the SAH would have made a leaf (see [`BinaryNode::is_soft_leaf`]).
+    soft: bool,
 }
 
 impl BinaryNode {
@@ -78,6 +80,15 @@ impl BinaryNode {
         } else {
             Some(self.child)
         }
+    }
+
+    /// True for an inner node of at most `max_leaf_size` items that the SAH would have made a
+    /// leaf but that was split further because the builder was asked for smaller hard leaves
+    /// (the geometry BVH's collapse uses it as a leaf unless it has free child slots). Never set
+    /// by [`build_binary`].
+    #[inline]
+    pub fn is_soft_leaf(&self) -> bool {
+        self.soft
     }
 
     /// Range into [`BinaryBvh::indices`] of all items below this node (the leaf's items for a leaf).
@@ -295,6 +306,9 @@ fn partition(refs: &mut [Ref], pred: impl Fn(&Ref) -> bool) -> usize {
 struct Ctx<'a> {
     cfg: &'a BuildConfig,
     nb: usize,
+    /// Leaves larger than this are always split (marking the node soft when the SAH would have
+    /// kept it as a leaf); equals `cfg.max_leaf_size` for plain builds.
+    hard_leaf: usize,
 }
 
 impl Ctx<'_> {
@@ -320,14 +334,23 @@ impl Ctx<'_> {
             first: first as u32,
             count: n as u32,
             child: [NONE, NONE],
+            soft: false,
         });
         let max_leaf = self.cfg.max_leaf_size;
         if n <= 1 {
             return me;
         }
-        let mid = match self.choose_split(refs, bnd, depth) {
+        let mid = match self.choose_split(refs, bnd, depth, max_leaf) {
             Some(m) => m,
-            None => return me,
+            None if n <= self.hard_leaf => return me,
+            None => {
+                // The SAH wants a leaf, but it is larger than a hard leaf: split it anyway.
+                out[me as usize].soft = true;
+                match self.choose_split(refs, bnd, depth, self.hard_leaf) {
+                    Some(m) => m,
+                    None => return me,
+                }
+            }
         };
         let (lr, rr) = refs.split_at_mut(mid);
         let (lb, rb) = if n >= self.cfg.parallel_threshold {
@@ -369,9 +392,14 @@ impl Ctx<'_> {
 
     /// Chooses a split (reordering `refs`) and returns the size of the left part, or `None` to
     /// make a leaf.
-    fn choose_split(&self, refs: &mut [Ref], bnd: Bounds2, depth: usize) -> Option<usize> {
+    fn choose_split(
+        &self,
+        refs: &mut [Ref],
+        bnd: Bounds2,
+        depth: usize,
+        max_leaf: usize,
+    ) -> Option<usize> {
         let n = refs.len();
-        let max_leaf = self.cfg.max_leaf_size;
         let ce = bnd.c.extent();
         if ce.max_element() <= 0.0 || !ce.is_finite() {
             // All centroids coincide (or are not finite): no spatial split exists.
@@ -454,6 +482,17 @@ impl Ctx<'_> {
 /// Builds a binary BVH over `bounds.len()` items with the given per-item bounds and centroids
 /// (`centroids.len()` must equal `bounds.len()`; extra entries of the longer slice are ignored).
 pub fn build_binary(bounds: &[Aabb], centroids: &[Vec3], cfg: &BuildConfig) -> BinaryBvh {
+    build_binary_soft(bounds, centroids, cfg, cfg.max_leaf_size)
+}
+
+/// [`build_binary`] that splits SAH leaves of more than `hard_leaf` items further, marking them
+/// [`BinaryNode::is_soft_leaf`] (all final leaves then have at most `hard_leaf` items).
+pub(crate) fn build_binary_soft(
+    bounds: &[Aabb],
+    centroids: &[Vec3],
+    cfg: &BuildConfig,
+    hard_leaf: usize,
+) -> BinaryBvh {
     let n = bounds.len().min(centroids.len());
     if n == 0 {
         return BinaryBvh::default();
@@ -473,7 +512,11 @@ pub fn build_binary(bounds: &[Aabb], centroids: &[Vec3], cfg: &BuildConfig) -> B
             id: i as u32,
         })
         .collect();
-    let ctx = Ctx { cfg: &cfg, nb };
+    let ctx = Ctx {
+        cfg: &cfg,
+        nb,
+        hard_leaf: hard_leaf.clamp(1, cfg.max_leaf_size),
+    };
     let bnd = bounds_par(&refs, &cfg);
     let mut nodes = Vec::with_capacity(2 * n / cfg.max_leaf_size + 1);
     ctx.build(&mut refs, 0, bnd, 0, &mut nodes);
@@ -564,6 +607,55 @@ mod tests {
         let a = one.install(|| build_binary(&b, &c, &cfg));
         let z = four.install(|| build_binary(&b, &c, &cfg));
         assert_eq!(a, z);
+    }
+
+    /// The soft build refines the plain one: cutting it at soft nodes gives exactly the plain
+    /// tree's leaves (same item ranges with the same items), and every final leaf has <= hard
+    /// items.
+    #[test]
+    fn soft_leaves_refine_the_plain_tree() {
+        let (b, c) = random_boxes(20000, 5);
+        let cfg = BuildConfig {
+            max_leaf_size: 8,
+            block_size: 4,
+            ..Default::default()
+        };
+        let plain = build_binary(&b, &c, &cfg);
+        let soft = build_binary_soft(&b, &c, &cfg, 4);
+        assert!(plain.nodes.iter().all(|n| !n.is_soft_leaf()));
+        fn cut(t: &BinaryBvh, i: u32, out: &mut Vec<(usize, usize)>) {
+            let n = &t.nodes[i as usize];
+            match n.children() {
+                Some([l, r]) if !n.is_soft_leaf() => {
+                    cut(t, l, out);
+                    cut(t, r, out);
+                }
+                _ => out.push((n.items().start, n.items().end)),
+            }
+        }
+        let (mut a, mut z) = (Vec::new(), Vec::new());
+        cut(&plain, 0, &mut a);
+        cut(&soft, 0, &mut z);
+        assert_eq!(a, z);
+        // Same items in each cut range (only their order inside a soft node may differ).
+        for &(lo, hi) in &a {
+            let mut x = plain.indices[lo..hi].to_vec();
+            let mut y = soft.indices[lo..hi].to_vec();
+            x.sort_unstable();
+            y.sort_unstable();
+            assert_eq!(x, y);
+        }
+        let nsoft = soft.nodes.iter().filter(|n| n.is_soft_leaf()).count();
+        assert!(nsoft > 100, "only {nsoft} soft nodes");
+        for n in &soft.nodes {
+            if n.is_leaf() {
+                assert!(n.item_count() <= 4);
+            }
+            if n.is_soft_leaf() {
+                assert!(n.item_count() > 4 && n.item_count() <= 8);
+            }
+        }
+        check(&soft, &b, 4);
     }
 
     #[test]

@@ -31,7 +31,7 @@
 //! `num_triangles + i` is sphere `i`. Triangles with out-of-range indices, non-finite vertices or
 //! zero area, and spheres with non-finite data or radius <= 0 are left out and never hit.
 
-use crate::build::{build_binary, BinaryBvh, BuildConfig};
+use crate::build::{build_binary_soft, BinaryBvh, BuildConfig};
 use crate::geom::{Aabb, Hit, Ray};
 use crate::prim::{intersect_sphere, intersect_triangle, Sphere, TriRay};
 use crate::simd::{prefetch, F4};
@@ -40,7 +40,7 @@ use glam::Vec3;
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
 /// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
 macro_rules! closest_loop {
-    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr) => {{
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr) => {{
         let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
@@ -86,7 +86,7 @@ macro_rules! closest_loop {
                     continue;
                 }
             } else {
-                $self.leaf_closest(cur, $ray, &tr, &pr, &mut tmax, &mut best);
+                $self.leaf_closest::<{ $avx }>(cur, $ray, &tr, &pr, &mut tmax, &mut best);
             }
             loop {
                 match stack.pop() {
@@ -107,7 +107,7 @@ macro_rules! closest_loop {
 /// Any-hit traversal loop: exit at the first hit; the nearest hit child is visited first (it is
 /// the most likely occluder), the others are pushed unsorted.
 macro_rules! any_loop {
-    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr) => {{
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr) => {{
         let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
@@ -142,7 +142,7 @@ macro_rules! any_loop {
                     cur = node.child[best];
                     continue;
                 }
-            } else if $self.leaf_any(cur, $ray, &tr, &pr) {
+            } else if $self.leaf_any::<{ $avx }>(cur, $ray, &tr, &pr) {
                 return true;
             }
             match stack.pop() {
@@ -243,6 +243,8 @@ pub struct GeometryBvh {
     bounds: Aabb,
     /// AVX was detected at build time: use the 8-lane AVX box test.
     avx: bool,
+    /// With AVX: test pairs of leaf packets as one 8-lane kernel (see [`GeometryBvh::set_packet_pairs`]).
+    pairs: bool,
 }
 
 /// Per-ray constants of the box test (scalar; splatted by each SIMD path).
@@ -346,7 +348,7 @@ fn sse_arr(v: [F4; 2]) -> [f32; W] {
 /// functions compiled with AVX enabled, after runtime detection.
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{BoxRay, Node8, W};
+    use super::{BoxRay, Node8, PacketRay, TriPacket, W};
     use std::arch::x86_64::*;
 
     pub(super) struct AvxRay {
@@ -412,6 +414,116 @@ mod avx {
             );
             let m = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
             (tn, _mm256_movemask_ps(m) as u32)
+        }
+    }
+
+    /// Lane results of [`pair_test`] (lanes 0-3: first packet, 4-7: second).
+    pub(super) struct PairHits {
+        pub mask: u32,
+        pub redo: u32,
+        pub t: [f32; 8],
+        pub v: [f32; 8],
+        pub w: [f32; 8],
+        pub det: [f32; 8],
+    }
+
+    /// The watertight packet test of [`super::packet_test`] on two packets at once, with exactly
+    /// the same operations per lane (so the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    pub(super) unsafe fn pair_test(
+        p0: &TriPacket,
+        p1: &TriPacket,
+        pr: &PacketRay,
+        tmax: f32,
+    ) -> PairHits {
+        // SAFETY: AVX is available (caller contract); register-only intrinsics and stores into
+        // local arrays of 8 f32.
+        unsafe {
+            // Macros, not closures: closures would not inherit the caller's AVX feature and
+            // would be compiled as real calls.
+            let [kx, ky, kz] = pr.k;
+            macro_rules! sp {
+                ($f:expr) => {
+                    _mm256_set_m128($f.0, $f.0)
+                };
+            }
+            let (o0, o1, o2) = (sp!(pr.o[0]), sp!(pr.o[1]), sp!(pr.o[2]));
+            let (s0, s1, s2) = (sp!(pr.s[0]), sp!(pr.s[1]), sp!(pr.s[2]));
+            macro_rules! vtx {
+                ($i:expr) => {{
+                    let ax = _mm256_sub_ps(_mm256_set_m128(p1.p[$i][kx].0, p0.p[$i][kx].0), o0);
+                    let ay = _mm256_sub_ps(_mm256_set_m128(p1.p[$i][ky].0, p0.p[$i][ky].0), o1);
+                    let az = _mm256_sub_ps(_mm256_set_m128(p1.p[$i][kz].0, p0.p[$i][kz].0), o2);
+                    (
+                        _mm256_sub_ps(ax, _mm256_mul_ps(s0, az)),
+                        _mm256_sub_ps(ay, _mm256_mul_ps(s1, az)),
+                        az,
+                    )
+                }};
+            }
+            let (ax, ay, az) = vtx!(0);
+            let (bx, by, bz) = vtx!(1);
+            let (cx, cy, cz) = vtx!(2);
+            let u = _mm256_sub_ps(_mm256_mul_ps(cx, by), _mm256_mul_ps(cy, bx));
+            let v = _mm256_sub_ps(_mm256_mul_ps(ax, cy), _mm256_mul_ps(ay, cx));
+            let w = _mm256_sub_ps(_mm256_mul_ps(bx, ay), _mm256_mul_ps(by, ax));
+            let z = _mm256_setzero_ps();
+            macro_rules! cmp {
+                ($op:ident, $a:expr) => {
+                    _mm256_cmp_ps::<$op>($a, z)
+                };
+            }
+            let redo = _mm256_movemask_ps(_mm256_or_ps(
+                _mm256_or_ps(cmp!(_CMP_EQ_OQ, u), cmp!(_CMP_EQ_OQ, v)),
+                cmp!(_CMP_EQ_OQ, w),
+            )) as u32;
+            let nonneg = _mm256_and_ps(
+                _mm256_and_ps(cmp!(_CMP_GE_OQ, u), cmp!(_CMP_GE_OQ, v)),
+                cmp!(_CMP_GE_OQ, w),
+            );
+            let nonpos = _mm256_and_ps(
+                _mm256_and_ps(cmp!(_CMP_LE_OQ, u), cmp!(_CMP_LE_OQ, v)),
+                cmp!(_CMP_LE_OQ, w),
+            );
+            let ok = _mm256_movemask_ps(_mm256_or_ps(nonneg, nonpos)) as u32 & !redo;
+            let mut h = PairHits {
+                mask: 0,
+                redo,
+                t: [0.0; 8],
+                v: [0.0; 8],
+                w: [0.0; 8],
+                det: [0.0; 8],
+            };
+            if ok | redo == 0 {
+                return h;
+            }
+            let (az, bz, cz) = (
+                _mm256_mul_ps(s2, az),
+                _mm256_mul_ps(s2, bz),
+                _mm256_mul_ps(s2, cz),
+            );
+            let det = _mm256_add_ps(_mm256_add_ps(u, v), w);
+            let tt = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(u, az), _mm256_mul_ps(v, bz)),
+                _mm256_mul_ps(w, cz),
+            );
+            let t = _mm256_div_ps(tt, det);
+            let good = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(t, z),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
+            );
+            let good = _mm256_andnot_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(det, z), good);
+            h.mask = _mm256_movemask_ps(good) as u32 & ok;
+            if h.mask | redo != 0 {
+                _mm256_storeu_ps(h.t.as_mut_ptr(), t);
+                _mm256_storeu_ps(h.v.as_mut_ptr(), v);
+                _mm256_storeu_ps(h.w.as_mut_ptr(), w);
+                _mm256_storeu_ps(h.det.as_mut_ptr(), det);
+            }
+            h
         }
     }
 
@@ -509,6 +621,39 @@ fn packet_test(pk: &TriPacket, pr: &PacketRay, tmax: f32) -> PacketHits {
     }
 }
 
+/// Takes the lane hits of `mask` in lane order: a lane replaces the current closest hit only when
+/// strictly nearer (so ties keep the first lane), then records the winner.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn take_lanes(
+    mut mask: u32,
+    t: &[f32],
+    v: &[f32],
+    w: &[f32],
+    det: &[f32],
+    tmax: &mut f32,
+    best: &mut Option<Hit>,
+    id: impl Fn(usize) -> u32,
+) {
+    let mut bl = usize::MAX;
+    while mask != 0 {
+        let l = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        if t[l] < *tmax {
+            *tmax = t[l];
+            bl = l;
+        }
+    }
+    if bl != usize::MAX {
+        *best = Some(Hit {
+            t: t[bl],
+            prim: id(bl),
+            u: v[bl] / det[bl],
+            v: w[bl] / det[bl],
+        });
+    }
+}
+
 /// Vertices of lane `l` of a packet (for the rare scalar redo).
 #[inline(never)]
 fn packet_lane(pk: &TriPacket, l: usize) -> [Vec3; 3] {
@@ -589,7 +734,9 @@ impl GeometryBvh {
         let items: Vec<(u32, Aabb)> = tri_items.into_iter().chain(sph_items).collect();
         let bounds: Vec<Aabb> = items.iter().map(|x| x.1).collect();
         let cents: Vec<Vec3> = bounds.iter().map(|b| b.centroid()).collect();
-        let bin = build_binary(&bounds, &cents, cfg);
+        // Leaves of more than one packet are split further (soft leaves) so that the collapse can
+        // fill free child slots with them.
+        let bin = build_binary_soft(&bounds, &cents, cfg, cfg.block_size);
         let mut g = GeometryBvh {
             nodes: Vec::with_capacity(bin.nodes.len() / 2 + 1),
             leaves: vec![Leaf {
@@ -604,6 +751,7 @@ impl GeometryBvh {
             num_triangles: nt,
             bounds: bin.nodes.first().map_or(Aabb::EMPTY, |n| n.bounds),
             avx: detect_avx(),
+            pairs: true,
         };
         if bin.nodes.is_empty() {
             return g;
@@ -643,6 +791,12 @@ impl GeometryBvh {
         self.avx = false;
     }
 
+    /// With AVX, tests pairs of leaf triangle packets as one 8-lane kernel (default on); off
+    /// runs them packet by packet. Results are identical either way; for benchmarks.
+    pub fn set_packet_pairs(&mut self, on: bool) {
+        self.pairs = on;
+    }
+
     /// True when queries use the AVX box test.
     pub fn uses_avx(&self) -> bool {
         self.avx
@@ -661,23 +815,29 @@ impl GeometryBvh {
         #[cfg(target_arch = "x86_64")]
         if self.avx {
             // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
-            return unsafe { self.intersect_avx(ray) };
+            return unsafe {
+                if self.pairs {
+                    self.intersect_avx::<true>(ray)
+                } else {
+                    self.intersect_avx::<false>(ray)
+                }
+            };
         }
         self.intersect_sse(ray)
     }
 
     fn intersect_sse(&self, ray: &Ray) -> Option<Hit> {
-        closest_loop!(self, ray, sse_ray, sse_test, sse_arr)
+        closest_loop!(self, ray, sse_ray, sse_test, sse_arr, false)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn intersect_avx(&self, ray: &Ray) -> Option<Hit> {
+    fn intersect_avx<const PAIRS: bool>(&self, ray: &Ray) -> Option<Hit> {
         // SAFETY (all three): this function is compiled with AVX and only called after detection.
         let mk = |b: &BoxRay| unsafe { avx::ray(b) };
         let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
         let arr = |v| unsafe { avx::arr(v) };
-        closest_loop!(self, ray, mk, test, arr)
+        closest_loop!(self, ray, mk, test, arr, PAIRS)
     }
 
     /// True when any primitive is hit with `0 < t < ray.tmax`.
@@ -688,23 +848,29 @@ impl GeometryBvh {
         #[cfg(target_arch = "x86_64")]
         if self.avx {
             // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
-            return unsafe { self.occluded_avx(ray) };
+            return unsafe {
+                if self.pairs {
+                    self.occluded_avx::<true>(ray)
+                } else {
+                    self.occluded_avx::<false>(ray)
+                }
+            };
         }
         self.occluded_sse(ray)
     }
 
     fn occluded_sse(&self, ray: &Ray) -> bool {
-        any_loop!(self, ray, sse_ray, sse_test, sse_arr)
+        any_loop!(self, ray, sse_ray, sse_test, sse_arr, false)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn occluded_avx(&self, ray: &Ray) -> bool {
+    fn occluded_avx<const PAIRS: bool>(&self, ray: &Ray) -> bool {
         // SAFETY (all three): this function is compiled with AVX and only called after detection.
         let mk = |b: &BoxRay| unsafe { avx::ray(b) };
         let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
         let arr = |v| unsafe { avx::arr(v) };
-        any_loop!(self, ray, mk, test, arr)
+        any_loop!(self, ray, mk, test, arr, PAIRS)
     }
 
     /// Prefetches what a child reference points to (node or first triangle packet).
@@ -738,8 +904,11 @@ impl GeometryBvh {
         }
     }
 
+    /// Closest hit in a leaf. With `AVX` (only instantiated inside AVX-enabled functions) pairs
+    /// of packets are tested as one 8-lane kernel; the hits are taken in the same order as the
+    /// packet-by-packet path (lanes in order, strict `<`), so both give identical results.
     #[inline(always)]
-    fn leaf_closest(
+    fn leaf_closest<const AVX: bool>(
         &self,
         li: u32,
         ray: &Ray,
@@ -750,29 +919,50 @@ impl GeometryBvh {
     ) {
         let leaf = self.leaf(li);
         let s = leaf.tri_start as usize;
-        for pk in &self.packets[s..s + leaf.tri_count as usize] {
-            let h = packet_test(pk, pr, *tmax);
-            if h.mask != 0 {
-                let ta = h.t.to_array();
-                let mut bl = usize::MAX;
-                let mut m = h.mask;
-                while m != 0 {
-                    let l = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    if ta[l] < *tmax {
-                        *tmax = ta[l];
-                        bl = l;
+        let pks = &self.packets[s..s + leaf.tri_count as usize];
+        #[cfg(target_arch = "x86_64")]
+        let pks = if AVX && pks.len() >= 2 {
+            let mut it = pks.chunks_exact(2);
+            for pair in &mut it {
+                let (p0, p1) = (&pair[0], &pair[1]);
+                // SAFETY: `AVX` is true only in functions compiled with AVX after detection.
+                let h = unsafe { avx::pair_test(p0, p1, pr, *tmax) };
+                if h.redo == 0 {
+                    if h.mask != 0 {
+                        take_lanes(h.mask, &h.t, &h.v, &h.w, &h.det, tmax, best, |l| {
+                            pair[l >> 2].id[l & 3]
+                        });
+                    }
+                } else {
+                    // Rare: keep the packet-by-packet order of lane hits and scalar redos.
+                    take_lanes(h.mask & 15, &h.t, &h.v, &h.w, &h.det, tmax, best, |l| {
+                        p0.id[l]
+                    });
+                    if h.redo & 15 != 0 {
+                        self.redo_closest(p0, h.redo & 15, ray, tr, tmax, best);
+                    }
+                    let hi = |a: &[f32; 8]| [a[4], a[5], a[6], a[7]];
+                    let (t, v, w, det) = (hi(&h.t), hi(&h.v), hi(&h.w), hi(&h.det));
+                    take_lanes(h.mask >> 4, &t, &v, &w, &det, tmax, best, |l| p1.id[l]);
+                    if h.redo >> 4 != 0 {
+                        self.redo_closest(p1, h.redo >> 4, ray, tr, tmax, best);
                     }
                 }
-                if bl != usize::MAX {
-                    let det = h.det.to_array()[bl];
-                    *best = Some(Hit {
-                        t: ta[bl],
-                        prim: pk.id[bl],
-                        u: h.v.to_array()[bl] / det,
-                        v: h.w.to_array()[bl] / det,
-                    });
-                }
+            }
+            it.remainder()
+        } else {
+            pks
+        };
+        for pk in pks {
+            let h = packet_test(pk, pr, *tmax);
+            if h.mask != 0 {
+                let (t, v, w, det) = (
+                    h.t.to_array(),
+                    h.v.to_array(),
+                    h.w.to_array(),
+                    h.det.to_array(),
+                );
+                take_lanes(h.mask, &t, &v, &w, &det, tmax, best, |l| pk.id[l]);
             }
             if h.redo != 0 {
                 self.redo_closest(pk, h.redo, ray, tr, tmax, best);
@@ -827,11 +1017,34 @@ impl GeometryBvh {
         }
     }
 
+    /// Any hit in a leaf (pairs of packets as one 8-lane kernel with `AVX`, as in
+    /// [`GeometryBvh::leaf_closest`]).
     #[inline(always)]
-    fn leaf_any(&self, li: u32, ray: &Ray, tr: &TriRay, pr: &PacketRay) -> bool {
+    fn leaf_any<const AVX: bool>(&self, li: u32, ray: &Ray, tr: &TriRay, pr: &PacketRay) -> bool {
         let leaf = self.leaf(li);
         let s = leaf.tri_start as usize;
-        for pk in &self.packets[s..s + leaf.tri_count as usize] {
+        let pks = &self.packets[s..s + leaf.tri_count as usize];
+        #[cfg(target_arch = "x86_64")]
+        let pks = if AVX && pks.len() >= 2 {
+            let mut it = pks.chunks_exact(2);
+            for pair in &mut it {
+                // SAFETY: `AVX` is true only in functions compiled with AVX after detection.
+                let h = unsafe { avx::pair_test(&pair[0], &pair[1], pr, ray.tmax) };
+                if h.mask != 0 {
+                    return true;
+                }
+                if h.redo != 0
+                    && ((h.redo & 15 != 0 && self.redo_any(&pair[0], h.redo & 15, ray, tr))
+                        || (h.redo >> 4 != 0 && self.redo_any(&pair[1], h.redo >> 4, ray, tr)))
+                {
+                    return true;
+                }
+            }
+            it.remainder()
+        } else {
+            pks
+        };
+        for pk in pks {
             let h = packet_test(pk, pr, ray.tmax);
             if h.mask != 0 {
                 return true;
@@ -893,7 +1106,7 @@ impl Collapse<'_> {
         let mut kids: Vec<u32> = nodes[bi as usize]
             .children()
             .map_or(vec![bi], |c| c.to_vec());
-        // Open the largest inner child until there are W children.
+        // Open the largest inner child (soft leaves included) until there are W children.
         while kids.len() < W {
             let mut best: Option<(usize, f32)> = None;
             for (i, &k) in kids.iter().enumerate() {
@@ -917,7 +1130,7 @@ impl Collapse<'_> {
         let mut pending = Vec::new();
         for (slot, &k) in kids.iter().enumerate() {
             let nd = &nodes[k as usize];
-            let c = if nd.is_leaf() {
+            let c = if nd.is_leaf() || nd.is_soft_leaf() {
                 self.leaf(g, k)
             } else {
                 let idx = g.nodes.len() as u32;

@@ -178,6 +178,38 @@ fn closest_and_any_hit_equal_brute_force() {
     }
 }
 
+/// Every triangle twice (and every few a third time): closest hits tie everywhere, so the hit
+/// chosen depends on the lane order; the AVX (packet pairs) and portable paths must agree exactly.
+#[test]
+fn duplicated_triangles_tie_identically_on_both_paths() {
+    let mut rng = Pcg32::new(4321, 9);
+    let (pos, mut tris, _) = random_scene(&mut rng, 1500, 0);
+    let n = tris.len();
+    for i in 0..n {
+        tris.push(tris[i]);
+        if i % 3 == 0 {
+            let [a, b, c] = tris[i];
+            tris.push([b, c, a]);
+        }
+    }
+    let bvh = GeometryBvh::build(&pos, &tris, &[]);
+    let mut portable = bvh.clone();
+    portable.force_portable();
+    let mut hits = 0;
+    for _ in 0..4000 {
+        let r = random_ray(&mut rng);
+        let a = bvh.intersect(&r);
+        assert_eq!(portable.intersect(&r), a, "ray {r:?}");
+        assert_eq!(portable.occluded(&r), bvh.occluded(&r));
+        if let Some(h) = a {
+            hits += 1;
+            let b = brute(&pos, &tris, &[], &r).map(|b| b.t);
+            assert_eq!(Some(h.t), b, "ray {r:?}");
+        }
+    }
+    assert!(hits > 300, "only {hits} hits");
+}
+
 #[test]
 fn barycentrics_reconstruct_the_hit_point() {
     let mut rng = Pcg32::new(99, 1);
@@ -238,7 +270,9 @@ fn closed_meshes_are_watertight_at_edges_and_vertices() {
                     "miss towards {q} from {origin}"
                 );
                 assert!(bvh.occluded(&r), "occlusion miss towards {q}");
-                assert!(portable.intersect(&r).is_some() && portable.occluded(&r));
+                // Edge and vertex rays take the scalar redo path: still bit-identical.
+                assert_eq!(portable.intersect(&r), bvh.intersect(&r));
+                assert!(portable.occluded(&r));
             }
         }
     }

@@ -6,7 +6,8 @@
 //!  [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT]
 //!  [--portable] [SCENE.xml ...]`, e.g. with
 //! `/work/shared/scenes/bitterli-veach-ajar/scene_v3.xml` (all its OBJ/PLY shapes, transformed).
-//! `--portable` forces the SSE2 box test instead of the runtime-detected AVX one.
+//! `--portable` forces the SSE2 box test instead of the runtime-detected AVX one; `--ab-pairs`
+//! also times ours with AVX packet pairs off, interleaved in the same run (A/B under equal load).
 //!
 //! Ray sets per scene: (i) closest hit of coherent pinhole primary rays (res x res, scan order),
 //! (ii) closest hit of cosine-distributed diffuse bounce rays from the primary hits (origins offset
@@ -32,6 +33,8 @@ struct Args {
     scenes: Vec<PathBuf>,
     cfg: BuildConfig,
     portable: bool,
+    /// Also time a variant of ours with packet pairs off, interleaved in the same run.
+    ab_pairs: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -43,6 +46,7 @@ fn parse_args() -> Result<Args, String> {
         scenes: Vec::new(),
         cfg: GeometryBvh::default_config(),
         portable: false,
+        ab_pairs: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -58,12 +62,13 @@ fn parse_args() -> Result<Args, String> {
             "--reps" => a.reps = num("--reps")?.max(1),
             "--no-synthetic" => a.synthetic = false,
             "--portable" => a.portable = true,
+            "--ab-pairs" => a.ab_pairs = true,
             "--leaf" => a.cfg.max_leaf_size = num("--leaf")?,
             "--bins" => a.cfg.bins = num("--bins")?,
             "--tcost" => a.cfg.traversal_cost = num("--tcost")? as f32 / 100.0,
             "-h" | "--help" => {
                 println!(
-                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [--portable] [SCENE.xml ...]"
+                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [--portable] [--ab-pairs] [SCENE.xml ...]"
                 );
                 std::process::exit(0);
             }
@@ -333,6 +338,11 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     drop(bin);
 
     let sets = make_rays(mesh, &bvh, args.res);
+    let bvh_b = args.ab_pairs.then(|| {
+        let mut b = bvh.clone();
+        b.set_packet_pairs(false);
+        b
+    });
     #[cfg(feature = "embree")]
     let dev = embree::Device::new();
     #[cfg(feature = "embree")]
@@ -371,6 +381,15 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
             };
             let mut ids_ours = vec![0u32; rays.len()];
             let mut s_ours = Speed::new();
+            let mut s_b = Speed::new();
+            let ours_b = |r: &Ray| -> u32 {
+                let b = bvh_b.as_ref().unwrap_or(&bvh);
+                if kind == 2 {
+                    b.occluded(r) as u32
+                } else {
+                    b.intersect(r).map_or(u32::MAX, |h| h.prim)
+                }
+            };
             #[cfg(feature = "embree")]
             let emb_f = |r: &Ray| -> u32 {
                 if kind == 2 {
@@ -386,6 +405,10 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
             // Alternate the two engines so that load changes on the shared machine hit both.
             for _ in 0..args.reps {
                 s_ours.add(rays.len(), run_once(pl, rays, &mut ids_ours, &ours));
+                if bvh_b.is_some() {
+                    let mut ids_b = vec![0u32; rays.len()];
+                    s_b.add(rays.len(), run_once(pl, rays, &mut ids_b, &ours_b));
+                }
                 #[cfg(feature = "embree")]
                 s_emb.add(rays.len(), run_once(pl, rays, &mut ids_emb, &emb_f));
             }
@@ -410,6 +433,20 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
                     s_ours.cpu / s_emb.cpu,
                     100.0 * agree
                 );
+                if bvh_b.is_some() {
+                    println!(
+                        "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | (no pairs)",
+                        "  variant B",
+                        rays.len(),
+                        thr,
+                        s_b.wall,
+                        s_emb.wall,
+                        s_b.wall / s_emb.wall,
+                        s_b.cpu,
+                        s_emb.cpu,
+                        s_b.cpu / s_emb.cpu,
+                    );
+                }
             }
             #[cfg(not(feature = "embree"))]
             {
