@@ -3,6 +3,11 @@
 //! bounds (256-byte nodes, siblings stored contiguously) and leaves of SoA packets of 4
 //! triangles, plus analytic spheres.
 //!
+//! Build: the binary SAH tree allows leaves of up to 8 triangles (2 packets), but such leaves are
+//! split further into "soft" leaves ([`crate::BinaryNode::is_soft_leaf`]); the collapse opens soft
+//! leaves like inner nodes while a node has free child slots (tighter boxes at no extra node
+//! fetch, much as Embree fills its wide nodes) and keeps them whole otherwise.
+//!
 //! Traversal (one ray, 8 boxes at a time):
 //! - Box test: slab test with per-ray near/far plane selection by direction sign. The far-plane
 //!   reciprocal is scaled by `1 + 2 gamma(3)` (Ize, "Robust BVH Ray Traversal", JCGT 2013), so
@@ -17,15 +22,17 @@
 //! - Closest hit visits hit children nearest-first (sorted entry distances), prefetches them, and
 //!   skips popped nodes whose entry distance is beyond the current closest hit. Any hit visits the
 //!   nearest child first and exits at the first hit.
-//! - Triangle packets (4-wide SSE) run the watertight test of
-//!   [`crate::prim::intersect_triangle`] with exactly the same operations in each lane, so results
-//!   are bit-identical to the scalar routine. Lanes where an edge function is exactly 0 (ray
+//! - Triangle packets (4-wide SSE; with AVX, two packets of a leaf as one 8-lane kernel) run the
+//!   watertight test of [`crate::prim::intersect_triangle`] with exactly the same operations in
+//!   each lane, so results are bit-identical to the scalar routine; lane hits are taken in the
+//!   same order on both paths (ties go to the first lane), so AVX and portable results agree. Lanes where an edge function is exactly 0 (ray
 //!   through an edge or vertex) are redone by the scalar routine, which resolves them in `f64`.
 //!   Unused lanes hold NaN vertices, which never hit (and fail the early-out sign test).
 //!
 //! Width 8 was chosen by measurement: the first 4-wide SSE version reached 0.4-0.7x of Embree's
 //! throughput in the same runs, the 8-wide one (with the AVX box test) 0.6-0.9x before further
-//! tuning (see `crates/bench`; the shared machine makes absolute numbers noisy).
+//! tuning, 0.7-1.0x with soft leaves and packet pairs (see `crates/bench`; the shared machine
+//! makes absolute numbers noisy).
 //!
 //! Primitive ids: `0..num_triangles` are triangle indices (into the input slice), and
 //! `num_triangles + i` is sphere `i`. Triangles with out-of-range indices, non-finite vertices or
@@ -40,7 +47,7 @@ use glam::Vec3;
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
 /// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
 macro_rules! closest_loop {
-    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr) => {{
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr, $pf:expr) => {{
         let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
@@ -63,13 +70,13 @@ macro_rules! closest_loop {
                     let ta = ($arr)(tn);
                     let mut c = [(0u32, 0f32); W];
                     c[0] = (node.child[first], ta[first]);
-                    $self.prefetch_ref(c[0].0);
+                    $self.prefetch_ref::<{ $pf }>(c[0].0);
                     let mut n = 1;
                     while bits != 0 {
                         let i = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
                         let e = (node.child[i], ta[i]);
-                        $self.prefetch_ref(e.0);
+                        $self.prefetch_ref::<{ $pf }>(e.0);
                         // Insertion into descending order (nearest last).
                         let mut j = n;
                         while j > 0 && c[j - 1].1 < e.1 {
@@ -107,7 +114,7 @@ macro_rules! closest_loop {
 /// Any-hit traversal loop: exit at the first hit; the nearest hit child is visited first (it is
 /// the most likely occluder), the others are pushed unsorted.
 macro_rules! any_loop {
-    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr) => {{
+    ($self:ident, $ray:ident, $mk:expr, $test:expr, $arr:expr, $avx:expr, $pf:expr) => {{
         let vr = ($mk)(&BoxRay::new($ray));
         let tr = TriRay::new($ray.d);
         let pr = PacketRay::new($ray, &tr);
@@ -126,12 +133,12 @@ macro_rules! any_loop {
                         continue;
                     }
                     let ta = ($arr)(tn);
-                    $self.prefetch_ref(node.child[first]);
+                    $self.prefetch_ref::<{ $pf }>(node.child[first]);
                     let mut best = first;
                     while bits != 0 {
                         let i = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
-                        $self.prefetch_ref(node.child[i]);
+                        $self.prefetch_ref::<{ $pf }>(node.child[i]);
                         if ta[i] < ta[best] {
                             stack.push(node.child[best]);
                             best = i;
@@ -231,7 +238,7 @@ struct Leaf {
     sph_count: u32,
 }
 
-/// 4-wide BVH over triangles and spheres. `Send + Sync`; queries take `&self`.
+/// 8-wide BVH over triangles and spheres. `Send + Sync`; queries take `&self`.
 #[derive(Clone, Debug)]
 pub struct GeometryBvh {
     nodes: Vec<Node8>,
@@ -245,6 +252,8 @@ pub struct GeometryBvh {
     avx: bool,
     /// With AVX: test pairs of leaf packets as one 8-lane kernel (see [`GeometryBvh::set_packet_pairs`]).
     pairs: bool,
+    /// With AVX: prefetch the children to be visited (see [`GeometryBvh::set_prefetch`]).
+    prefetch: bool,
 }
 
 /// Per-ray constants of the box test (scalar; splatted by each SIMD path).
@@ -752,6 +761,7 @@ impl GeometryBvh {
             bounds: bin.nodes.first().map_or(Aabb::EMPTY, |n| n.bounds),
             avx: detect_avx(),
             pairs: true,
+            prefetch: true,
         };
         if bin.nodes.is_empty() {
             return g;
@@ -797,6 +807,12 @@ impl GeometryBvh {
         self.pairs = on;
     }
 
+    /// With AVX, prefetches the nodes / first packets of the children a node visit will
+    /// traverse (default on); for benchmarks.
+    pub fn set_prefetch(&mut self, on: bool) {
+        self.prefetch = on;
+    }
+
     /// True when queries use the AVX box test.
     pub fn uses_avx(&self) -> bool {
         self.avx
@@ -816,10 +832,11 @@ impl GeometryBvh {
         if self.avx {
             // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
             return unsafe {
-                if self.pairs {
-                    self.intersect_avx::<true>(ray)
-                } else {
-                    self.intersect_avx::<false>(ray)
+                match (self.pairs, self.prefetch) {
+                    (true, true) => self.intersect_avx::<true, true>(ray),
+                    (true, false) => self.intersect_avx::<true, false>(ray),
+                    (false, true) => self.intersect_avx::<false, true>(ray),
+                    (false, false) => self.intersect_avx::<false, false>(ray),
                 }
             };
         }
@@ -827,17 +844,17 @@ impl GeometryBvh {
     }
 
     fn intersect_sse(&self, ray: &Ray) -> Option<Hit> {
-        closest_loop!(self, ray, sse_ray, sse_test, sse_arr, false)
+        closest_loop!(self, ray, sse_ray, sse_test, sse_arr, false, true)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn intersect_avx<const PAIRS: bool>(&self, ray: &Ray) -> Option<Hit> {
+    fn intersect_avx<const PAIRS: bool, const PF: bool>(&self, ray: &Ray) -> Option<Hit> {
         // SAFETY (all three): this function is compiled with AVX and only called after detection.
         let mk = |b: &BoxRay| unsafe { avx::ray(b) };
         let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
         let arr = |v| unsafe { avx::arr(v) };
-        closest_loop!(self, ray, mk, test, arr, PAIRS)
+        closest_loop!(self, ray, mk, test, arr, PAIRS, PF)
     }
 
     /// True when any primitive is hit with `0 < t < ray.tmax`.
@@ -849,10 +866,11 @@ impl GeometryBvh {
         if self.avx {
             // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
             return unsafe {
-                if self.pairs {
-                    self.occluded_avx::<true>(ray)
-                } else {
-                    self.occluded_avx::<false>(ray)
+                match (self.pairs, self.prefetch) {
+                    (true, true) => self.occluded_avx::<true, true>(ray),
+                    (true, false) => self.occluded_avx::<true, false>(ray),
+                    (false, true) => self.occluded_avx::<false, true>(ray),
+                    (false, false) => self.occluded_avx::<false, false>(ray),
                 }
             };
         }
@@ -860,22 +878,25 @@ impl GeometryBvh {
     }
 
     fn occluded_sse(&self, ray: &Ray) -> bool {
-        any_loop!(self, ray, sse_ray, sse_test, sse_arr, false)
+        any_loop!(self, ray, sse_ray, sse_test, sse_arr, false, true)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    fn occluded_avx<const PAIRS: bool>(&self, ray: &Ray) -> bool {
+    fn occluded_avx<const PAIRS: bool, const PF: bool>(&self, ray: &Ray) -> bool {
         // SAFETY (all three): this function is compiled with AVX and only called after detection.
         let mk = |b: &BoxRay| unsafe { avx::ray(b) };
         let test = |n: &Node8, r: &avx::AvxRay, t: f32| unsafe { avx::test(n, r, t) };
         let arr = |v| unsafe { avx::arr(v) };
-        any_loop!(self, ray, mk, test, arr, PAIRS)
+        any_loop!(self, ray, mk, test, arr, PAIRS, PF)
     }
 
     /// Prefetches what a child reference points to (node or first triangle packet).
     #[inline(always)]
-    fn prefetch_ref(&self, c: u32) {
+    fn prefetch_ref<const PF: bool>(&self, c: u32) {
+        if !PF {
+            return;
+        }
         if c & LEAF == 0 {
             if let Some(n) = self.nodes.get(c as usize) {
                 prefetch(n, std::mem::size_of::<Node8>());

@@ -7,7 +7,8 @@
 //!  [--portable] [SCENE.xml ...]`, e.g. with
 //! `/work/shared/scenes/bitterli-veach-ajar/scene_v3.xml` (all its OBJ/PLY shapes, transformed).
 //! `--portable` forces the SSE2 box test instead of the runtime-detected AVX one; `--ab-pairs`
-//! also times ours with AVX packet pairs off, interleaved in the same run (A/B under equal load).
+//! (`--ab-prefetch`) also times ours with AVX packet pairs (child prefetch) off, interleaved in
+//! the same run (A/B under equal load).
 //!
 //! Ray sets per scene: (i) closest hit of coherent pinhole primary rays (res x res, scan order),
 //! (ii) closest hit of cosine-distributed diffuse bounce rays from the primary hits (origins offset
@@ -33,8 +34,9 @@ struct Args {
     scenes: Vec<PathBuf>,
     cfg: BuildConfig,
     portable: bool,
-    /// Also time a variant of ours with packet pairs off, interleaved in the same run.
+    /// Also time a variant B of ours (packet pairs or prefetch off), interleaved in the same run.
     ab_pairs: bool,
+    ab_prefetch: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -47,6 +49,7 @@ fn parse_args() -> Result<Args, String> {
         cfg: GeometryBvh::default_config(),
         portable: false,
         ab_pairs: false,
+        ab_prefetch: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -63,12 +66,13 @@ fn parse_args() -> Result<Args, String> {
             "--no-synthetic" => a.synthetic = false,
             "--portable" => a.portable = true,
             "--ab-pairs" => a.ab_pairs = true,
+            "--ab-prefetch" => a.ab_prefetch = true,
             "--leaf" => a.cfg.max_leaf_size = num("--leaf")?,
             "--bins" => a.cfg.bins = num("--bins")?,
             "--tcost" => a.cfg.traversal_cost = num("--tcost")? as f32 / 100.0,
             "-h" | "--help" => {
                 println!(
-                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [--portable] [--ab-pairs] [SCENE.xml ...]"
+                    "raybench [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT] [--portable] [--ab-pairs] [--ab-prefetch] [SCENE.xml ...]"
                 );
                 std::process::exit(0);
             }
@@ -338,9 +342,10 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
     drop(bin);
 
     let sets = make_rays(mesh, &bvh, args.res);
-    let bvh_b = args.ab_pairs.then(|| {
+    let bvh_b = (args.ab_pairs || args.ab_prefetch).then(|| {
         let mut b = bvh.clone();
-        b.set_packet_pairs(false);
+        b.set_packet_pairs(!args.ab_pairs);
+        b.set_prefetch(!args.ab_prefetch);
         b
     });
     #[cfg(feature = "embree")]
@@ -435,7 +440,7 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
                 );
                 if bvh_b.is_some() {
                     println!(
-                        "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | (no pairs)",
+                        "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | (variant)",
                         "  variant B",
                         rays.len(),
                         thr,
