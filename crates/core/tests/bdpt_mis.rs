@@ -159,15 +159,15 @@ fn extra_count_enters_every_weight() {
             .map(|s| weight_explicit(&p.v, &p.counts, s, p.light_delta, Heuristic::Balance))
             .collect();
         p.counts[j] += 100.0;
-        for s in 0..=k {
+        for (s, &before_s) in before.iter().enumerate() {
             let after = weight_explicit(&p.v, &p.counts, s, p.light_delta, Heuristic::Balance);
             let rec = weight_recursive(&p.v, &p.counts, s, p.light_delta, Heuristic::Balance);
             assert!((after - rec).abs() <= 1e-5 * after.max(1e-3));
             if s == j {
-                assert!(after > before[s]);
-            } else if before[s] > 0.0 {
-                assert!(after <= before[s], "s={s} j={j}: {} -> {after}", before[s]);
-                if after < before[s] {
+                assert!(after > before_s);
+            } else if before_s > 0.0 {
+                assert!(after <= before_s, "s={s} j={j}: {before_s} -> {after}");
+                if after < before_s {
                     strictly += 1;
                 }
             }

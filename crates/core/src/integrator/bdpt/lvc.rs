@@ -167,10 +167,13 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         y_index: u32,
         c: &Counts,
     ) -> f32 {
+        let (z, y) = (&eye[j], &eye[j + 1]);
+        if y.delta() {
+            return 0.0;
+        }
         if j == 0 {
             return c.h.apply(c.n_l);
         }
-        let (z, y) = (&eye[j], &eye[j + 1]);
         if z.delta() {
             return 0.0;
         }
@@ -237,9 +240,11 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
             // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
             let zpp = &eye[i - 2];
-            let c2 = if i - 2 == 0 {
+            let c2 = if zp.delta() {
+                0.0
+            } else if i - 2 == 0 {
                 h.apply(c.n_l)
-            } else if zpp.delta() || zp.delta() {
+            } else if zpp.delta() {
                 0.0
             } else {
                 let extra = self.hook.extra_count(

@@ -225,9 +225,7 @@ pub fn random_walk<H: ExtraCount>(
         }
         let u_lobe = sampler.next_1d();
         let u = sampler.next_2d();
-        let Some(s) = bsdf.sample(wo, u_lobe, [u.x, u.y], ws.mode) else {
-            return None;
-        };
+        let s = bsdf.sample(wo, u_lobe, [u.x, u.y], ws.mode)?;
         if !(s.pdf > 0.0) {
             return None;
         }
@@ -345,9 +343,12 @@ pub fn light_partials(path: &mut [Vertex], c: &Counts) {
 /// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
 #[inline]
 pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
-    if j == 0 {
+    if path[j + 1].delta() {
+        // The light endpoint cannot be delta (also for light tracing, j = 0).
+        0.0
+    } else if j == 0 {
         c.h.apply(c.n_l)
-    } else if path[j].delta() || path[j + 1].delta() {
+    } else if path[j].delta() {
         0.0
     } else {
         c.h.apply(c.n_vc + path[j].extra)
