@@ -271,6 +271,10 @@ def main():
     ap.add_argument("--scenes", help="comma-separated scene ids to keep")
     ap.add_argument("--ref-time", type=float, help="reference time in seconds (all scenes)")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the methods of an existing results.json that this run does not "
+                         "redo (e.g. add an integrator that just landed: --methods bslc:bdpt "
+                         "--merge); their references must be unchanged")
     a = ap.parse_args()
     cfg = load_config(a)
     name = cfg.get("name", a.preset)
@@ -292,6 +296,11 @@ def main():
     tmp = os.path.join(odir, "tmp")
     os.makedirs(tmp, exist_ok=True)
     methods = [method_spec(m) for m in cfg["methods"]]
+    old_scenes = {}
+    if a.merge and os.path.exists(results_path):
+        with open(results_path) as f:
+            old_res = json.load(f)
+        old_scenes = {s["id"]: s for s in old_res["scenes"]}
     res = {"name": name, "config": cfg, "created": time.strftime("%Y-%m-%d %H:%M:%S UTC",
                                                                  time.gmtime()),
            "host": {"cpus": os.cpu_count(), "threads": cfg.get("threads", 0)},
@@ -347,9 +356,27 @@ def main():
                 r["preview"] = os.path.relpath(c["preview"], odir)
                 r["error_image"] = os.path.relpath(c["error_image"], odir)
                 r["image"] = os.path.relpath(r["image"], odir)
+        old = old_scenes.pop(s["id"], None)
+        if old is not None:
+            if old["reference"].get("key") != srec["reference"].get("key"):
+                log("merge: reference of %s changed, old rows dropped" % s["id"])
+            else:
+                redone = {m["id"] for m in srec["methods"]} | {k["id"] for k in srec["skipped"]}
+                order = [m["id"] for m in methods]
+                kept = [m for m in old["methods"] if m["id"] not in redone]
+                srec["methods"] = sorted(kept + srec["methods"], key=lambda m: order.index(
+                    m["id"]) if m["id"] in order else -1)
+                srec["skipped"] = [k for k in srec["skipped"]
+                                   if k["id"] not in {m["id"] for m in kept}]
+                srec.setdefault("definitions", old.get("definitions"))
+                srec["reference"].setdefault("preview", old["reference"].get("preview"))
+                srec["reference"].setdefault("mean", old["reference"].get("mean"))
         res["scenes"].append(srec)
         with open(results_path, "w") as f:
             json.dump(res, f, indent=1)
+    res["scenes"] += list(old_scenes.values())  # scenes not redone by a merge run
+    with open(results_path, "w") as f:
+        json.dump(res, f, indent=1)
     shutil.rmtree(tmp, ignore_errors=True)
     report.write(res, odir)
     log("results: " + results_path)

@@ -8,7 +8,8 @@ with n/k and u/vroughness = alpha (LuxCore's metal2 microfacet is GGX with alpha
 plastic/roughplastic -> glossy2 (approximate); shapes obj, ply, rectangle, sphere, cube (written as
 binary PLY, spheres tessellated with smooth normals; emissive spheres coarsely, see below) with `to_world` (translate, scale, rotate,
 matrix, lookat); area emitters (radiance, one-sided, gain 1: LuxCore then emits the given radiance);
-perspective sensor (fov, fov_axis -> LuxCore's fov on the shorter image side, lookat/matrix);
+perspective sensor (fov, fov_axis -> LuxCore's fov, which spans the longer image side;
+lookat/matrix);
 film size and box/tent filter (tent has no LuxCore equivalent; a 1-pixel box is used instead).
 Everything else raises `Unsupported` naming the element, so a converted scene is never silently
 different.
@@ -407,11 +408,12 @@ def convert(xml_path, params, workdir):
             up = normalize(xform_dir(m, [0, 1, 0]))
             fov = pr.get("fov", 39.3077)
             axis = pr.get("fov_axis", "x")
-            # LuxCore's field of view spans the shorter image side.
+            # LuxCore's field of view spans the longer image side (measured: with the fov on the
+            # shorter side the 4:3 sdg view came out zoomed in against Mitsuba's).
             size = {"x": w, "y": h, "smaller": min(w, h), "larger": max(w, h)}.get(axis)
             if size is None:
                 raise Unsupported("fov_axis '%s'" % axis)
-            fov_s = math.degrees(2 * math.atan(math.tan(math.radians(fov) / 2) * min(w, h) / size))
+            fov_s = math.degrees(2 * math.atan(math.tan(math.radians(fov) / 2) * max(w, h) / size))
             lines.append("scene.camera.type = perspective")
             lines.append("scene.camera.lookat.orig = %r %r %r" % tuple(o))
             lines.append("scene.camera.lookat.target = %r %r %r" % tuple(tg))

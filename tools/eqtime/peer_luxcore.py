@@ -11,6 +11,7 @@ explicitly, and the process ends with os._exit.
 Usage: peer_luxcore.py JSON_ARGS  (keys: scene, params, engine, max_depth, budget, seed, threads,
                                     out, workdir)
 """
+import hashlib
 import json
 import os
 import sys
@@ -29,7 +30,9 @@ def main():
     # The format conversion (Python tessellation, PLY writing) is the harness's work, not the
     # renderer's: it is cached per scene and parameters and kept outside the budget.
     tc = time.perf_counter()
-    key = json.dumps([os.path.abspath(a["scene"]), a.get("params", {})], sort_keys=True)
+    with open(mi2lux.__file__, "rb") as f:  # a converter change invalidates the cache
+        version = hashlib.sha1(f.read()).hexdigest()
+    key = json.dumps([os.path.abspath(a["scene"]), a.get("params", {}), version], sort_keys=True)
     cache = os.path.join(a["workdir"], "converted.json")
     scn = info = None
     if os.path.exists(cache):

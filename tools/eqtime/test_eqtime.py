@@ -94,7 +94,7 @@ class Converter(unittest.TestCase):
 
     def test_fov_axis_conversion(self):
         xml = """<scene version="3.0.0"><sensor type="perspective">
-            <float name="fov" value="90"/><string name="fov_axis" value="x"/>
+            <float name="fov" value="90"/><string name="fov_axis" value="y"/>
             <film type="hdrfilm"><integer name="width" value="200"/>
             <integer name="height" value="100"/></film></sensor></scene>"""
         with tempfile.TemporaryDirectory() as d:
@@ -103,8 +103,8 @@ class Converter(unittest.TestCase):
                 f.write(xml)
             scn, _ = mi2lux.convert(path, {}, d)
             fov = float(props(scn)["scene.camera.fieldofview"])
-            # tan(45 deg) * 100/200 on the shorter side
-            self.assertAlmostEqual(fov, math.degrees(2 * math.atan(0.5)), places=9)
+            # LuxCore's fov spans the longer side: tan(45 deg) * 200/100
+            self.assertAlmostEqual(fov, math.degrees(2 * math.atan(2.0)), places=9)
 
     def test_unsupported_is_reported(self):
         xml = '<scene version="3.0.0"><bsdf type="hair" id="x"/></scene>'

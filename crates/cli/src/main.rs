@@ -1,8 +1,11 @@
-//! The `bslc` command line: `render` a Mitsuba 3 scene to EXR/PNG/PFM, or print `info` about it.
+//! The `bslc` command line: `render` a Mitsuba 3 scene to EXR/PNG/PFM, print `info` about it, or
+//! `compare` images against a reference (relMSE and friends, see [`compare`]).
 //!
 //! Exit codes: 0 success, 2 bad input (scene errors, invalid arguments, unwritable output), 1 any
 //! other failure. Output images are written atomically, so a failed run never truncates an
 //! existing good image.
+
+mod compare;
 
 use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
 use bslc_core::integrator::{Budget, Progress};
@@ -30,6 +33,8 @@ enum Command {
     Render(RenderArgs),
     /// Print what a scene contains (after loading and validation).
     Info(InfoArgs),
+    /// Compare images against a reference: MSE, relMSE, robust relMSE, mean ratios.
+    Compare(compare::CompareArgs),
 }
 
 #[derive(Args)]
@@ -110,6 +115,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => render(a),
         Command::Info(a) => info(a),
+        Command::Compare(a) => compare::compare(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
