@@ -184,16 +184,14 @@ impl<'a> Builder<'a> {
                     }
                 }
                 PluginClass::Integrator => integrator = Some(id),
-                PluginClass::Shape => {
-                    if !child.is_ref {
-                        self.shape(
-                            id,
-                            &mut shapes,
-                            &mut materials,
-                            &mut material_of_object,
-                            &mut lights,
-                        )?;
-                    }
+                PluginClass::Shape if !child.is_ref => {
+                    self.shape(
+                        id,
+                        &mut shapes,
+                        &mut materials,
+                        &mut material_of_object,
+                        &mut lights,
+                    )?;
                 }
                 PluginClass::Bsdf => {
                     self.material(id, &mut materials, &mut material_of_object)?;
@@ -251,22 +249,21 @@ impl<'a> Builder<'a> {
         }
         let p = Props::new(desc, id);
         let to_world = p.transform_or("to_world", glam::DMat4::IDENTITY)?;
+        // Mitsuba's default is `focal_length` = 50mm (not a fixed fov), spanning the diagonal.
         let fov = match p.float("fov")? {
             Some(f) => f,
-            None => match p.string("focal_length")? {
-                Some(fl) => {
-                    // Mitsuba: a 35 mm-equivalent focal length over the diagonal of a 36×24 mm frame.
-                    let mm: f64 = fl.trim_end_matches("mm").trim().parse().map_err(|_| {
-                        Diagnostic::error(
-                            format!("invalid focal_length '{fl}'"),
-                            p.property("focal_length").map(|x| x.value_span),
-                        )
-                    })?;
-                    let diag = (36.0f64 * 36.0 + 24.0 * 24.0).sqrt();
-                    (2.0 * (diag / (2.0 * mm)).atan()).to_degrees()
-                }
-                None => 39.3077,
-            },
+            None => {
+                let fl = p.string("focal_length")?.unwrap_or("50mm");
+                // Mitsuba: a 35 mm-equivalent focal length over the diagonal of a 36×24 mm frame.
+                let mm: f64 = fl.trim_end_matches("mm").trim().parse().map_err(|_| {
+                    Diagnostic::error(
+                        format!("invalid focal_length '{fl}'"),
+                        p.property("focal_length").map(|x| x.value_span),
+                    )
+                })?;
+                let diag = (36.0f64 * 36.0 + 24.0 * 24.0).sqrt();
+                (2.0 * (diag / (2.0 * mm)).atan()).to_degrees()
+            }
         };
         let axis_name =
             if p.float("fov").ok().flatten().is_some() || p.string("fov_axis")?.is_some() {
@@ -729,18 +726,19 @@ impl<'a> Builder<'a> {
                         ))
                     }
                 };
-                let wrap =
-                    match p.string_or("wrap_mode", "repeat")? {
-                        "repeat" => WrapMode::Repeat,
-                        "mirror" => WrapMode::Mirror,
-                        "clamp" => WrapMode::Clamp,
-                        other => return Err(Diagnostic::error(
+                let wrap = match p.string_or("wrap_mode", "repeat")? {
+                    "repeat" => WrapMode::Repeat,
+                    "mirror" => WrapMode::Mirror,
+                    "clamp" => WrapMode::Clamp,
+                    other => {
+                        return Err(Diagnostic::error(
                             format!(
                                 "invalid wrap_mode '{other}' (expected repeat, mirror or clamp)"
                             ),
                             p.property("wrap_mode").map(|x| x.value_span),
-                        )),
-                    };
+                        ))
+                    }
+                };
                 let _ = p.string("format")?;
                 let bitmap = load_bitmap(&path, raw).map_err(|e| Diagnostic::error(e, span))?;
                 Texture::Bitmap {
@@ -828,7 +826,7 @@ impl<'a> Builder<'a> {
                 }
                 let cutoff = p.float_or("cutoff_angle", 20.0)?;
                 let beam = p.float_or("beam_width", cutoff * 0.75)?;
-                if !(cutoff > 0.0 && cutoff <= 90.0) || !(beam > 0.0 && beam <= cutoff) {
+                if !(cutoff > 0.0 && cutoff <= 90.0 && beam > 0.0 && beam <= cutoff) {
                     return Err(Diagnostic::error(
                         "spot: need 0 < beam_width <= cutoff_angle <= 90",
                         Some(o.span),
@@ -1008,7 +1006,7 @@ impl<'a> Builder<'a> {
             _ => {
                 let file = p.string_required("filename")?;
                 let span = p.property("filename").map(|x| x.value_span);
-                let Some(path) = desc.resolve_path(o.span, &file) else {
+                let Some(path) = desc.resolve_path(o.span, file) else {
                     return Err(Diagnostic::error(
                         format!("mesh file not found: '{file}'"),
                         span,

@@ -17,7 +17,8 @@
 //! Emitter types: `area` (radiance, constant or texture), `point` (intensity), `spot` (intensity,
 //! cutoff_angle (20°), beam_width (¾ cutoff) with Mitsuba's linear angular falloff), `directional`
 //! (irradiance, direction), `constant` (radiance), `envmap` (equirectangular, scale, to_world;
-//! Mitsuba's mapping `u = atan2(x, −z)/2π`, `v = acos(y)/π` in the map's local frame).
+//! Mitsuba's mapping `u = atan2(x, −z)/2π`, `v = acos(y)/π` in the map's local frame, and its
+//! lookup: columns at texel centres, rows on a pole-to-pole lattice, see `lattice_eval`).
 
 use crate::scene::{Interaction, Scene, ShapeGeometry};
 use crate::texture::Texture;
@@ -75,8 +76,6 @@ pub struct Distribution2D {
     cond_cdf: Vec<f32>,
     /// Marginal CDF over rows.
     marg_cdf: Vec<f32>,
-    /// Per-cell probability (sums to 1).
-    pmf: Vec<f32>,
 }
 
 impl Distribution2D {
@@ -109,22 +108,11 @@ impl Distribution2D {
                 (y + 1) as f32 / h as f32
             };
         }
-        let pmf = weights
-            .iter()
-            .map(|&v| {
-                if total > 0.0 {
-                    (v.max(0.0) as f64 / total) as f32
-                } else {
-                    1.0 / (w * h) as f32
-                }
-            })
-            .collect();
         Distribution2D {
             w,
             h,
             cond_cdf,
             marg_cdf,
-            pmf,
         }
     }
 
@@ -140,24 +128,50 @@ impl Distribution2D {
         (i, ur)
     }
 
+    /// Probability of bin `i` of a normalised CDF: the step actually taken by [`Self::pick`].
+    /// (Deriving it from the f32 CDF rather than from the weights keeps sampling and density
+    /// consistent for bins whose probability is near the CDF's float spacing.)
+    #[inline]
+    fn step(cdf: &[f32], i: usize) -> f32 {
+        let lo = if i == 0 { 0.0 } else { cdf[i - 1] };
+        cdf[i] - lo
+    }
+
     /// Continuous sample in [0,1)² and the probability of its cell.
     fn sample(&self, u: Vec2) -> (Vec2, f32) {
         let (y, uy) = Self::pick(&self.marg_cdf, u.y);
-        let (x, ux) = Self::pick(&self.cond_cdf[y * self.w..(y + 1) * self.w], u.x);
-        let p = self.pmf[y * self.w + x];
+        let row = &self.cond_cdf[y * self.w..(y + 1) * self.w];
+        let (x, ux) = Self::pick(row, u.x);
+        let p = Self::step(&self.marg_cdf, y) * Self::step(row, x);
         (
-            Vec2::new(
-                (x as f32 + ux) / self.w as f32,
-                (y as f32 + uy) / self.h as f32,
-            ),
+            Vec2::new(Self::in_cell(x, ux, self.w), Self::in_cell(y, uy, self.h)),
             p,
         )
+    }
+
+    /// (i + t)/n, kept strictly inside cell i: for t near 1 the division rounds up to (i + 1)/n,
+    /// which [`Self::cell_pmf`] would attribute to the next cell.
+    #[inline]
+    fn in_cell(i: usize, t: f32, n: usize) -> f32 {
+        let x = (i as f32 + t) / n as f32;
+        let hi = (i + 1) as f32 / n as f32;
+        if x < hi && ((x * n as f32) as usize) <= i {
+            x
+        } else {
+            // The largest float below hi that still maps to cell i.
+            let mut y = f32::from_bits(hi.to_bits() - 1);
+            while y > 0.0 && (y * n as f32) as usize > i {
+                y = f32::from_bits(y.to_bits() - 1);
+            }
+            y
+        }
     }
 
     fn cell_pmf(&self, uv: Vec2) -> f32 {
         let x = ((uv.x * self.w as f32) as usize).min(self.w - 1);
         let y = ((uv.y * self.h as f32) as usize).min(self.h - 1);
-        self.pmf[y * self.w + x]
+        let row = &self.cond_cdf[y * self.w..(y + 1) * self.w];
+        Self::step(&self.marg_cdf, y) * Self::step(row, x)
     }
 }
 
@@ -190,7 +204,7 @@ impl EnvMap {
                         let uvn =
                             uv + Vec2::new(dx as f32 / width as f32, dy as f32 / height as f32);
                         let uvn = Vec2::new(uvn.x.rem_euclid(1.0), uvn.y.clamp(0.0, 0.999_999));
-                        m = m.max(luminance(texture.eval(uvn)));
+                        m = m.max(luminance(lattice_eval(&texture, uvn)));
                     }
                 }
                 weights[y * width + x] = m * sin_t + 1e-6 * sin_t;
@@ -205,6 +219,37 @@ impl EnvMap {
             mean,
         }
     }
+}
+
+impl EnvMap {
+    /// Radiance of the map at `uv` (before `scale`), with Mitsuba 3's envmap lattice.
+    #[inline]
+    pub fn eval(&self, uv: Vec2) -> Rgb {
+        lattice_eval(&self.texture, uv)
+    }
+}
+
+/// Mitsuba 3's envmap lookup (measured against mitsuba 3.9.1's `envmap.eval`): bilinear, columns
+/// at texel centres `u = (x + ½)/W` wrapping around in φ, but rows on a lattice from pole to pole,
+/// `v = y/(H − 1)` (row 0 at θ = 0, the last row at θ = π), clamped — not texel centres.
+fn lattice_eval(texture: &Texture, uv: Vec2) -> Rgb {
+    let Texture::Bitmap { bitmap, .. } = texture else {
+        return texture.eval(uv);
+    };
+    let (w, h) = (bitmap.width, bitmap.height);
+    let fx = uv.x * w as f32 - 0.5;
+    let x0 = fx.floor();
+    let tx = fx - x0;
+    let x0 = (x0 as i64).rem_euclid(w as i64) as usize;
+    let x1 = (x0 + 1) % w;
+    let fy = (uv.y * (h.max(2) - 1) as f32).clamp(0.0, (h - 1) as f32);
+    let y0 = (fy.floor() as usize).min(h - 1);
+    let ty = fy - y0 as f32;
+    let y1 = (y0 + 1).min(h - 1);
+    let t = |x: usize, y: usize| bitmap.texels[y * w + x];
+    let a = t(x0, y0) * (1.0 - tx) + t(x1, y0) * tx;
+    let b = t(x0, y1) * (1.0 - tx) + t(x1, y1) * tx;
+    a * (1.0 - ty) + b * ty
 }
 
 /// The kinds of emitter.
@@ -410,7 +455,7 @@ impl Light {
                 to_local,
                 scale,
                 ..
-            } => map.texture.eval(env_uv(*to_local * w)) * *scale,
+            } => map.eval(env_uv(*to_local * w)) * *scale,
             _ => Rgb::ZERO,
         }
     }
@@ -575,7 +620,7 @@ impl Light {
                 Some(LiSample {
                     wi,
                     dist: f32::INFINITY,
-                    radiance: map.texture.eval(uv) * *scale,
+                    radiance: map.eval(uv) * *scale,
                     pdf,
                     p: p_ref + wi * far,
                     n: -wi,
@@ -736,7 +781,7 @@ impl Light {
                     p,
                     n: dir,
                     dir,
-                    le: map.texture.eval(uv) * *scale,
+                    le: map.eval(uv) * *scale,
                     pdf_pos: 1.0 / (PI * r * r),
                     pdf_dir,
                     delta_pos: false,
@@ -805,7 +850,8 @@ fn env_dir(uv: Vec2) -> (Vec3, f32) {
 
 fn env_pdf(map: &EnvMap, w_local: Vec3) -> f32 {
     let uv = env_uv(w_local);
-    let sin_t = bslc_math::safe_sqrt(1.0 - w_local.y * w_local.y);
+    // sin θ from the x/z components: 1 − y² loses all precision near the poles.
+    let sin_t = (w_local.x * w_local.x + w_local.z * w_local.z).sqrt();
     if !(sin_t > 0.0) {
         return 0.0;
     }
@@ -979,5 +1025,27 @@ impl LightSelection {
     #[inline]
     pub fn pmf(&self, light: u32) -> f32 {
         self.pmf.get(light as usize).copied().unwrap_or(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sampling a cell and looking the sample's uv up again gives the same cell probability.
+    #[test]
+    fn distribution2d_sample_and_cell_pmf_agree() {
+        let (w, h) = (16, 8);
+        let weights: Vec<f32> = (0..w * h)
+            .map(|i| 0.01 + ((i * 37) % 11) as f32 * (i % 3) as f32)
+            .collect();
+        let d = Distribution2D::new(&weights, w, h);
+        let mut rng = bslc_math::Pcg32::new(3, 4);
+        for _ in 0..10_000 {
+            let u = Vec2::new(rng.next_f32(), rng.next_f32());
+            let (uv, p) = d.sample(u);
+            let q = d.cell_pmf(uv);
+            assert!((p - q).abs() <= 1e-6 * p, "u {u:?} uv {uv:?}: {p} vs {q}");
+        }
     }
 }

@@ -115,6 +115,10 @@ impl Integrator for PathIntegrator {
     }
 
     fn li(&self, scene: &Scene, cam: &CameraRay, ctx: &mut SampleContext, _: &mut ()) -> Rgb {
+        // Mitsuba: max_depth 0 renders nothing (not even emitters seen directly).
+        if self.max_depth == 0 {
+            return Rgb::ZERO;
+        }
         let mut l = Rgb::ZERO;
         let mut beta = Rgb::ONE;
         let mut ray = Ray::new(cam.origin, cam.dir, f32::INFINITY);
