@@ -340,17 +340,12 @@ impl Ctx<'_> {
         if n <= 1 {
             return me;
         }
-        let mid = match self.choose_split(refs, bnd, depth, max_leaf) {
-            Some(m) => m,
-            None if n <= self.hard_leaf => return me,
-            None => {
-                // The SAH wants a leaf, but it is larger than a hard leaf: split it anyway.
-                out[me as usize].soft = true;
-                match self.choose_split(refs, bnd, depth, self.hard_leaf) {
-                    Some(m) => m,
-                    None => return me,
-                }
+        let mid = match self.choose_split(refs, bnd, depth) {
+            Some((m, soft)) => {
+                out[me as usize].soft = soft;
+                m
             }
+            None => return me,
         };
         let (lr, rr) = refs.split_at_mut(mid);
         let (lb, rb) = if n >= self.cfg.parallel_threshold {
@@ -390,25 +385,28 @@ impl Ctx<'_> {
         me
     }
 
-    /// Chooses a split (reordering `refs`) and returns the size of the left part, or `None` to
-    /// make a leaf.
-    fn choose_split(
-        &self,
-        refs: &mut [Ref],
-        bnd: Bounds2,
-        depth: usize,
-        max_leaf: usize,
-    ) -> Option<usize> {
+    /// Chooses a split (reordering `refs`) and returns the size of the left part and whether the
+    /// node is soft (a leaf for `max_leaf_size`, split only because it exceeds `hard_leaf`), or
+    /// `None` to make a leaf.
+    fn choose_split(&self, refs: &mut [Ref], bnd: Bounds2, depth: usize) -> Option<(usize, bool)> {
         let n = refs.len();
+        let max_leaf = self.cfg.max_leaf_size;
+        // A node the SAH (or a fallback) would keep as a leaf: split in any case when larger
+        // than a hard leaf.
+        let keep = |mid: usize| (n > self.hard_leaf).then_some((mid, true));
         let ce = bnd.c.extent();
         if ce.max_element() <= 0.0 || !ce.is_finite() {
             // All centroids coincide (or are not finite): no spatial split exists.
-            return if n > max_leaf { Some(n / 2) } else { None };
+            return if n > max_leaf {
+                Some((n / 2, false))
+            } else {
+                keep(n / 2)
+            };
         }
         let parent_area = bnd.b.surface_area();
         if !(parent_area > 0.0) || !parent_area.is_finite() || depth >= MAX_SAH_DEPTH {
             // Flat/linear point sets: the SAH is uninformative; median split on the widest axis.
-            if n <= max_leaf {
+            if n <= self.hard_leaf {
                 return None;
             }
             let axis = bnd.c.largest_axis();
@@ -416,7 +414,7 @@ impl Ctx<'_> {
             refs.select_nth_unstable_by(mid, |a, b| {
                 a.c[axis].total_cmp(&b.c[axis]).then(a.id.cmp(&b.id))
             });
-            return Some(mid);
+            return Some((mid, n <= max_leaf));
         }
         let nb = self.nb;
         let scale = Vec3::select(
@@ -466,16 +464,21 @@ impl Ctx<'_> {
         }
         let (cost, axis, split) = best;
         if !cost.is_finite() {
-            return if n > max_leaf { Some(n / 2) } else { None };
+            return if n > max_leaf {
+                Some((n / 2, false))
+            } else {
+                keep(n / 2)
+            };
         }
         let split_cost = self.cfg.traversal_cost + cost / parent_area;
         let leaf_cost = self.blocks(n);
-        if n <= max_leaf && leaf_cost <= split_cost {
+        let soft = n <= max_leaf && leaf_cost <= split_cost;
+        if soft && n <= self.hard_leaf {
             return None;
         }
         let mid = partition(refs, |r| bn.bin(r.c, axis) <= split);
         debug_assert!(mid > 0 && mid < n);
-        Some(mid)
+        Some((mid, soft))
     }
 }
 
