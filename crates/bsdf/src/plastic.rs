@@ -162,7 +162,8 @@ impl BxdfModel for Plastic {
 pub const ROUGH_TRANSMITTANCE_RES: usize = 64;
 
 /// Per-material precomputation of roughplastic (depends on distribution, α and η only): the
-/// rough interface's directional transmittance t(μ) = 1 − R(μ) on 64 cos θ values in [0, 1] (linear
+/// rough interface's directional transmittance t(μ) (refraction with masking of the refracted
+/// direction, see [`rough_transmittance`]) on 64 cos θ values in [0, 1] (linear
 /// interpolation), and the internal diffuse reflectance. R(μ) = E_{m ~ VNDF}[F(wo·m) G1(wi, m)]
 /// is integrated by Gauss–Legendre quadrature over the visible-normal sampling square, as
 /// Mitsuba's `eval_reflectance` does (we use 32² nodes for η > 1 like Mitsuba and 64² for the
@@ -225,6 +226,31 @@ fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, V
     acc as f32
 }
 
+/// Directional transmittance of a rough dielectric interface seen from (√(1−μ²), 0, μ), as
+/// Mitsuba 3's `eval_transmittance`: T(μ) = E_{m ~ VNDF}[(1 − F(wo·m)) G1(wt, m)] with wt the
+/// direction refracted through m. This is *not* 1 − R: the masking of the refracted direction
+/// removes energy too (using 1 − R made the diffuse base up to ~8 % brighter than Mitsuba's).
+fn rough_transmittance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, Vec<f64>)) -> f32 {
+    let wo = Vec3::new(bslc_math::safe_sqrt(1.0 - mu * mu), 0.0, mu);
+    let (x, w) = nodes;
+    let mut acc = 0.0f64;
+    for (xa, wa) in x.iter().zip(w) {
+        for (xb, wb) in x.iter().zip(w) {
+            let u = [(0.5 * xa + 0.5) as f32, (0.5 * xb + 0.5) as f32];
+            let m = distr.sample(wo, u);
+            let c = wo.dot(m);
+            let fr = fresnel_dielectric(c, eta);
+            // Refraction through m: wt = m (c η_ti + cos θt) − wo η_ti (cos θt signed, < 0).
+            let wt = m * (c * fr.eta_ti + fr.cos_theta_t) - wo * fr.eta_ti;
+            if wt.z * wo.z >= 0.0 {
+                continue;
+            }
+            acc += (distr.g1(wt, m) * (1.0 - fr.r)) as f64 * wa * wb * 0.25;
+        }
+    }
+    acc as f32
+}
+
 impl RoughPlasticLut {
     /// Precomputes the tables for `distribution`, isotropic `alpha` (clamped ≥ 1e-4) and
     /// η = int_ior/ext_ior.
@@ -245,7 +271,7 @@ impl RoughPlasticLut {
         let mut internal = 0.0f64;
         for (i, t) in ext.iter_mut().enumerate() {
             let mu = (i as f32 / (ROUGH_TRANSMITTANCE_RES - 1) as f32).max(1e-6);
-            *t = 1.0 - rough_reflectance(&distr, mu, eta, &ext_nodes);
+            *t = rough_transmittance(&distr, mu, eta, &ext_nodes);
             internal += (rough_reflectance(&distr, mu, 1.0 / eta, &int_nodes) * mu) as f64;
         }
         RoughPlasticLut {

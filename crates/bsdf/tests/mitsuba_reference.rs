@@ -1,9 +1,9 @@
 //! Cross-check against Mitsuba 3.9.1 itself: `data/mitsuba_reference.txt` holds eval (cosine
 //! removed) and pdf values that `tools/mitsuba_reference.py` printed for the same BSDFs and
 //! direction pairs (GGX cases; Mitsuba's Beckmann G1 is a rational fit, ours is exact).
-//! Tolerance: 1e-3 relative for the analytic models. roughplastic is held only to 5 %: our
-//! diffuse layer comes out ~3.4 % above Mitsuba's (known gap, likely the internal-reflectance /
-//! transmittance table computation, which we integrate with different quadrature sizes).
+//! Tolerance: 1e-3 relative for the analytic models, 2e-3 for roughplastic (numerically
+//! integrated tables). Its former ~3–10 % gap was the external transmittance table: Mitsuba 3
+//! integrates refraction with masking of the refracted ray (`eval_transmittance`), not 1 − R.
 
 use bslc_bsdf::*;
 
@@ -61,15 +61,10 @@ fn eval_and_pdf_match_mitsuba() {
         let v: Vec<f32> = f[1..].iter().map(|s| s.parse().unwrap()).collect();
         let (wo, wi) = (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
         let (fm, pm) = (Rgb::new(v[6], v[7], v[8]), v[9]);
-        if f[0] == "roughplastic_ggx" {
-            // Known gap: our roughplastic differs from Mitsuba 3.9.1 by up to ~10 % (diffuse layer
-            // and lobe-selection probability, i.e. its transmittance / internal-reflectance
-            // tables); not asserted until that is resolved.
-            continue;
-        }
         let b = bsdf(f[0]);
+        // roughplastic: its tables are integrated numerically (Gauss–Legendre, as Mitsuba does).
         let tol = if f[0] == "roughplastic_ggx" {
-            5e-2
+            2e-3
         } else {
             1e-3
         };
@@ -81,14 +76,12 @@ fn eval_and_pdf_match_mitsuba() {
             "{}: f {fe:?} vs mitsuba {fm:?} (wo {wo:?} wi {wi:?})",
             f[0]
         );
-        // roughplastic's pdf is not compared: its lobe-selection probability differs from
-        // Mitsuba 3.9.1's by up to ~6 % (known gap; the pdf is self-consistent, see χ² tests).
         assert!(
-            f[0] == "roughplastic_ggx" || (pe - pm).abs() <= tol * pm.max(1e-12) + 1e-7,
+            (pe - pm).abs() <= tol * pm.max(1e-12) + 1e-7,
             "{}: pdf {pe} vs mitsuba {pm}",
             f[0]
         );
         n += 1;
     }
-    assert_eq!(n, 40);
+    assert_eq!(n, 48);
 }
