@@ -9,8 +9,7 @@
 //! within 1 % (relative) plus three standard errors of that difference (see `check`). The settings below must match `REFS` in tools/mitsuba_ref.py; the
 //! reference's size is checked against them.
 //!
-//! Default tier: 16 scenes, about 30 s on 2 busy cores (dev profile). Ignored: the two
-//! roughplastic scenes (known BSDF gap).
+//! 18 scenes, about 30 s on 2 busy cores (dev profile).
 
 use bslc_core::build::build_scene;
 use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
@@ -211,9 +210,6 @@ case!(
     256
 );
 case!(
-    /// Ignored: bslc-bsdf's roughplastic reads up to ~6 % brighter than Mitsuba's (green/blue
-    /// channels; known gap, see crates/bsdf's Mitsuba cross-check which skips roughplastic).
-    #[ignore]
     roughplastic_linear,
     "roughplastic_linear",
     "scenes/mitsuba3-data-tests/tests/scenes/bsdf_spheres/test_roughplastic_linear_path.xml",
@@ -222,8 +218,6 @@ case!(
     256
 );
 case!(
-    /// Ignored: the same roughplastic gap as `roughplastic_linear`.
-    #[ignore]
     roughplastic_nonlinear,
     "roughplastic_nonlinear",
     "scenes/mitsuba3-data-tests/tests/scenes/bsdf_spheres/test_roughplastic_nonlinear_path.xml",
