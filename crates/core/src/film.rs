@@ -268,7 +268,33 @@ pub struct Film {
     moment1: Vec<f64>,
     moment2: Vec<f64>,
     pub passes: u32,
-    splat_scale_integral: f32,
+    /// Per column / row: 1 / ∫ (over the image) of the filter centred on that pixel, so that a
+    /// splat estimates the same filter-normalised pixel value as the camera samples, also at the
+    /// image border where part of the filter falls outside.
+    splat_norm_x: Vec<f32>,
+    splat_norm_y: Vec<f32>,
+}
+
+/// 1 / ∫_{[0, n)} filter(t − (i + 0.5)) dt for every pixel i (midpoint quadrature, 64 steps per
+/// pixel of support).
+fn clipped_filter_norms(filter: &Filter, n: u32) -> Vec<f32> {
+    let r = filter.radius() as f64;
+    (0..n)
+        .map(|i| {
+            let c = i as f64 + 0.5;
+            let (a, b) = ((c - r).max(0.0), (c + r).min(n as f64));
+            let steps = ((b - a) * 64.0).ceil().max(1.0) as usize;
+            let h = (b - a) / steps as f64;
+            let integral: f64 = (0..steps)
+                .map(|k| filter.eval((a + (k as f64 + 0.5) * h - c) as f32) as f64 * h)
+                .sum();
+            if integral > 0.0 {
+                (1.0 / integral) as f32
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 impl Film {
@@ -284,7 +310,8 @@ impl Film {
             moment1: vec![0.0; 3 * n],
             moment2: vec![0.0; 3 * n],
             passes: 0,
-            splat_scale_integral: filter.integral() * filter.integral(),
+            splat_norm_x: clipped_filter_norms(&filter, width),
+            splat_norm_y: clipped_filter_norms(&filter, height),
         }
     }
 
@@ -301,13 +328,13 @@ impl Film {
 
     /// Accumulates splats into an RGB pixel buffer (normalised filter) in the given order.
     pub fn splat_into(&self, splats: &[Splat], dst: &mut [f64]) {
-        let inv = 1.0 / self.splat_scale_integral;
         let (w, h) = (self.width as i32, self.height as i32);
+        let (nx, ny) = (&self.splat_norm_x, &self.splat_norm_y);
         for s in splats {
             self.filter
                 .for_each_pixel(s.raster[0], s.raster[1], w, h, |x, y, wt| {
                     let i = 3 * (y * w + x) as usize;
-                    let f = (wt * inv) as f64;
+                    let f = (wt * nx[x as usize] * ny[y as usize]) as f64;
                     dst[i] += f * s.value.x as f64;
                     dst[i + 1] += f * s.value.y as f64;
                     dst[i + 2] += f * s.value.z as f64;
@@ -484,16 +511,25 @@ mod tests {
             film.add_pass(&pass, Some(&sum), light_paths);
         }
         let img = film.image();
-        // interior pixels (away from the border loss of the filter): mean ≈ 1 with Poisson noise
-        // sd ≈ 1/sqrt(64·4·k) where k ≥ 1; check the average over the interior.
-        let mut s = 0.0;
-        let mut c = 0;
-        for y in 3..13 {
-            for x in 3..13 {
-                s += img[3 * (y * 16 + x)] as f64;
-                c += 1;
+        // Mean ≈ 1 in the interior and along the border (where the filter is clipped and the
+        // normalisation must compensate); Poisson noise of the average of each region is < 0.5 %.
+        let mut interior = (0.0, 0);
+        let mut border = (0.0, 0);
+        for y in 0..16usize {
+            for x in 0..16usize {
+                let v = img[3 * (y * 16 + x)] as f64;
+                let r = if x < 2 || y < 2 || x >= 14 || y >= 14 {
+                    &mut border
+                } else {
+                    &mut interior
+                };
+                r.0 += v;
+                r.1 += 1;
             }
         }
-        assert!((s / c as f64 - 1.0).abs() < 0.02, "{}", s / c as f64);
+        for (name, (s, c)) in [("interior", interior), ("border", border)] {
+            let m = s / c as f64;
+            assert!((m - 1.0).abs() < 0.02, "{name}: {m}");
+        }
     }
 }
