@@ -46,6 +46,8 @@ on 2 cores), then `cargo test -p bslc-core --test mitsuba_refs`.
 import argparse
 import json
 import os
+import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -197,9 +199,16 @@ def bslc_render(scene, res, spp, defines, threads, seed=1, max_depth=None, time_
             cmd += ["--max-depth", str(max_depth)]
         for k, v in defines.items():
             cmd += ["-D", f"{k}={v}"]
+        if time_s is not None:
+            cmd.remove("--quiet")  # its summary line reports the samples reached
         t0 = time.time()
-        subprocess.run(cmd, check=True)
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        r = subprocess.run(cmd, check=True, stderr=subprocess.PIPE, text=True)
         dt = time.time() - t0
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        bslc_render.last_cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+        m = re.search(r"rendered (\d+) spp", r.stderr)
+        bslc_render.last_spp = int(m.group(1)) if m else None
         ch = read_exr(out)
     mean = np.stack([ch["R"], ch["G"], ch["B"]], axis=2)
     var = None
@@ -342,12 +351,13 @@ def mi_equal_time(variant, scene, res, defines, threads, seconds, chunk):
     mi_render(mi, s, integ, 1, 10_000)  # warm-up (kernel compilation for llvm)
     acc, n, spp = None, 0, 0
     t0 = time.time()
+    c0 = time.process_time()  # all threads of this process
     while time.time() - t0 < seconds:
         img = mi_render(mi, s, integ, chunk, n)
         acc = img if acc is None else acc + img
         n += 1
         spp += chunk
-    return acc / n, spp, time.time() - t0
+    return acc / n, spp, time.time() - t0, time.process_time() - c0
 
 
 def cmd_bench(a):
@@ -366,7 +376,8 @@ def cmd_bench(a):
     rows = []
     b, _, tb = bslc_render(a.scene, res, None, defines, a.threads, time_s=a.time,
                            integrator=a.integrator, seed=7)
-    rows.append((f"bslc {a.integrator or 'path'}", rel_mse(b, ref), b.mean(), tb, "-"))
+    rows.append((f"bslc {a.integrator or 'path'}", rel_mse(b, ref), b.mean(), tb,
+                 bslc_render.last_spp, bslc_render.last_cpu))
     # Subprocesses: one Mitsuba variant per process (variants cannot be switched reliably).
     for variant in ("scalar_rgb", "llvm_ad_rgb"):
         r = subprocess.run([sys.executable, __file__, "_mi_time", a.scene, "--variant", variant,
@@ -377,22 +388,25 @@ def cmd_bench(a):
         out = json.loads(r.stdout.strip().splitlines()[-1])
         img = np.load(out["npy"])
         rows.append((f"mitsuba {variant} path", rel_mse(img, ref), img.mean(), out["secs"],
-                     out["spp"]))
+                     out["spp"], out["cpu"]))
     print(f"reference mean {ref.mean():.6f}")
-    print("| renderer | relMSE | mean | seconds | spp |")
-    print("|---|---|---|---|---|")
+    # On a shared machine wall-clock shares vary: also report CPU seconds and the work-normalised
+    # efficiency 1 / (relMSE x CPU seconds) (relMSE of an unbiased estimator ~ 1 / work).
+    print("| renderer | relMSE | mean | wall s | CPU s | spp | 1/(relMSE*CPU s) |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r[0]} | {r[1]:.4f} | {r[2]:.5f} | {r[3]:.1f} | {r[4]} |")
+        print(f"| {r[0]} | {r[1]:.4f} | {r[2]:.5f} | {r[3]:.1f} | {r[5]:.1f} | {r[4]} | "
+              f"{1.0 / (r[1] * r[5]):.2f} |")
 
 
 def cmd_mi_time(a):
     res = parse_res(a.res) if a.res else None
-    img, spp, secs = mi_equal_time(a.variant, a.scene, res, parse_defines(a.D), a.threads,
-                                   a.time, a.chunk)
+    img, spp, secs, cpu = mi_equal_time(a.variant, a.scene, res, parse_defines(a.D),
+                                        a.threads, a.time, a.chunk)
     fd, npy = tempfile.mkstemp(suffix=".npy")
     os.close(fd)
     np.save(npy, img)
-    print(json.dumps({"npy": npy, "spp": spp, "secs": secs}))
+    print(json.dumps({"npy": npy, "spp": spp, "secs": secs, "cpu": cpu}))
 
 
 def main():
