@@ -175,7 +175,7 @@ table.metrics td,table.metrics th{border:1px solid #ccc;padding:2px 6px;text-ali
 table.metrics td:first-child{text-align:left}
 .bar{height:12px;width:300px;display:inline-block;vertical-align:middle;border:1px solid #888}
 .note{font-size:12px;color:#555}.plots{display:flex;flex-wrap:wrap;gap:12px}
-pre#selftest{background:#f4f4f4;padding:6px}.warn{color:#b00}
+pre#selftest{background:#f4f4f4;padding:6px}pre#selftest:empty{display:none}.warn{color:#b00}
 """
 
 JS = r"""
@@ -205,8 +205,9 @@ function setupScene(sec, scene) {
   for (const sel of [selA, selB]) for (const it of list) {
     const o = document.createElement('option'); o.value = it.key; o.textContent = it.label; sel.appendChild(o);
   }
-  const last = list.filter(x => x.key !== 'reference').pop();
-  selA.value = last ? last.key : 'reference';
+  // Default A: the baseline (first method) at its largest budget.
+  const first = list.filter(x => x.method === (scene.methods[0] || {}).id).pop();
+  selA.value = first ? first.key : 'reference';
   selB.value = 'reference';
   const v = $('.viewer', sec), top = $('.top', v), bottom = $('.bottom', v), split = $('.split', v);
   const roi = $('.roi', v), crop = $('.crop', sec), cropA = $('.cropA', crop), slider = $('.slider', sec);

@@ -52,9 +52,7 @@ fn number(json: &str, after: &str, key: &str) -> f64 {
         .find(&k)
         .unwrap_or_else(|| panic!("no {key} in {rest}"))
         + k.len();
-    let end = rest[i..]
-        .find(|c: char| c == ',' || c == '}' || c == ']')
-        .unwrap();
+    let end = rest[i..].find([',', '}', ']']).unwrap();
     rest[i..i + end]
         .trim()
         .trim_start_matches('[')
