@@ -99,7 +99,8 @@ pub fn displaced_sphere_in_box(target_tris: usize) -> Mesh {
 /// is exactly what the renderer traces) and its camera. Analytic spheres are left out so that
 /// Embree and bslc trace the same triangle sets.
 pub fn load_mitsuba_xml(path: &Path) -> Result<Mesh, String> {
-    let loaded = bslc_core::build_scene(path, &[], &bslc_core::BuildOptions::default()).map_err(|e| e.message)?;
+    let loaded = bslc_core::build_scene(path, &[], &bslc_core::BuildOptions::default())
+        .map_err(|e| e.message)?;
     let scene = &loaded.scene;
     let mut mesh = Mesh::default();
     for shape in &scene.shapes {
