@@ -82,7 +82,7 @@ pub const EMITTER_TYPES: &[&str] = &["area", "point", "spot", "directional", "co
 pub const TEXTURE_TYPES: &[&str] = &["bitmap", "checkerboard"];
 /// The integrators bslc has.
 pub const INTEGRATOR_TYPES: &[&str] = &[
-    "ao", "normals", "path", "direct", "ptracer", "moment", "bdpt", "lvcbpt",
+    "ao", "normals", "path", "direct", "ptracer", "moment", "bdpt", "lvcbpt", "bslc",
 ];
 
 /// Loads and builds a scene file. `params` are `-D name=value` overrides.

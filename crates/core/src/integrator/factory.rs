@@ -2,7 +2,8 @@
 //! and renders with whichever was chosen (enum dispatch over the concrete integrator types).
 
 use super::ao::{AoIntegrator, AoMode};
-use super::bdpt::{BdptIntegrator, BdptSettings, LvcBptIntegrator, NoExtra};
+use super::bdpt::bslc::{parse_rng, BslcOptions, CullHook};
+use super::bdpt::{BdptIntegrator, BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use super::path::PathIntegrator;
 use super::{render, Budget, Progress, RenderOutput};
 use crate::scene::Scene;
@@ -14,6 +15,7 @@ pub enum AnyIntegrator {
     Path(PathIntegrator),
     Bdpt(BdptIntegrator),
     Lvc(LvcBptIntegrator<NoExtra>),
+    Bslc(Box<BslcIntegrator>),
 }
 
 /// Command-line / API overrides of integrator settings.
@@ -131,7 +133,7 @@ pub fn create_integrator(
             pt.aovs = overrides.aovs;
             AnyIntegrator::Path(pt)
         }
-        "bdpt" | "lvcbpt" => {
+        "bdpt" | "lvcbpt" | "bslc" => {
             let set = bdpt_settings(props.as_ref(), overrides)?;
             if name == "bdpt" {
                 AnyIntegrator::Bdpt(BdptIntegrator::new(set))
@@ -148,13 +150,23 @@ pub fn create_integrator(
                             .and_then(|p| p.property("light_paths").map(|x| x.value_span)),
                     ));
                 }
-                AnyIntegrator::Lvc(LvcBptIntegrator::new(set, lp as u32, nc as u32, NoExtra))
+                if name == "bslc" {
+                    let opts = bslc_options(props.as_ref())?;
+                    AnyIntegrator::Bslc(Box::new(BslcIntegrator::new(LvcBptIntegrator::new(
+                        set,
+                        lp as u32,
+                        nc as u32,
+                        CullHook::new(opts),
+                    ))))
+                } else {
+                    AnyIntegrator::Lvc(LvcBptIntegrator::new(set, lp as u32, nc as u32, NoExtra))
+                }
             }
         }
         other => {
             let span = node.map(|n| desc.object(n).type_span);
             return Err(Diagnostic::error(
-                format!("unsupported: integrator '{other}' (available in this build: ao, normals, path, bdpt, lvcbpt; direct and ptracer run as path)"),
+                format!("unsupported: integrator '{other}' (available in this build: ao, normals, path, bdpt, lvcbpt, bslc; direct and ptracer run as path)"),
                 span.filter(|_| overrides.type_name.is_none()),
             ));
         }
@@ -177,6 +189,7 @@ impl AnyIntegrator {
             AnyIntegrator::Path(i) => i.name(),
             AnyIntegrator::Bdpt(i) => i.name(),
             AnyIntegrator::Lvc(i) => i.name(),
+            AnyIntegrator::Bslc(i) => i.name(),
         }
     }
 
@@ -188,6 +201,7 @@ impl AnyIntegrator {
             AnyIntegrator::Path(i) => i.aov_names(),
             AnyIntegrator::Bdpt(i) => i.aov_names(),
             AnyIntegrator::Lvc(i) => i.aov_names(),
+            AnyIntegrator::Bslc(i) => i.aov_names(),
         }
     }
 
@@ -204,8 +218,44 @@ impl AnyIntegrator {
             AnyIntegrator::Path(i) => render(scene, i, budget, seed, progress),
             AnyIntegrator::Bdpt(i) => render(scene, i, budget, seed, progress),
             AnyIntegrator::Lvc(i) => render(scene, i, budget, seed, progress),
+            AnyIntegrator::Bslc(i) => render(scene, i.as_mut(), budget, seed, progress),
         }
     }
+}
+
+/// Reads the culling options of `bslc` (see `integrator::bdpt::bslc` docs).
+fn bslc_options(props: Option<&Props>) -> Result<BslcOptions, Diagnostic> {
+    let mut o = BslcOptions::default();
+    let Some(p) = props else {
+        return Ok(o);
+    };
+    let span = |n: &str| p.property(n).map(|x| x.value_span);
+    let c = p.float_or("c", o.c as f64)?;
+    if !(c > 0.0 && c.is_finite()) {
+        return Err(Diagnostic::error(
+            "bslc: c must be a positive finite number",
+            span("c"),
+        ));
+    }
+    o.c = c as f32;
+    let a = p.float_or("alpha_max", o.alpha_max as f64)?;
+    if !(a > 0.0 && a <= 1.0) {
+        return Err(Diagnostic::error(
+            "bslc: alpha_max must be in (0, 1]",
+            span("alpha_max"),
+        ));
+    }
+    o.alpha_max = a as f32;
+    if let Some(r) = p.string("rng")? {
+        o.rng = parse_rng(r).ok_or_else(|| {
+            Diagnostic::error(
+                format!("bslc: rng must be semi_stratified, f32, f64 or precomputed, not '{r}'"),
+                span("rng"),
+            )
+        })?;
+    }
+    o.culling = p.bool_or("culling", true)?;
+    Ok(o)
 }
 
 /// Reads the settings shared by `bdpt` and `lvcbpt` (see `integrator::bdpt` docs).

@@ -16,7 +16,13 @@
 //! The culling integrator plugs into the generic parameter `H` ([`ExtraCount`]); the places that
 //! call it are the light walk (c_m of Q, lobe toward the successor), the eye walk (stored W terms,
 //! `y_index = None`), and at connection time `conn_counts` (c_{s−1}, c_s, c_{s+1}), `lt_weight`
-//! (c_{s−1}), `nee_weight` and `hit_weight` (c_2).
+//! (c_{s−1}), `nee_weight` and `hit_weight` (c_2). Its own connections come from
+//! [`ExtraCount::extra_connections`] at every non-delta eye vertex after the regular ones: with
+//! the combined count c_s = n_VC + n_extra of technique s, the weight w_s of `conn_weight` is
+//! split by the shares n_VC/c_s (regular) and n_extra/c_s (extra), so both estimators become
+//! contrib·w_s/c_s (the regular one contrib·w_s·(n_VC/c_s)/n_VC; the extra one, whose sampling
+//! multiplicity is n_extra, contrib·w_s·(n_extra/c_s)/n_extra). With n_extra = 0 the regular
+//! weight is used unchanged (bit-identical to plain LVC-BPT).
 
 use super::mis::{eye_sum, light_sum, weight_from_sums};
 use super::vertex::{
@@ -65,11 +71,12 @@ pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
     state: PassState,
 }
 
-/// Per-tile scratch.
+/// Per-tile scratch (`S`: the hook's scratch).
 #[derive(Default)]
-pub struct LvcScratch {
+pub struct LvcScratch<S = ()> {
     pub eye: Vec<Vertex>,
     stats: LocalStats,
+    pub hook: S,
 }
 
 impl<H: ExtraCount> LvcBptIntegrator<H> {
@@ -265,7 +272,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         weight_from_sums(h.apply(1.0), 0.0, eye_s)
     }
 
-    /// Weight of the connection of cache vertex `y` with eye vertex `eye[i]`.
+    /// Weight w_s of the connection technique of cache vertex `y` with eye vertex `eye[i]`
+    /// (combined count c_s = n_VC + n_extra) and the raw n_extra of technique s.
     fn conn_weight(
         &self,
         scene: &Scene,
@@ -274,7 +282,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         i: usize,
         cn: &Connection,
         c: &Counts,
-    ) -> f32 {
+    ) -> (f32, f32) {
         let h = c.h;
         let z = &eye[i];
         let m = y.index as u32;
@@ -288,7 +296,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         );
         let extra_s = self
             .hook
-            .extra_count(scene, z, z.wo, -cn.dir, cn.dist, false, Some(m));
+            .extra_count_at(scene, z, z.wo, y.p(), false, Some(m));
         let cs = h.apply(c.n_vc + extra_s);
         let c_next = self.eye_endpoint_count(scene, eye, i - 1, s, c);
         let eye_s = eye_sum(
@@ -297,12 +305,12 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             h.apply(ratio(cn.z_rev, z.fwd)),
             h.apply(ratio(cn.z_prev_rev, z.fwd_prev)),
         );
-        weight_from_sums(cs, light, eye_s)
+        (weight_from_sums(cs, light, eye_s), extra_s)
     }
 }
 
 impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
-    type Scratch = LvcScratch;
+    type Scratch = LvcScratch<H::Scratch>;
 
     fn name(&self) -> &'static str {
         "lvcbpt"
@@ -432,12 +440,16 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         scene: &Scene,
         cam_ray: &CameraRay,
         ctx: &mut SampleContext,
-        sc: &mut LvcScratch,
+        sc: &mut LvcScratch<H::Scratch>,
     ) -> Rgb {
         let set = &self.set;
         let cam = &scene.camera;
         let c = self.counts();
-        let LvcScratch { eye, stats } = sc;
+        let LvcScratch {
+            eye,
+            stats,
+            hook: hook_scratch,
+        } = sc;
         let sampler = &mut ctx.sampler;
         eye.clear();
         eye.push(camera_vertex(scene));
@@ -515,7 +527,12 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     continue;
                 };
                 let w = if pol {
-                    self.conn_weight(scene, y, eye, i, &cn, &c)
+                    let (w, extra_s) = self.conn_weight(scene, y, eye, i, &cn, &c);
+                    if extra_s > 0.0 {
+                        w * (c.n_vc / (c.n_vc + extra_s))
+                    } else {
+                        w
+                    }
                 } else {
                     1.0
                 };
@@ -524,12 +541,55 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 stats.add(Class::Connect, v);
                 record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
             }
+            // Extra technique (backward culling): light endpoints have index ≥ 2, so s ≥ 3.
+            if set.depth_ok(i + 3) {
+                let id = ((ctx.pixel as u64) << 16) | i as u64;
+                let aovs = &mut *ctx.aovs;
+                let eye_ref: &[Vertex] = eye;
+                self.hook
+                    .extra_connections(scene, &z, id, hook_scratch, |ci, p| {
+                        let Some(y) = cache.get(ci as usize) else {
+                            return;
+                        };
+                        let s = y.index as usize + 1;
+                        if !set.depth_ok(s + i) {
+                            return;
+                        }
+                        // `unweighted` strategies render the regular connection alone (it
+                        // estimates the whole technique); the extra one would double it.
+                        if set.policy(s, t) != Some(true) {
+                            return;
+                        }
+                        let Some(cn) = connect(scene, y, &z) else {
+                            return;
+                        };
+                        let (w, extra_s) = self.conn_weight(scene, y, eye_ref, i, &cn, &c);
+                        if !(extra_s > 0.0) || !(p > 0.0) {
+                            // Cannot happen when the hook is consistent: its selection implies
+                            // n_extra > 0 for this technique.
+                            return;
+                        }
+                        // contrib · w_s/c_s = (contrib/n_extra) · (w_s · n_extra/c_s).
+                        let (w, unweighted) = (
+                            w * (extra_s / (c.n_vc + extra_s)),
+                            cn.contrib * (1.0 / extra_s),
+                        );
+                        let v = unweighted * w;
+                        if !v.is_finite() {
+                            return;
+                        }
+                        l += v;
+                        stats.add(Class::Connect, v);
+                        record_aov(set, aovs, s, t, unweighted, w);
+                    });
+            }
         }
         if let (Some(esc), Some(env)) = (escape, scene.environment) {
             l += super::classic::env_hit(scene, set, eye, &esc, env, stats);
         }
         if last_in_tile(scene, ctx.pixel) {
             self.stats.flush(stats);
+            self.hook.flush(hook_scratch);
         }
         l
     }

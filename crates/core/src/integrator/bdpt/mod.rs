@@ -26,6 +26,7 @@
 //! `lvcbpt` adds `light_paths` (N_L per pass, 0 = pixel count) and `connections` (n_C, 0 = the
 //! average number of cached vertices per light path, rounded, at least 1).
 
+pub mod bslc;
 pub mod classic;
 pub mod lvc;
 pub mod mis;
@@ -40,6 +41,7 @@ use mis::{ratio, Heuristic};
 use std::sync::Mutex;
 use vertex::{Vertex, VertexKind, POINT_LIGHT, UNHITTABLE};
 
+pub use bslc::{BslcIntegrator, BslcOptions, CullHook};
 pub use classic::BdptIntegrator;
 pub use lvc::LvcBptIntegrator;
 
@@ -64,6 +66,51 @@ pub trait ExtraCount: Send + Sync {
         y_delta: bool,
         y_index: Option<u32>,
     ) -> f32;
+
+    /// As [`ExtraCount::extra_count`] with the light endpoint given by its exact position `y`
+    /// (used at connection time, where y is known: a hook whose count depends on y's position
+    /// can then reproduce the value its own sampling used bit for bit). The default reconstructs
+    /// direction and distance.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn extra_count_at(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        y: Vec3,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32 {
+        let d = y - z.p();
+        let dist = d.length();
+        if !(dist > 0.0) {
+            return 0.0;
+        }
+        self.extra_count(scene, z, view, d / dist, dist, y_delta, y_index)
+    }
+
+    /// Per-tile scratch of the hook's extra connections (statistics, buffers).
+    type Scratch: Default + Send;
+
+    /// Extension point for the extra technique's own connections at the non-delta eye vertex `z`
+    /// (index ≥ 1): calls `on_accept(cache_index, p)` for every light-cache vertex it selects,
+    /// where the caller connects and weights it (see `lvc`). `id` is unique per eye vertex within
+    /// a pass. Must not consume the eye sampler's random numbers. The default selects nothing.
+    #[inline]
+    fn extra_connections(
+        &self,
+        _scene: &Scene,
+        _z: &Vertex,
+        _id: u64,
+        _scratch: &mut Self::Scratch,
+        _on_accept: impl FnMut(u32, f32),
+    ) {
+    }
+
+    /// Flushes per-tile scratch statistics (called once per tile).
+    #[inline]
+    fn flush(&self, _scratch: &mut Self::Scratch) {}
 }
 
 /// No extra technique (plain BPT / LVC-BPT).
@@ -71,6 +118,7 @@ pub trait ExtraCount: Send + Sync {
 pub struct NoExtra;
 
 impl ExtraCount for NoExtra {
+    type Scratch = ();
     #[inline]
     fn extra_count(
         &self,
@@ -369,9 +417,8 @@ pub(crate) struct Connection {
     pub z_rev: f32,
     /// p→ of z's predecessor (z's BSDF given the direction from y), area.
     pub z_prev_rev: f32,
-    /// Unit direction y → z and distance.
+    /// Unit direction y → z.
     pub dir: Vec3,
-    pub dist: f32,
 }
 
 /// Connects surface light vertex `y` (index ≥ 1) with surface eye vertex `z` (index ≥ 1); both
@@ -412,7 +459,6 @@ pub(crate) fn connect(scene: &Scene, y: &Vertex, z: &Vertex) -> Option<Connectio
         z_rev: py_fwd * z.its.ng.dot(dir).abs() / d2,
         z_prev_rev: pz_rev * z.g_prev,
         dir,
-        dist,
     })
 }
 

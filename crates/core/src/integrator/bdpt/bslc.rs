@@ -1,0 +1,366 @@
+//! `bslc`: light-vertex-cache BPT with backward stochastic light culling (Tokuyoshi & Harada 2018;
+//! algorithm.md §b.3, §b.7, §c, §e).
+//!
+//! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
+//! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
+//! V_B = {y ∈ V : light index ≥ 2} (V holds only non-delta surface vertices). At every glossy eye
+//! vertex z — its BSDF's GGX reflection lobe exists with α ≤ `alpha_max`, z non-delta — the lobe
+//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below, v = z's `wo`,
+//! k_s of the lobe) runs the hierarchical roulette; each accepted y (probability
+//! P = [`bslc_cull::accept_prob`]) is connected by `lvc`, which weights it with the combined count
+//! c_s = n_VC + N_L·P split by the share N_L·P/c_s (module docs of `lvc`).
+//!
+//! MIS count factor (the [`ExtraCount`] implementation): n^cull_s = N_L·P(x_s, x_{s−1}) when x_s
+//! is culling-eligible for its view direction toward x_{s+1} and x_{s−1} is non-delta with light
+//! index ≥ 2, else 0. The lobe comes from the one helper [`eye_lobe`] everywhere, so the count at
+//! connection time ([`ExtraCount::extra_count_at`], exact y) reproduces the traversal's P bit for
+//! bit. Terms stored along subpaths get y as z + d·ω (≈ 1 ulp from the vertex; negligible).
+//!
+//! Random numbers of the roulette are counter-based: `cull_key(pass_key, id)` with
+//! `pass_key = hash(seed, tag, pass)` and `id = pixel << 16 | eye index`; the eye sampler is never
+//! touched, so a scene without eligible vertices renders bit-identically to `lvcbpt`.
+//!
+//! Options (XML properties of `<integrator type="bslc">`, besides all of `lvcbpt`): `c` (float, the
+//! C of P = min(C q/d², 1), in scene units², absolute — not normalised by N_L; default
+//! [`DEFAULT_C`]), `alpha_max` (float, default 0.15), `rng` ("semi_stratified" default | "f32" |
+//! "f64" | "precomputed"), `culling` (bool, default true; false visits every node: same accepted
+//! set, for verification).
+
+use super::lvc::{LvcBptIntegrator, LvcScratch};
+use super::vertex::{Vertex, VertexKind};
+use super::ExtraCount;
+use crate::camera::CameraRay;
+use crate::film::Splat;
+use crate::integrator::{Integrator, SampleContext};
+use crate::scene::Scene;
+use bslc_cull::{accept_prob, cull_key, CullBvh, CullStats, EyeLobe, RandomVariant};
+use bslc_math::{hash_u64, Rgb, Vec3};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Default C of the culling probability (scene units²). Chosen on sdg-mirror-caustic (see the
+/// integrator's report); scene-dependent in general (algorithm.md §e.8).
+pub const DEFAULT_C: f32 = 0.05;
+/// Default roughness cap of culling-eligible vertices.
+pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
+/// Tag of the per-pass culling key.
+const BSLC_TAG: u64 = 0x4253_4c43_4355_4c4c;
+
+/// Culling options.
+#[derive(Clone, Copy, Debug)]
+pub struct BslcOptions {
+    pub c: f32,
+    pub alpha_max: f32,
+    pub rng: RandomVariant,
+    /// false: visit every node (verification; same accepted set).
+    pub culling: bool,
+}
+
+impl Default for BslcOptions {
+    fn default() -> Self {
+        BslcOptions {
+            c: DEFAULT_C,
+            alpha_max: DEFAULT_ALPHA_MAX,
+            rng: RandomVariant::SemiStratified,
+            culling: true,
+        }
+    }
+}
+
+/// Parses the `rng` option.
+pub fn parse_rng(s: &str) -> Option<RandomVariant> {
+    match s {
+        "semi_stratified" => Some(RandomVariant::SemiStratified),
+        "f32" => Some(RandomVariant::NonStratifiedF32),
+        "f64" => Some(RandomVariant::NonStratifiedF64),
+        "precomputed" => Some(RandomVariant::Precomputed),
+        _ => None,
+    }
+}
+
+/// Accumulated traversal counters.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CullTotals {
+    /// Glossy eye vertices that ran the traversal.
+    pub traversals: u64,
+    pub cull: CullStats,
+}
+
+/// Per-tile scratch of the hook.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CullScratch {
+    totals: CullTotals,
+}
+
+/// The culling technique as an LVC-BPT hook: MIS counts and the per-eye-vertex traversal.
+#[derive(Debug, Default)]
+pub struct CullHook {
+    pub opts: BslcOptions,
+    /// N_L of the current pass.
+    n_l: f32,
+    pass_key: u64,
+    bvh: CullBvh,
+    /// BVH point index → cache index.
+    map: Vec<u32>,
+    totals: Mutex<CullTotals>,
+}
+
+/// The culling lobe of vertex `z` viewing `view` (unit, toward its eye-side neighbour), or None
+/// if z is not culling-eligible (not a non-delta surface vertex with a GGX reflection lobe of
+/// α ≤ `alpha_max`, or `view` below the surface). The single construction used by the traversal
+/// and every MIS count.
+pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, alpha_max: f32) -> Option<EyeLobe> {
+    if z.kind != VertexKind::Surface || z.delta() {
+        return None;
+    }
+    let shape = scene.shapes.get(z.its.shape as usize)?;
+    let bsdf = scene.materials.get(shape.material as usize)?.bsdf(z.its.uv);
+    let g = bsdf.ggx_reflection_lobe()?;
+    if !(g.alpha <= alpha_max) {
+        return None;
+    }
+    let mut n = z.its.frame.n;
+    // A two-sided BSDF seen from below acts mirrored through the tangent plane.
+    if bsdf.two_sided && n.dot(view) < 0.0 {
+        n = -n;
+    }
+    EyeLobe::new(z.p(), n, view, g.alpha, g.ks)
+}
+
+impl CullHook {
+    pub fn new(opts: BslcOptions) -> CullHook {
+        CullHook {
+            opts,
+            ..Default::default()
+        }
+    }
+
+    /// Totals so far.
+    pub fn totals(&self) -> CullTotals {
+        self.totals.lock().map(|g| *g).unwrap_or_default()
+    }
+
+    #[inline]
+    fn count(&self, scene: &Scene, z: &Vertex, view: Vec3, y: Vec3) -> f32 {
+        match eye_lobe(scene, z, view, self.opts.alpha_max) {
+            Some(lobe) => self.n_l * accept_prob(&lobe, y, self.opts.c),
+            None => 0.0,
+        }
+    }
+}
+
+impl ExtraCount for CullHook {
+    type Scratch = CullScratch;
+
+    fn extra_count(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        to_y: Vec3,
+        dist_y: f32,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32 {
+        if y_delta || y_index.is_some_and(|j| j < 2) {
+            return 0.0;
+        }
+        self.count(scene, z, view, z.p() + to_y * dist_y)
+    }
+
+    fn extra_count_at(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        y: Vec3,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32 {
+        if y_delta || y_index.is_some_and(|j| j < 2) {
+            return 0.0;
+        }
+        self.count(scene, z, view, y)
+    }
+
+    fn extra_connections(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        id: u64,
+        scratch: &mut CullScratch,
+        mut on_accept: impl FnMut(u32, f32),
+    ) {
+        if self.bvh.is_empty() {
+            return;
+        }
+        let Some(lobe) = eye_lobe(scene, z, z.wo, self.opts.alpha_max) else {
+            return;
+        };
+        scratch.totals.traversals += 1;
+        let map = &self.map;
+        self.bvh.cull(
+            &lobe,
+            self.opts.c,
+            self.opts.rng,
+            cull_key(self.pass_key, id),
+            self.opts.culling,
+            &mut scratch.totals.cull,
+            |k, p| {
+                if let Some(&ci) = map.get(k as usize) {
+                    on_accept(ci, p);
+                }
+            },
+        );
+    }
+
+    fn flush(&self, scratch: &mut CullScratch) {
+        if let Ok(mut g) = self.totals.lock() {
+            g.traversals += scratch.totals.traversals;
+            g.cull += scratch.totals.cull;
+        }
+        *scratch = CullScratch::default();
+    }
+}
+
+/// The `bslc` integrator.
+#[derive(Debug, Default)]
+pub struct BslcIntegrator {
+    pub inner: LvcBptIntegrator<CullHook>,
+    points: Vec<Vec3>,
+    xi: Vec<f32>,
+    build_time: Duration,
+    passes: u64,
+    bvh_total: u64,
+    build_errors: u64,
+}
+
+impl BslcIntegrator {
+    pub fn new(inner: LvcBptIntegrator<CullHook>) -> BslcIntegrator {
+        BslcIntegrator {
+            inner,
+            ..Default::default()
+        }
+    }
+
+    /// Totals of the culling traversals so far.
+    pub fn cull_totals(&self) -> CullTotals {
+        self.inner.hook.totals()
+    }
+}
+
+impl Integrator for BslcIntegrator {
+    type Scratch = LvcScratch<CullScratch>;
+
+    fn name(&self) -> &'static str {
+        "bslc"
+    }
+
+    fn aov_names(&self) -> Vec<String> {
+        self.inner.aov_names()
+    }
+
+    fn light_paths_per_pass(&self, scene: &Scene) -> f64 {
+        self.inner.light_paths_per_pass(scene)
+    }
+
+    fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
+        // N_L must be known by the hook before the light walk evaluates its counts; the same
+        // conversion as lvc's (usize → f64 → f32).
+        let n_l = self.inner.light_paths_per_pass(scene) as usize;
+        self.inner.hook.n_l = n_l as f64 as f32;
+        self.inner.hook.pass_key = hash_u64(&[seed, BSLC_TAG, pass as u64]);
+        let splats = self.inner.begin_pass(scene, seed, pass);
+        let t0 = Instant::now();
+        self.points.clear();
+        let mut map = std::mem::take(&mut self.inner.hook.map);
+        map.clear();
+        for (ci, y) in self.inner.cache().iter().enumerate() {
+            // The cache holds the non-delta surface vertices (index ≥ 1); V_B drops index 1.
+            if y.index >= 2 && !y.delta() && y.p().is_finite() {
+                self.points.push(y.p());
+                map.push(ci as u32);
+            }
+        }
+        let xi = if self.inner.hook.opts.rng == RandomVariant::Precomputed {
+            let key = self.inner.hook.pass_key;
+            self.xi.clear();
+            self.xi.extend((0..self.points.len() as u64).map(|k| {
+                // 24 high bits → [0, 1) in f32 exactly.
+                (hash_u64(&[key, k]) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+            }));
+            Some(self.xi.as_slice())
+        } else {
+            None
+        };
+        self.inner.hook.bvh = match CullBvh::build(&self.points, xi) {
+            Ok(b) => b,
+            Err(_) => {
+                // Unreachable in practice (non-finite points are filtered; ≥ 2³¹ points). The
+                // pass then has no culled connections although its MIS counts include them:
+                // reported in the statistics.
+                self.build_errors += 1;
+                CullBvh::default()
+            }
+        };
+        self.inner.hook.map = map;
+        self.bvh_total += self.points.len() as u64;
+        self.passes += 1;
+        self.build_time += t0.elapsed();
+        splats
+    }
+
+    fn li(
+        &self,
+        scene: &Scene,
+        ray: &CameraRay,
+        ctx: &mut SampleContext,
+        scratch: &mut Self::Scratch,
+    ) -> Rgb {
+        self.inner.li(scene, ray, ctx, scratch)
+    }
+
+    fn statistics(&self) -> Vec<(String, String)> {
+        let mut out = self.inner.statistics();
+        let t = self.cull_totals();
+        let per = |x: u64| x as f64 / t.traversals.max(1) as f64;
+        out.push((
+            "culling: glossy eye vertices (traversals)".into(),
+            format!("{}", t.traversals),
+        ));
+        out.push((
+            "culling: nodes visited per glossy vertex".into(),
+            format!("{:.2}", per(t.cull.nodes_visited)),
+        ));
+        out.push((
+            "culling: vertices tested per glossy vertex".into(),
+            format!("{:.2}", per(t.cull.vertices_tested)),
+        ));
+        out.push((
+            "culling: accepted connections (= shadow rays, upper bound) per glossy vertex".into(),
+            format!("{:.3}", per(t.cull.accepted)),
+        ));
+        out.push((
+            "culling: BVH vertices (mean |V_B| per pass)".into(),
+            format!("{:.1}", self.bvh_total as f64 / self.passes.max(1) as f64),
+        ));
+        out.push((
+            "culling: time BVH build".into(),
+            format!("{:.3} s", self.build_time.as_secs_f64()),
+        ));
+        if self.build_errors > 0 {
+            out.push((
+                "culling: BVH build failures (passes without culling)".into(),
+                format!("{}", self.build_errors),
+            ));
+        }
+        out.push((
+            "culling: C, alpha_max".into(),
+            format!(
+                "{}, {}",
+                self.inner.hook.opts.c, self.inner.hook.opts.alpha_max
+            ),
+        ));
+        out
+    }
+}

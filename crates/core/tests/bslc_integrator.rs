@@ -1,0 +1,172 @@
+//! Whole-renderer tests of `bslc` (LVC-BPT + backward stochastic light culling): agreement with
+//! `lvcbpt` by per-pixel two-sample Z-tests (Šidák α = 0.01, ≥ 99 % of pixel channels, image
+//! means within 1 %) on sdg-mirror-caustic at α = 0.01, where culling is active; bit-identity with
+//! `lvcbpt` on a diffuse-only scene (no eligible vertex ⇒ same random streams, same weights);
+//! culled vs unculled traversal bit-identical (same accepted sets); 1 vs 2 threads bit-identical.
+
+use bslc_core::build::build_scene;
+use bslc_core::film::Filter;
+use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
+use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
+use bslc_core::integrator::{render, Budget, Integrator};
+use bslc_core::{BuildOptions, LoadedScene};
+use bslc_cull::RandomVariant;
+use bslc_testkit::ztest::compare;
+
+const CBOX: &str = "mitsuba3-cbox/cbox.xml";
+const SDG: &str = "sdg-mirror-caustic/scene.xml";
+
+fn scene(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(rel);
+    let params: Vec<(String, String)> = params
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    let opts = BuildOptions {
+        strict: false,
+        resolution: Some((w, h)),
+    };
+    let mut s = match build_scene(&path, &params, &opts) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    };
+    // Box filter as in bdpt_render.rs (light-tracing splats near the border).
+    s.scene.filter = Filter::Box;
+    s
+}
+
+fn run<I: Integrator>(s: &LoadedScene, integ: &mut I, spp: u32, seed: u64) -> (Vec<f32>, Vec<f32>) {
+    let out = render(&s.scene, integ, Budget::Samples(spp), seed, |_| {});
+    (out.film.image(), out.film.variance_of_mean())
+}
+
+fn settings(max_depth: i32) -> BdptSettings {
+    BdptSettings {
+        max_depth,
+        ..Default::default()
+    }
+}
+
+fn lvc(max_depth: i32) -> LvcBptIntegrator<NoExtra> {
+    LvcBptIntegrator::new(settings(max_depth), 0, 0, NoExtra)
+}
+
+fn bslc(max_depth: i32, opts: BslcOptions) -> BslcIntegrator {
+    BslcIntegrator::new(LvcBptIntegrator::new(
+        settings(max_depth),
+        0,
+        0,
+        CullHook::new(opts),
+    ))
+}
+
+fn assert_agree(name: &str, a: &(Vec<f32>, Vec<f32>), b: &(Vec<f32>, Vec<f32>)) {
+    let rep = compare(&a.0, &a.1, &b.0, Some(&b.1), 0.01);
+    eprintln!("{name}: {}", rep.summary());
+    assert!(rep.ok(0.99, 0.01), "{name}: {}", rep.summary());
+}
+
+fn bit_equal(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// `bslc` estimates the same image as `lvcbpt` where culling is active (α = 0.01 ≤ α_max), and
+/// culling actually accepted connections.
+#[test]
+fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
+    let reference = run(&s, &mut lvc(8), 2048, 1);
+    // C = 1: about half an accepted vertex per glossy eye vertex at this N_L (432), so the
+    // culling technique carries a large share of the caustic.
+    let mut b = bslc(
+        8,
+        BslcOptions {
+            c: 1.0,
+            ..Default::default()
+        },
+    );
+    let img = run(&s, &mut b, 1024, 2);
+    let t = b.cull_totals();
+    eprintln!(
+        "sdg bslc: traversals {}, accepted {}, nodes {}",
+        t.traversals, t.cull.accepted, t.cull.nodes_visited
+    );
+    assert!(
+        t.traversals > 0 && t.cull.accepted > 0,
+        "culling inactive: {t:?}"
+    );
+    assert_agree("sdg bslc vs lvcbpt", &img, &reference);
+}
+
+/// Diffuse-only scene: no culling-eligible vertex, so `bslc` must reproduce `lvcbpt` bit for bit
+/// (the culling consumes none of the eye sampler's numbers and adds no count).
+#[test]
+fn bslc_equals_lvcbpt_on_diffuse_scene() {
+    let s = scene(CBOX, &[], 24, 24);
+    let a = run(&s, &mut lvc(6), 8, 7).0;
+    let mut b = bslc(6, BslcOptions::default());
+    let img = run(&s, &mut b, 8, 7).0;
+    assert!(a.iter().any(|&v| v > 0.0));
+    assert_eq!(b.cull_totals().traversals, 0);
+    assert!(bit_equal(&a, &img), "bslc differs from lvcbpt on cbox");
+}
+
+/// Culled traversal vs visiting every node: identical accepted sets, so identical images, for
+/// every random-number variant.
+#[test]
+fn culled_equals_unculled() {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
+    for rng in [
+        RandomVariant::SemiStratified,
+        RandomVariant::NonStratifiedF32,
+        RandomVariant::NonStratifiedF64,
+        RandomVariant::Precomputed,
+    ] {
+        let opts = BslcOptions {
+            rng,
+            ..Default::default()
+        };
+        let mut on = bslc(8, opts);
+        let a = run(&s, &mut on, 4, 3).0;
+        let mut off = bslc(
+            8,
+            BslcOptions {
+                culling: false,
+                ..opts
+            },
+        );
+        let b = run(&s, &mut off, 4, 3).0;
+        let (ta, tb) = (on.cull_totals(), off.cull_totals());
+        assert!(ta.cull.accepted > 0, "{rng:?}: nothing accepted");
+        assert_eq!(ta.cull.accepted, tb.cull.accepted, "{rng:?}");
+        assert!(
+            ta.cull.nodes_visited < tb.cull.nodes_visited,
+            "{rng:?}: culling visited {} ≥ {} nodes",
+            ta.cull.nodes_visited,
+            tb.cull.nodes_visited
+        );
+        assert!(bit_equal(&a, &b), "{rng:?}: culled image differs");
+    }
+}
+
+fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usize) -> Vec<f32> {
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => p,
+        Err(e) => panic!("{e}"),
+    };
+    pool.install(|| run(s, integ, 4, 9).0)
+}
+
+#[test]
+fn bslc_bit_identical_on_one_and_two_threads() {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 40, 24);
+    let mut i1 = bslc(8, BslcOptions::default());
+    let a = render_on_threads(&s, &mut i1, 1);
+    let mut i2 = bslc(8, BslcOptions::default());
+    let b = render_on_threads(&s, &mut i2, 2);
+    assert!(i1.cull_totals().cull.accepted > 0);
+    assert!(a.iter().any(|&v| v > 0.0));
+    assert!(bit_equal(&a, &b), "bslc differs between 1 and 2 threads");
+}
