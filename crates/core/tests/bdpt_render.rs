@@ -1,7 +1,8 @@
 //! Whole-renderer tests of `bdpt` and `lvcbpt`: per-pixel two-sample Z-tests (Šidák α = 0.01,
 //! ≥ 99 % of pixel channels, image means within 1 %) against `path` and against each other on the
-//! bundled scenes at low resolution; single techniques (unweighted) against the path tracer's
-//! exactly-k-segment image; bit-identical images on 1 and 2 threads.
+//! bundled scenes at low resolution (sdg-mirror-caustic: means within 1 % + 3 s.e., see
+//! `sdg_check`); every single technique (unweighted) against the analytic value inside an
+//! emitting diffuse sphere; bit-identical images on 1 and 2 threads.
 
 use bslc_core::build::build_scene;
 use bslc_core::film::Filter;
@@ -121,19 +122,6 @@ fn bdpt_matches_path_glass_mirror_cbox() {
     assert_agree("caustic cbox lvcbpt vs bdpt", &lv, &bd);
 }
 
-/// Heavy tier: the caustic seen in the glossy mirror (L-S-S-D-G-E) is a firefly source for every
-/// technique of `path` and plain BPT, so the image means need many samples to agree within 1 %.
-#[test]
-#[ignore]
-fn bdpt_matches_path_sdg_mirror_caustic() {
-    let s = scene(SDG, &[("mirror_alpha", "0.01")], 32, 24);
-    let pt = run(&s, &mut path_tracer(8), 16384, 1);
-    let bd = run(&s, &mut bdpt(8, Heuristic::Balance), 4096, 2);
-    assert_agree("sdg bdpt", &bd, &pt);
-    let lv = run(&s, &mut lvc(8, Heuristic::Balance), 4096, 3);
-    assert_agree("sdg lvcbpt vs bdpt", &lv, &bd);
-}
-
 fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usize) -> Vec<f32> {
     let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
         Ok(p) => p,
@@ -162,45 +150,168 @@ fn bit_identical_on_one_and_two_threads() {
     );
 }
 
-/// Exactly-k-segment image of the path tracer: PT(max_depth k) − PT(max_depth k−1), independent
-/// seeds, variances added.
-fn path_exactly(s: &LoadedScene, k: i32, spp: u32) -> (Vec<f32>, Vec<f32>) {
-    let a = run(s, &mut path_tracer(k), spp, 100 + k as u64);
-    let b = run(s, &mut path_tracer(k - 1), spp, 200 + k as u64);
-    (
-        a.0.iter().zip(&b.0).map(|(x, y)| x - y).collect(),
-        a.1.iter().zip(&b.1).map(|(x, y)| x + y).collect(),
-    )
+/// Camera inside a sphere of radius 2 whose inner surface is diffuse (albedo ρ) and emits Le
+/// (the scene of tests/render.rs), 16×16 pixels, box filter.
+fn inside_sphere(rho: f64, le: f64) -> LoadedScene {
+    let xml = format!(
+        r#"<scene version="3.0.0">
+  <sensor type="perspective">
+    <float name="fov" value="60"/>
+    <transform name="to_world"><lookat origin="0.1,0.2,0" target="1,0.3,0.2" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film>
+  </sensor>
+  <shape type="sphere">
+    <float name="radius" value="2"/>
+    <boolean name="flip_normals" value="true"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf>
+    <emitter type="area"><rgb name="radiance" value="{le}"/></emitter>
+  </shape>
+</scene>"#
+    );
+    let (desc, diags) = match bslc_scene::load_str(&xml, std::path::Path::new("sphere.xml"), &[]) {
+        Ok(x) => x,
+        Err(e) => panic!("{}", e.render()),
+    };
+    match bslc_core::build::build_desc(desc, diags, &BuildOptions::default()) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    }
 }
 
-/// Each technique alone, unweighted, converges to the path tracer's image of its path length on
-/// the diffuse Cornell box (every technique can sample every path there), s ≥ 1. k = 2 and 3 (k = 1 is
-/// checked by the combined tests; `path` with max_depth 0 still renders emitters, so PT(1) − PT(0)
-/// is not the k = 1 image). (2,2) has a 1/d² corner singularity with infinite variance, so its
-/// mean converges slowly from below: its mean tolerance is 3 % instead of 1 %.
-/// Heavy tier: the PT-difference reference needs many samples (at 2048 spp its noise is ~2 % of
-/// the k = 3 image, too much for the 1 % mean criterion).
-#[test]
-#[ignore]
-fn single_techniques_unweighted_match_path() {
-    let s = scene(CBOX, &[], 24, 24);
-    for k in 2..=3u32 {
-        let reference = path_exactly(&s, k as i32, 16384);
-        // s = 0 alone is checked against the combined image only (known gap, see the report:
-        // (0,3) fails the per-pixel test at a few left-edge pixels while its mean agrees).
-        for st in 1..=k {
+fn single_technique(s: u32, t: u32) -> BdptIntegrator {
+    BdptIntegrator::new(BdptSettings {
+        max_depth: (s + t - 1) as i32,
+        strategy: Some((s, t)),
+        unweighted: true,
+        ..Default::default()
+    })
+}
+
+/// Every technique (s, t) of length k = s + t − 1 ≤ `max_k`, alone and unweighted, inside the
+/// emitting diffuse sphere (ρ = 0.5, Le = 2): its expectation is Le·ρ^{k−1} at every pixel (k − 1
+/// diffuse bounces, cosine-weighted sampling, no RR below rr_depth 5). Every technique can sample
+/// every path there and all contributions are bounded: the geometry term between two points of a
+/// sphere is the constant 1/(4R²), so there is no corner singularity.
+///
+/// With t ≥ 2 every sample is *exactly* Le·ρ^{k−1} (cosine sampling cancels f·cos/pdf = ρ, uniform
+/// area sampling of the sphere cancels G/pdf_A, and the camera's We·cos/pdf cancels), so those
+/// images must equal the analytic value to f32 round-off (relative 1e-5 over ≤ 5 vertices and the
+/// film's accumulation) at every pixel: any pdf/cosine/β error shows up as a deterministic
+/// deviation. The film variance of such images is round-off only, so a Z-test would be
+/// meaningless there. Light tracing (t = 1) is random (which pixel a vertex projects into, and
+/// the camera importance), so it gets the per-pixel Z-test against the noiseless analytic value
+/// (Šidák α = 0.01, ≥ 99 % of values) and the mean within 1 % (spp chosen so that the standard
+/// error of the image mean is < 0.3 %), plus |mean − expected| ≤ 4 standard errors.
+fn check_sphere_techniques(max_k: u32, spp: u32, lt_spp: u32, seed: u64) {
+    let (rho, le) = (0.5, 2.0);
+    let s = inside_sphere(rho, le);
+    for k in 1..=max_k {
+        let expected = le * rho.powi(k as i32 - 1);
+        for st in 0..=k {
             let t = k + 1 - st;
-            let mut b = BdptIntegrator::new(BdptSettings {
-                max_depth: k as i32,
-                strategy: Some((st, t)),
-                unweighted: true,
-                ..Default::default()
-            });
-            let img = run(&s, &mut b, 2048, 7 + st as u64);
-            let rep = compare(&img.0, &img.1, &reference.0, Some(&reference.1), 0.01);
-            eprintln!("({st},{t}): {}", rep.summary());
-            let tol = if (st, t) == (2, 2) { 0.03 } else { 0.01 };
-            assert!(rep.ok(0.99, tol), "({st},{t}): {}", rep.summary());
+            let n_spp = if t == 1 { lt_spp } else { spp };
+            let t0 = std::time::Instant::now();
+            let img = run(
+                &s,
+                &mut single_technique(st, t),
+                n_spp,
+                seed + 16 * k as u64 + st as u64,
+            );
+            let n = img.0.len() as f64;
+            let mean = img.0.iter().map(|&v| v as f64).sum::<f64>() / n;
+            if t >= 2 {
+                let worst = img
+                    .0
+                    .iter()
+                    .map(|&v| ((v as f64 - expected) / expected).abs())
+                    .fold(0.0, f64::max);
+                eprintln!(
+                    "({st},{t}) k={k}: mean {mean:.6} expected {expected}, worst pixel rel. error {worst:.2e} ({:.2?})",
+                    t0.elapsed()
+                );
+                assert!(
+                    worst <= 1e-5,
+                    "({st},{t}): a pixel deviates from {expected} by {worst:.3e} (relative)"
+                );
+            } else {
+                let reference = vec![expected as f32; img.0.len()];
+                let rep = compare(&img.0, &img.1, &reference, None, 0.01);
+                // Channels of a pixel are identical (grey scene): one sample per pixel.
+                let se = img
+                    .1
+                    .iter()
+                    .step_by(3)
+                    .map(|&v| v as f64)
+                    .sum::<f64>()
+                    .sqrt()
+                    / (n / 3.0);
+                let z = (mean - expected) / se;
+                eprintln!(
+                    "({st},{t}) k={k}: {} | mean {mean:.5} expected {expected:.5} s.e. {:.3} % z {z:.2} ({:.2?})",
+                    rep.summary(),
+                    100.0 * se / expected,
+                    t0.elapsed()
+                );
+                assert!(rep.ok(0.99, 0.01), "({st},{t}): {}", rep.summary());
+                assert!(
+                    z.abs() <= 4.0,
+                    "({st},{t}): mean {mean} vs {expected}, z = {z}"
+                );
+            }
         }
     }
+}
+
+#[test]
+fn single_techniques_unweighted_match_analytic_inside_sphere() {
+    check_sphere_techniques(4, 16, 8192, 1000);
+}
+
+#[test]
+#[ignore]
+fn single_techniques_unweighted_match_analytic_inside_sphere_deep() {
+    check_sphere_techniques(6, 64, 32768, 2000);
+}
+
+/// Agreement for the caustic seen in the glossy mirror (sdg-mirror-caustic, mirror α = 0.01,
+/// max_depth 8) at 16×12 pixels: per-pixel Z-test ≥ 99 % (Šidák α = 0.01) for bdpt vs path,
+/// lvcbpt vs path and lvcbpt vs bdpt, and the image means within 1 % + 3 standard errors of the
+/// mean difference. Why not 1 % flat: the L-S-S-D-G-E caustic is a firefly source for `path`
+/// (and, less so, for BPT), and the measured standard error of the relative mean difference is
+/// ≈ 1.8 % at 32768 path spp + 8192 bdpt spp (≈ 15 s); 1 % flat at 3 σ would need ≈ 0.33 %, i.e.
+/// ~30× more samples (~8 min per run) even at 16×12. The heavy tier below has 8× the samples.
+fn sdg_check(pt_spp: u32, bd_spp: u32, seed: u64) {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 16, 12);
+    let pt = run(&s, &mut path_tracer(8), pt_spp, seed);
+    let bd = run(&s, &mut bdpt(8, Heuristic::Balance), bd_spp, seed + 1);
+    let lv = run(&s, &mut lvc(8, Heuristic::Balance), bd_spp, seed + 2);
+    let check = |name: &str, a: &(Vec<f32>, Vec<f32>), b: &(Vec<f32>, Vec<f32>)| {
+        let rep = compare(&a.0, &a.1, &b.0, Some(&b.1), 0.01);
+        let sum_b: f64 = b.0.iter().map(|&v| v as f64).sum();
+        let var_sum: f64 = a.1.iter().chain(b.1.iter()).map(|&v| v as f64).sum();
+        let se = var_sum.sqrt() / sum_b;
+        eprintln!("{name}: {} (s.e. {:.3} %)", rep.summary(), 100.0 * se);
+        assert!(rep.pass_fraction() >= 0.99, "{name}: {}", rep.summary());
+        assert!(
+            rep.mean_rel_diff.abs() <= 0.01 + 3.0 * se,
+            "{name}: mean differs by {:.3} % > 1 % + 3 s.e. ({:.3} %)",
+            100.0 * rep.mean_rel_diff,
+            100.0 * se
+        );
+    };
+    check("sdg bdpt vs path", &bd, &pt);
+    check("sdg lvcbpt vs path", &lv, &pt);
+    check("sdg lvcbpt vs bdpt", &lv, &bd);
+}
+
+#[test]
+fn bdpt_matches_path_sdg_mirror_caustic() {
+    sdg_check(32768, 8192, 11);
+}
+
+/// Heavy tier: 8× the samples of the fast tier (s.e. ≈ 0.65 %), same criterion.
+#[test]
+#[ignore]
+fn bdpt_matches_path_sdg_mirror_caustic_heavy() {
+    sdg_check(262144, 65536, 21);
 }
