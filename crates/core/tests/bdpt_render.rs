@@ -178,18 +178,27 @@ fn inside_sphere(rho: f64, le: f64) -> LoadedScene {
     }
 }
 
-fn single_technique(s: u32, t: u32) -> BdptIntegrator {
-    BdptIntegrator::new(BdptSettings {
+fn single_settings(s: u32, t: u32) -> BdptSettings {
+    BdptSettings {
         max_depth: (s + t - 1) as i32,
         strategy: Some((s, t)),
         unweighted: true,
         ..Default::default()
-    })
+    }
+}
+
+fn single_technique(s: u32, t: u32) -> BdptIntegrator {
+    BdptIntegrator::new(single_settings(s, t))
+}
+
+fn single_technique_lvc(s: u32, t: u32) -> LvcBptIntegrator<NoExtra> {
+    LvcBptIntegrator::new(single_settings(s, t), 0, 0, NoExtra)
 }
 
 /// Every technique (s, t) of length k = s + t − 1 ≤ `max_k`, alone and unweighted, inside the
 /// emitting diffuse sphere (ρ = 0.5, Le = 2): its expectation is Le·ρ^{k−1} at every pixel (k − 1
-/// diffuse bounces, cosine-weighted sampling, no RR below rr_depth 5). Every technique can sample
+/// diffuse bounces, cosine-weighted sampling; RR starts after rr_depth = 5 segments, so k ≤ 5 is
+/// RR-free, which the exactness argument below needs). Every technique can sample
 /// every path there and all contributions are bounded: the geometry term between two points of a
 /// sphere is the constant 1/(4R²), so there is no corner singularity.
 ///
@@ -202,24 +211,39 @@ fn single_technique(s: u32, t: u32) -> BdptIntegrator {
 /// the camera importance), so it gets the per-pixel Z-test against the noiseless analytic value
 /// (Šidák α = 0.01, ≥ 99 % of values) and the mean within 1 % (spp chosen so that the standard
 /// error of the image mean is < 0.3 %), plus |mean − expected| ≤ 4 standard errors.
-fn check_sphere_techniques(max_k: u32, spp: u32, lt_spp: u32, seed: u64) {
+///
+/// `make(s, t)` builds the single-technique integrator; `exact(s, t)` says whether its samples are
+/// deterministic (bdpt: t ≥ 2; lvcbpt: t ≥ 2 and s ≤ 1, since its connections pick random cached
+/// vertices and are checked statistically like t = 1). Random techniques render `rand_spp`.
+fn check_sphere_techniques<I: Integrator>(
+    make: impl Fn(u32, u32) -> I,
+    exact: impl Fn(u32, u32) -> bool,
+    max_k: u32,
+    spp: u32,
+    rand_spp: u32,
+    seed: u64,
+) {
+    assert!(
+        max_k <= 5,
+        "RR (rr_depth 5) makes longer t ≥ 2 samples random"
+    );
     let (rho, le) = (0.5, 2.0);
     let s = inside_sphere(rho, le);
     for k in 1..=max_k {
         let expected = le * rho.powi(k as i32 - 1);
         for st in 0..=k {
             let t = k + 1 - st;
-            let n_spp = if t == 1 { lt_spp } else { spp };
+            let n_spp = if exact(st, t) { spp } else { rand_spp };
             let t0 = std::time::Instant::now();
             let img = run(
                 &s,
-                &mut single_technique(st, t),
+                &mut make(st, t),
                 n_spp,
                 seed + 16 * k as u64 + st as u64,
             );
             let n = img.0.len() as f64;
             let mean = img.0.iter().map(|&v| v as f64).sum::<f64>() / n;
-            if t >= 2 {
+            if exact(st, t) {
                 let worst = img
                     .0
                     .iter()
@@ -264,13 +288,27 @@ fn check_sphere_techniques(max_k: u32, spp: u32, lt_spp: u32, seed: u64) {
 
 #[test]
 fn single_techniques_unweighted_match_analytic_inside_sphere() {
-    check_sphere_techniques(4, 16, 8192, 1000);
+    check_sphere_techniques(single_technique, |_, t| t >= 2, 4, 16, 8192, 1000);
+}
+
+/// lvcbpt's techniques alone: the cache connections (s ≥ 2, t ≥ 2, count n_VC = n_C·N_L/|V|) and
+/// its light tracing (N_L light paths per pass) are random and tested statistically.
+#[test]
+fn lvcbpt_single_techniques_unweighted_match_analytic_inside_sphere() {
+    check_sphere_techniques(
+        single_technique_lvc,
+        |s, t| t >= 2 && s <= 1,
+        4,
+        16,
+        8192,
+        4000,
+    );
 }
 
 #[test]
 #[ignore]
 fn single_techniques_unweighted_match_analytic_inside_sphere_deep() {
-    check_sphere_techniques(6, 64, 32768, 2000);
+    check_sphere_techniques(single_technique, |_, t| t >= 2, 5, 64, 32768, 2000);
 }
 
 /// Agreement for the caustic seen in the glossy mirror (sdg-mirror-caustic, mirror α = 0.01,
