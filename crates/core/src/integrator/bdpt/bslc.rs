@@ -38,9 +38,11 @@ use bslc_math::{hash_u64, Rgb, Vec3};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Default C of the culling probability (scene units²). Chosen on sdg-mirror-caustic (see the
-/// integrator's report); scene-dependent in general (algorithm.md §e.8).
-pub const DEFAULT_C: f32 = 0.05;
+/// Default C of the culling probability (scene units²): on sdg-mirror-caustic at 400×300
+/// (N_L = 120 000, |V_B| ≈ 4 200) it accepts ≈ 0.5 vertices per glossy eye vertex on average (more
+/// near the caustic) at ≈ 11 vertex tests and 68 node tests. Scene-dependent (algorithm.md §e.8):
+/// the expected accepted count grows ∝ C·|V_B|.
+pub const DEFAULT_C: f32 = 2.0;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
 /// Tag of the per-pass culling key.

@@ -24,7 +24,8 @@
 //! `st_<s>_<t>.R/G/B` (weighted) and `st_<s>_<t>_unweighted.R/G/B` for every technique with t ≥ 2
 //! and k ≤ strategy_max_depth (t = 1 goes through splats and cannot be an AOV: use `strategy`).
 //! `lvcbpt` adds `light_paths` (N_L per pass, 0 = pixel count) and `connections` (n_C, 0 = the
-//! average number of cached vertices per light path, rounded, at least 1).
+//! average number of cached vertices per light path, rounded, at least 1). `bslc` takes every
+//! `lvcbpt` option plus `c`, `alpha_max`, `rng` and `culling` (see [`bslc`]).
 
 pub mod bslc;
 pub mod classic;
