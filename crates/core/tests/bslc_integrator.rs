@@ -170,3 +170,71 @@ fn bslc_bit_identical_on_one_and_two_threads() {
     assert!(a.iter().any(|&v| v > 0.0));
     assert!(bit_equal(&a, &b), "bslc differs between 1 and 2 threads");
 }
+
+/// Loads sdg-mirror-caustic with its `<integrator>` element replaced by `bslc` with `props`.
+fn bslc_from_xml(
+    props: &str,
+) -> Result<(bslc_core::integrator::factory::AnyIntegrator, usize), String> {
+    use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(SDG);
+    let text = std::fs::read_to_string(&path).map_err(|e| e.to_string())?;
+    let text = text.replace(
+        r#"<integrator type="$integrator">"#,
+        &format!(r#"<integrator type="bslc">{props}"#),
+    );
+    let (desc, diags) = bslc_scene::load_str(&text, &path, &[]).map_err(|e| format!("{e:?}"))?;
+    let opts = BuildOptions {
+        strict: false,
+        resolution: Some((8, 6)),
+    };
+    let loaded = bslc_core::build::build_desc(desc, diags, &opts).map_err(|e| e.message)?;
+    let (integ, warnings) = create_integrator(
+        &loaded.desc,
+        loaded.integrator,
+        &IntegratorOverrides::default(),
+    )
+    .map_err(|d| d.message.clone())?;
+    Ok((integ, warnings.len()))
+}
+
+/// The XML options reach the integrator (all read: no unused-property warnings); bad values are
+/// errors.
+#[test]
+fn bslc_options_from_xml() {
+    use bslc_core::integrator::factory::AnyIntegrator;
+    let r = bslc_from_xml(
+        r#"<float name="c" value="0.5"/><float name="alpha_max" value="0.2"/>
+           <string name="rng" value="f64"/><boolean name="culling" value="false"/>"#,
+    );
+    match r {
+        Ok((AnyIntegrator::Bslc(b), warnings)) => {
+            let o = b.inner.hook.opts;
+            assert_eq!(warnings, 0);
+            assert_eq!(o.c, 0.5);
+            assert_eq!(o.alpha_max, 0.2);
+            assert_eq!(o.rng, RandomVariant::NonStratifiedF64);
+            assert!(!o.culling);
+            assert_eq!(b.inner.set.max_depth, 12);
+        }
+        Ok(_) => panic!("not a bslc integrator"),
+        Err(e) => panic!("{e}"),
+    }
+    match bslc_from_xml("") {
+        Ok((AnyIntegrator::Bslc(b), _)) => {
+            let o = b.inner.hook.opts;
+            assert_eq!(o.c, bslc_core::integrator::bdpt::bslc::DEFAULT_C);
+            assert_eq!(o.rng, RandomVariant::SemiStratified);
+            assert!(o.culling);
+        }
+        _ => panic!("defaults"),
+    }
+    for bad in [
+        r#"<string name="rng" value="pcg"/>"#,
+        r#"<float name="c" value="-1"/>"#,
+        r#"<float name="alpha_max" value="0"/>"#,
+    ] {
+        assert!(bslc_from_xml(bad).is_err(), "{bad} accepted");
+    }
+}
