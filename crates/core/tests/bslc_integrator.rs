@@ -98,6 +98,23 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
         "culling inactive: {t:?}"
     );
     assert_agree("sdg bslc vs lvcbpt", &img, &reference);
+    // Power heuristic: the combined count c_s is powered as one technique and split by shares.
+    let mut bp = BslcIntegrator::new(LvcBptIntegrator::new(
+        BdptSettings {
+            max_depth: 8,
+            heuristic: bslc_core::integrator::bdpt::mis::Heuristic::Power,
+            ..Default::default()
+        },
+        0,
+        0,
+        CullHook::new(BslcOptions {
+            c: 1.0,
+            ..Default::default()
+        }),
+    ));
+    let imgp = run(&s, &mut bp, 1024, 3);
+    assert!(bp.cull_totals().cull.accepted > 0);
+    assert_agree("sdg bslc power vs lvcbpt", &imgp, &reference);
 }
 
 /// Diffuse-only scene: no culling-eligible vertex, so `bslc` must reproduce `lvcbpt` bit for bit
