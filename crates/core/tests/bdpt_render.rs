@@ -312,14 +312,17 @@ fn single_techniques_unweighted_match_analytic_inside_sphere_deep() {
 }
 
 /// Agreement for the caustic seen in the glossy mirror (sdg-mirror-caustic, mirror α = 0.01,
-/// max_depth 8) at 16×12 pixels: per-pixel Z-test ≥ 99 % (Šidák α = 0.01) for bdpt vs path,
+/// max_depth 8) at a tiny resolution (fast tier 24×18: 1296 values, so the 99 % criterion
+/// tolerates 4 grey pixels; at 16×12 a single heavy-tailed pixel already uses the whole margin):
+/// per-pixel Z-test ≥ 99 % (Šidák α = 0.01) for bdpt vs path,
 /// lvcbpt vs path and lvcbpt vs bdpt, and the image means within 1 % + 3 standard errors of the
 /// mean difference. Why not 1 % flat: the L-S-S-D-G-E caustic is a firefly source for `path`
 /// (and, less so, for BPT), and the measured standard error of the relative mean difference is
-/// ≈ 1.8 % at 32768 path spp + 8192 bdpt spp (≈ 15 s); 1 % flat at 3 σ would need ≈ 0.33 %, i.e.
-/// ~30× more samples (~8 min per run) even at 16×12. The heavy tier below has 8× the samples.
-fn sdg_check(pt_spp: u32, bd_spp: u32, seed: u64) {
-    let s = scene(SDG, &[("mirror_alpha", "0.01")], 16, 12);
+/// ≈ 2 % at 16384 path spp + 4096 bdpt/lvcbpt spp at 24×18 (≈ 20 s), and still ≈ 0.6 % in the
+/// heavy tier (16×12, 262144 + 65536 spp, ≈ 4 min); 1 % flat at 3 σ would need ≈ 0.33 %, i.e.
+/// ~40× the fast tier's samples.
+fn sdg_check(res: (u32, u32), pt_spp: u32, bd_spp: u32, seed: u64) {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], res.0, res.1);
     let pt = run(&s, &mut path_tracer(8), pt_spp, seed);
     let bd = run(&s, &mut bdpt(8, Heuristic::Balance), bd_spp, seed + 1);
     let lv = run(&s, &mut lvc(8, Heuristic::Balance), bd_spp, seed + 2);
@@ -344,12 +347,12 @@ fn sdg_check(pt_spp: u32, bd_spp: u32, seed: u64) {
 
 #[test]
 fn bdpt_matches_path_sdg_mirror_caustic() {
-    sdg_check(32768, 8192, 11);
+    sdg_check((24, 18), 16384, 4096, 11);
 }
 
-/// Heavy tier: 8× the samples of the fast tier (s.e. ≈ 0.65 %), same criterion.
+/// Heavy tier: 16×12 with 16× the samples per pixel of the fast tier (s.e. ≈ 0.6 %), same criterion.
 #[test]
 #[ignore]
 fn bdpt_matches_path_sdg_mirror_caustic_heavy() {
-    sdg_check(262144, 65536, 21);
+    sdg_check((16, 12), 262144, 65536, 21);
 }
