@@ -303,8 +303,60 @@ fn simpson_weights(n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Probability mass of each grid cell under `pdf` (per unit solid angle), by Simpson quadrature.
+/// Probability mass of each grid cell under `pdf` (per unit solid angle), by composite 3-point
+/// Gauss–Legendre quadrature (`quad_n`/2 sub-intervals per cell and axis, rounded up). It never
+/// evaluates the pdf on a cell edge, so a density that jumps exactly at a cell boundary (the horizon
+/// of a reflection-only BSDF lies on a row boundary of the θ grid) does not leak into the
+/// neighbouring cell.
 pub fn integrate_cells(
+    domain: &dyn Domain,
+    pdf: &dyn Fn(DVec3) -> f64,
+    quad_n: usize,
+) -> Result<Vec<f64>, String> {
+    let m = quad_n.max(2).div_ceil(2);
+    let g = (0.6f64).sqrt();
+    let nodes = [0.5 * (1.0 - g), 0.5, 0.5 * (1.0 + g)];
+    let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
+    let (nu, nv) = domain.resolution();
+    let ([u0, u1], [v0, v1]) = domain.bounds();
+    let (du, dv) = ((u1 - u0) / nu as f64, (v1 - v0) / nv as f64);
+    let (hu, hv) = (du / m as f64, dv / m as f64);
+    let points: Vec<(f64, f64)> = (0..m)
+        .flat_map(|k| {
+            nodes
+                .iter()
+                .zip(weights)
+                .map(move |(x, w)| (k as f64 + x, w))
+        })
+        .collect();
+    let mut out = vec![0.0; nu * nv];
+    for iu in 0..nu {
+        for iv in 0..nv {
+            let mut acc = 0.0;
+            for &(a, wa) in &points {
+                let u = u0 + iu as f64 * du + a * hu;
+                for &(b, wb) in &points {
+                    let v = v0 + iv as f64 * dv + b * hv;
+                    if let Some((dir, jac)) = domain.params_to_dir(u, v) {
+                        let p = pdf(dir);
+                        if !(p >= 0.0 && p.is_finite()) {
+                            return Err(format!("pdf({dir:?}) = {p} is negative or not finite"));
+                        }
+                        acc += wa * wb * p * jac;
+                    }
+                }
+            }
+            out[iu * nv + iv] = acc * hu * hv;
+        }
+    }
+    Ok(out)
+}
+
+/// Probability mass of each grid cell by Simpson quadrature. It evaluates the pdf on cell edges,
+/// so a cell whose support only touches its edge still gets a (tiny) mass: used only to decide
+/// whether a cell is possible at all, never for expected counts (a density that jumps at a cell
+/// boundary, such as the horizon of a reflection-only BSDF on the θ grid, leaks mass across it).
+fn integrate_cells_simpson(
     domain: &dyn Domain,
     pdf: &dyn Fn(DVec3) -> f64,
     quad_n: usize,
@@ -392,6 +444,17 @@ pub fn run(
             }
         }
     };
+    // Cells whose support only touches their edge get no Gauss nodes inside the support; Simpson's
+    // edge evaluations tell whether such a cell is possible at all (then its samples are not an
+    // error; the cell is left out of the statistic).
+    let possible: Vec<bool> = match integrate_cells_simpson(domain, &pdf64, cfg.quad_n) {
+        Ok(sm) => sm
+            .iter()
+            .zip(&mass)
+            .map(|(&a, &b)| a > 0.0 || b > 0.0)
+            .collect(),
+        Err(_) => mass.iter().map(|&b| b > 0.0).collect(),
+    };
     let n = cfg.samples as f64;
     let expected: Vec<f64> = mass.iter().map(|m| m * n).collect();
     let total_mass: f64 = mass.iter().sum();
@@ -401,7 +464,9 @@ pub fn run(
     let mut cells: Vec<(f64, f64)> = expected
         .iter()
         .zip(&observed)
-        .map(|(&e, &o)| (e, o))
+        .zip(&possible)
+        .filter(|((&e, _), &ok)| e > 0.0 || !ok)
+        .map(|((&e, &o), _)| (e, o))
         .chain(std::iter::once((outside_expected, outside)))
         .collect();
     cells.sort_by(|a, b| a.0.total_cmp(&b.0));
