@@ -119,48 +119,7 @@ impl Filter {
     }
 }
 
-/// Error function (Abramowitz–Stegun 7.1.26 is too coarse here; this uses the series/continued
-/// fraction split with ~1e-12 accuracy).
-pub fn erf(x: f64) -> f64 {
-    if x < 0.0 {
-        return -erf(-x);
-    }
-    if x < 2.5 {
-        // Maclaurin series: erf x = 2/√π Σ (−1)^n x^{2n+1} / (n! (2n+1))
-        let mut term = x;
-        let mut sum = x;
-        let x2 = x * x;
-        let mut n = 0.0;
-        loop {
-            n += 1.0;
-            term *= -x2 / n;
-            let add = term / (2.0 * n + 1.0);
-            sum += add;
-            if add.abs() <= 1e-17 * sum.abs() || n > 200.0 {
-                break;
-            }
-        }
-        sum * 2.0 / std::f64::consts::PI.sqrt()
-    } else {
-        // erfc continued fraction (Lentz), converges fast for x ≥ 2.5.
-        let x2 = x * x;
-        let mut f = x;
-        let mut c = x;
-        let mut d = 0.0;
-        for k in 1..200 {
-            let a = k as f64 * 0.5;
-            d = x + a * d;
-            d = if d == 0.0 { 1e-300 } else { 1.0 / d };
-            c = x + a / c;
-            let delta = c * d;
-            f *= delta;
-            if (delta - 1.0).abs() < 1e-16 {
-                break;
-            }
-        }
-        1.0 - (-x2).exp() / (f * std::f64::consts::PI.sqrt())
-    }
-}
+use bslc_math::special::erf;
 
 /// Weighted sample sums of one region of the film (a tile with its filter border, or the whole image).
 #[derive(Clone, Debug)]

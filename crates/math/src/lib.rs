@@ -11,6 +11,7 @@
 
 pub mod frame;
 pub mod rng;
+pub mod special;
 pub mod warp;
 
 pub use frame::Frame;
