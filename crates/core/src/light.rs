@@ -25,6 +25,19 @@ use crate::texture::Texture;
 use bslc_math::{luminance, warp, Frame, Rgb, Vec2, Vec3, INV_PI, PI};
 use std::sync::Arc;
 
+/// Inverts a normalised f32 CDF: the bin containing `u` and `u` rescaled to [0, 1) within it.
+fn pick_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
+    let i = cdf.partition_point(|&c| c <= u).min(cdf.len() - 1);
+    let lo = if i == 0 { 0.0 } else { cdf[i - 1] };
+    let hi = cdf[i];
+    let ur = if hi > lo {
+        ((u - lo) / (hi - lo)).clamp(0.0, 1.0 - f32::EPSILON)
+    } else {
+        0.5
+    };
+    (i, ur)
+}
+
 /// Sampling distribution over a mesh's triangles (proportional to area).
 #[derive(Clone, Debug, Default)]
 pub struct AreaDistribution {
@@ -52,18 +65,7 @@ impl AreaDistribution {
 
     /// Picks a triangle and rescales `u` for reuse.
     fn sample(&self, u: f32) -> (usize, f32) {
-        let i = self
-            .cdf
-            .partition_point(|&c| c <= u)
-            .min(self.cdf.len() - 1);
-        let lo = if i == 0 { 0.0 } else { self.cdf[i - 1] };
-        let hi = self.cdf[i];
-        let ur = if hi > lo {
-            ((u - lo) / (hi - lo)).clamp(0.0, 1.0 - f32::EPSILON)
-        } else {
-            0.5
-        };
-        (i, ur)
+        pick_cdf(&self.cdf, u)
     }
 }
 
@@ -117,15 +119,7 @@ impl Distribution2D {
     }
 
     fn pick(cdf: &[f32], u: f32) -> (usize, f32) {
-        let i = cdf.partition_point(|&c| c <= u).min(cdf.len() - 1);
-        let lo = if i == 0 { 0.0 } else { cdf[i - 1] };
-        let hi = cdf[i];
-        let ur = if hi > lo {
-            ((u - lo) / (hi - lo)).clamp(0.0, 1.0 - f32::EPSILON)
-        } else {
-            0.5
-        };
-        (i, ur)
+        pick_cdf(cdf, u)
     }
 
     /// Probability of bin `i` of a normalised CDF: the step actually taken by [`Self::pick`].
@@ -222,6 +216,20 @@ impl EnvMap {
 }
 
 impl EnvMap {
+    /// Samples a world direction toward the environment: (direction, uv, solid-angle pdf).
+    /// Shared by incident and emission sampling so both use the same density.
+    #[inline]
+    fn sample_direction(&self, to_world: &glam::Mat3, u: Vec2) -> Option<(Vec3, Vec2, f32)> {
+        let (uv, cell_p) = self.dist.sample(u);
+        let (wl, sin_t) = env_dir(uv);
+        if !(sin_t > 0.0) || cell_p <= 0.0 {
+            return None;
+        }
+        let w = (*to_world * wl).normalize();
+        let pdf = cell_p * (self.width * self.height) as f32 / (2.0 * PI * PI * sin_t);
+        Some((w, uv, pdf))
+    }
+
     /// Radiance of the map at `uv` (before `scale`), with Mitsuba 3's envmap lattice.
     #[inline]
     pub fn eval(&self, uv: Vec2) -> Rgb {
@@ -609,13 +617,7 @@ impl Light {
                 scale,
                 ..
             } => {
-                let (uv, cell_p) = map.dist.sample(u);
-                let (wl, sin_t) = env_dir(uv);
-                if !(sin_t > 0.0) || cell_p <= 0.0 {
-                    return None;
-                }
-                let wi = (*to_world * wl).normalize();
-                let pdf = cell_p * (map.width * map.height) as f32 / (2.0 * PI * PI * sin_t);
+                let (wi, uv, pdf) = map.sample_direction(to_world, u)?;
                 let far = 2.0 * scene.bounds_radius;
                 Some(LiSample {
                     wi,
@@ -767,13 +769,7 @@ impl Light {
                 scale,
                 ..
             } => {
-                let (uv, cell_p) = map.dist.sample(u_dir);
-                let (wl, sin_t) = env_dir(uv);
-                if !(sin_t > 0.0) || cell_p <= 0.0 {
-                    return None;
-                }
-                let w = (*to_world * wl).normalize();
-                let pdf_dir = cell_p * (map.width * map.height) as f32 / (2.0 * PI * PI * sin_t);
+                let (w, uv, pdf_dir) = map.sample_direction(to_world, u_dir)?;
                 let r = scene.bounds_radius;
                 let dir = -w;
                 let p = disk_point(scene.bounds_center, dir, r, u_pos);
