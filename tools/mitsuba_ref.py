@@ -76,6 +76,11 @@ REFS = {
     "veach_ajar": ("scenes/bitterli-veach-ajar/scene_v3.xml", 32, 18, 1024, 16, {}),
     "sdg_mirror_caustic": ("scenes/sdg-mirror-caustic/scene.xml", 32, 32, 1024, 16,
                            {"mirror_alpha": "0.01", "resx": "32", "resy": "32"}),
+    # The same image with 32x the samples: its path-traced caustic (seen in the mirror) is
+    # heavy-tailed, and at 16 x 1024 spp typical pixels sit below the mean with underestimated
+    # variance, so only a low-variance estimator (bslc) notices; this one is tight enough for it.
+    "sdg_mirror_caustic_hq": ("scenes/sdg-mirror-caustic/scene.xml", 32, 32, 32768, 16,
+                              {"mirror_alpha": "0.01", "resx": "32", "resy": "32"}),
     "infinite_mirrors": ("scenes/mitsuba3-data-tests/tests/scenes/infinite_mirrors/scene_path.xml",
                          32, 32, 256, 16, {}),
     "directional_direct": ("scenes/mitsuba3-data-tests/tests/scenes/floating_sphere/"

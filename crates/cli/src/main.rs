@@ -7,7 +7,7 @@
 
 mod compare;
 
-use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
+use bslc_core::integrator::factory::{create_integrator, CullOverrides, IntegratorOverrides};
 use bslc_core::integrator::{Budget, Progress};
 use bslc_core::{build_scene, BuildOptions};
 use clap::{Args, Parser, Subcommand};
@@ -89,6 +89,28 @@ struct RenderArgs {
     /// Write AOVs (albedo, normal, depth) as extra EXR channels (path integrator).
     #[arg(long)]
     aovs: bool,
+    /// bslc: the C of the culling probability P = min(C·q/d², 1), scene units² (XML `c`).
+    #[arg(long = "cull-c", value_name = "C", help_heading = "Culling (bslc)")]
+    cull_c: Option<f64>,
+    /// bslc: largest GGX α of a culling-eligible (glossy) eye vertex (XML `alpha_max`).
+    #[arg(long, value_name = "ALPHA", help_heading = "Culling (bslc)")]
+    alpha_max: Option<f64>,
+    /// bslc: random numbers of the hierarchical roulette: semi_stratified (default), f32, f64,
+    /// precomputed (XML `rng`).
+    #[arg(
+        long = "cull-rng",
+        value_name = "VARIANT",
+        help_heading = "Culling (bslc)"
+    )]
+    cull_rng: Option<String>,
+    /// bslc: visit every node of the culling BVH (same accepted set; verification; XML
+    /// `culling` = false).
+    #[arg(long, help_heading = "Culling (bslc)")]
+    no_culling: bool,
+    /// bslc: techniques in the image: mis (default), cull_only, regular_cull_class (the last two
+    /// estimate the same image by two estimators; XML `technique`).
+    #[arg(long, value_name = "T", help_heading = "Culling (bslc)")]
+    technique: Option<String>,
 }
 
 #[derive(Args)]
@@ -238,6 +260,13 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
         type_name: a.integrator.clone(),
         max_depth: a.max_depth,
         aovs: a.aovs,
+        cull: CullOverrides {
+            c: a.cull_c,
+            alpha_max: a.alpha_max,
+            rng: a.cull_rng.clone(),
+            culling: a.no_culling.then_some(false),
+            technique: a.technique.clone(),
+        },
     };
     let (mut integrator, warnings) = create_integrator(&loaded.desc, loaded.integrator, &overrides)
         .map_err(|d| bad_input(d.render(&loaded.desc.sources)))?;

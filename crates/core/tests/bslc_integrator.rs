@@ -117,6 +117,52 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
     assert_agree("sdg bslc power vs lvcbpt", &imgp, &reference);
 }
 
+/// "Culling technique only" (algorithm.md §d.9): the culling connections alone with weight 1
+/// (contrib/(N_L·P)) and the regular cache connections restricted to the (z, y) pairs culling can
+/// select (n_cull > 0), weight 1, are two independent estimators of the same image — every glossy
+/// eye vertex's unweighted connections to V_B — so they must agree within confidence intervals.
+/// α = 0.1 keeps the regular estimator's tail light enough for a per-pixel Z-test; C = 16 makes
+/// culling accept ≈ 1 vertex per glossy eye vertex. Also checks the shadow-ray statistics.
+#[test]
+fn cull_only_matches_regular_connections_in_its_class() {
+    use bslc_core::integrator::bdpt::lvc::Techniques;
+    let s = scene(SDG, &[("mirror_alpha", "0.1")], 24, 18);
+    let opts = BslcOptions {
+        c: 16.0,
+        ..Default::default()
+    };
+    let mut regular = bslc(8, opts);
+    regular.inner.techniques = Techniques::RegularInExtraClass;
+    let reference = run(&s, &mut regular, 2048, 11);
+    let mut cull = bslc(8, opts);
+    cull.inner.techniques = Techniques::ExtraOnly;
+    let img = run(&s, &mut cull, 512, 12);
+    let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    // The class is a real part of the image, not empty.
+    assert!(
+        mean(&reference.0) > 1e-3,
+        "empty class: {}",
+        mean(&reference.0)
+    );
+    assert_eq!(
+        regular.cull_totals().cull.accepted,
+        0,
+        "regular mode ran culling"
+    );
+    assert_agree("cull only vs regular in its class", &img, &reference);
+    // Statistics: every selection is connected at most once; occluded ones trace a ray and
+    // connect nothing (the sdg caustic sphere occludes part of the floor from the mirror).
+    let st = cull.inner.stats.snapshot();
+    let t = cull.cull_totals();
+    eprintln!(
+        "accepted {}, selected {}, shadow rays {}, connected {}",
+        t.cull.accepted, st.extra_selected, st.extra_shadow_rays, st.extra_connected
+    );
+    assert!(st.extra_selected <= t.cull.accepted && st.extra_selected > 0);
+    assert!(st.extra_shadow_rays <= st.extra_selected);
+    assert!(st.extra_connected < st.extra_shadow_rays && st.extra_connected > 0);
+}
+
 /// Diffuse-only scene: no culling-eligible vertex, so `bslc` must reproduce `lvcbpt` bit for bit
 /// (the culling consumes none of the eye sampler's numbers and adds no count).
 #[test]
@@ -223,7 +269,8 @@ fn bslc_options_from_xml() {
     use bslc_core::integrator::factory::AnyIntegrator;
     let r = bslc_from_xml(
         r#"<float name="c" value="0.5"/><float name="alpha_max" value="0.2"/>
-           <string name="rng" value="f64"/><boolean name="culling" value="false"/>"#,
+           <string name="rng" value="f64"/><boolean name="culling" value="false"/>
+           <string name="technique" value="cull_only"/>"#,
     );
     match r {
         Ok((AnyIntegrator::Bslc(b), warnings)) => {
@@ -233,6 +280,10 @@ fn bslc_options_from_xml() {
             assert_eq!(o.alpha_max, 0.2);
             assert_eq!(o.rng, RandomVariant::NonStratifiedF64);
             assert!(!o.culling);
+            assert_eq!(
+                b.inner.techniques,
+                bslc_core::integrator::bdpt::lvc::Techniques::ExtraOnly
+            );
             assert_eq!(b.inner.set.max_depth, 12);
         }
         Ok(_) => panic!("not a bslc integrator"),
@@ -251,6 +302,7 @@ fn bslc_options_from_xml() {
         r#"<string name="rng" value="pcg"/>"#,
         r#"<float name="c" value="-1"/>"#,
         r#"<float name="alpha_max" value="0"/>"#,
+        r#"<string name="technique" value="cull"/>"#,
     ] {
         assert!(bslc_from_xml(bad).is_err(), "{bad} accepted");
     }

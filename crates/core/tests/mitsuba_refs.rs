@@ -30,6 +30,8 @@ struct Case {
     defines: &'static [(&'static str, &'static str)],
     /// bslc samples per pixel.
     spp: u32,
+    /// `bslc`'s C (command-line override), if not the default.
+    cull_c: Option<f64>,
 }
 
 /// Renders a case and compares it with its reference; returns the report summary on failure.
@@ -80,14 +82,20 @@ fn check(c: &Case) {
     };
     // The scene's own integrator node (its max_depth, hide_emitters) when it is a path tracer.
     let node = loaded.integrator;
-    let (mut integ, _) =
-        match create_integrator(&loaded.desc, node, &IntegratorOverrides::default()) {
+    let own = IntegratorOverrides {
+        cull: bslc_core::integrator::factory::CullOverrides {
+            c: c.cull_c,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (mut integ, _) = match create_integrator(&loaded.desc, node, &own) {
+        Ok(x) => x,
+        Err(_) => match create_integrator(&loaded.desc, None, &overrides) {
             Ok(x) => x,
-            Err(_) => match create_integrator(&loaded.desc, None, &overrides) {
-                Ok(x) => x,
-                Err(e) => panic!("{}: {}", c.name, e.message),
-            },
-        };
+            Err(e) => panic!("{}: {}", c.name, e.message),
+        },
+    };
     let out = integ.render(&loaded.scene, Budget::Samples(c.spp), 0x5eed, |_| {});
     let img = out.film.image();
     let var = out.film.variance_of_mean();
@@ -112,7 +120,7 @@ fn check(c: &Case) {
     );
     assert!(
         r.ok(0.99, mean_tol),
-        "{}: bslc path differs from Mitsuba 3: {} (mean tolerance {:.2} %)",
+        "{}: bslc differs from Mitsuba 3: {} (mean tolerance {:.2} %)",
         c.name,
         r.summary(),
         100.0 * mean_tol
@@ -131,6 +139,7 @@ macro_rules! case {
                 height: $h,
                 defines: &[$(($k, $v)),*],
                 spp: $spp,
+                cull_c: None,
             });
         }
     };
@@ -184,6 +193,52 @@ case!(
     32 x 32,
     [("mirror_alpha", "0.01"), ("resx", "32"), ("resy", "32")],
     1024
+);
+// The bidirectional integrators against the same independent reference: the scene's integrator
+// node becomes theirs through its `$integrator` default (keeping max_depth 12). At α = 0.01 ≤
+// α_max the mirror is culling-eligible, so `bslc` combines all five techniques here.
+case!(
+    sdg_mirror_caustic_bslc,
+    "sdg_mirror_caustic",
+    "scenes/sdg-mirror-caustic/scene.xml",
+    32 x 32,
+    [("mirror_alpha", "0.01"), ("resx", "32"), ("resy", "32"), ("integrator", "bslc")],
+    1024
+);
+/// C = 64: ≈ 30× the default's accepted vertices, so the culling technique carries most of the
+/// weight of the mirror-seen caustic.
+#[test]
+fn sdg_mirror_caustic_bslc_cull_heavy() {
+    check(&Case {
+        name: "sdg_mirror_caustic",
+        scene: "scenes/sdg-mirror-caustic/scene.xml",
+        width: 32,
+        height: 32,
+        defines: &[
+            ("mirror_alpha", "0.01"),
+            ("resx", "32"),
+            ("resy", "32"),
+            ("integrator", "bslc"),
+        ],
+        spp: 1024,
+        cull_c: Some(64.0),
+    });
+}
+case!(
+    sdg_mirror_caustic_lvcbpt,
+    "sdg_mirror_caustic",
+    "scenes/sdg-mirror-caustic/scene.xml",
+    32 x 32,
+    [("mirror_alpha", "0.01"), ("resx", "32"), ("resy", "32"), ("integrator", "lvcbpt")],
+    1024
+);
+case!(
+    sdg_mirror_caustic_bdpt,
+    "sdg_mirror_caustic",
+    "scenes/sdg-mirror-caustic/scene.xml",
+    32 x 32,
+    [("mirror_alpha", "0.01"), ("resx", "32"), ("resy", "32"), ("integrator", "bdpt")],
+    512
 );
 case!(
     infinite_mirrors,

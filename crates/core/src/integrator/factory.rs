@@ -3,6 +3,7 @@
 
 use super::ao::{AoIntegrator, AoMode};
 use super::bdpt::bslc::{parse_rng, BslcOptions, CullHook};
+use super::bdpt::lvc::Techniques;
 use super::bdpt::{BdptIntegrator, BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use super::path::PathIntegrator;
 use super::{render, Budget, Progress, RenderOutput};
@@ -26,6 +27,30 @@ pub struct IntegratorOverrides {
     pub max_depth: Option<i64>,
     /// Write AOV channels where the integrator supports them.
     pub aovs: bool,
+    /// Culling options of `bslc` (command line), applied over the XML properties.
+    pub cull: CullOverrides,
+}
+
+/// Command-line values of `bslc`'s options (`None`: keep the XML value or the default). Strings
+/// are parsed and checked like the XML properties of the same name.
+#[derive(Clone, Debug, Default)]
+pub struct CullOverrides {
+    pub c: Option<f64>,
+    pub alpha_max: Option<f64>,
+    pub rng: Option<String>,
+    pub culling: Option<bool>,
+    pub technique: Option<String>,
+}
+
+impl CullOverrides {
+    /// Whether any option is set.
+    pub fn any(&self) -> bool {
+        self.c.is_some()
+            || self.alpha_max.is_some()
+            || self.rng.is_some()
+            || self.culling.is_some()
+            || self.technique.is_some()
+    }
 }
 
 /// Builds the integrator. Unknown names give an error naming the available ones; properties of
@@ -63,6 +88,12 @@ pub fn create_integrator(
     let props = node
         .filter(|_| xml_type.as_deref() == Some(name.as_str()))
         .map(|n| Props::new(desc, n));
+    if name != "bslc" && overrides.cull.any() {
+        return Err(Diagnostic::error(
+            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc integrator only, not '{name}'"),
+            None,
+        ));
+    }
     let mut warnings = Vec::new();
     let integrator = match name.as_str() {
         "ao" | "normals" => {
@@ -151,13 +182,11 @@ pub fn create_integrator(
                     ));
                 }
                 if name == "bslc" {
-                    let opts = bslc_options(props.as_ref())?;
-                    AnyIntegrator::Bslc(Box::new(BslcIntegrator::new(LvcBptIntegrator::new(
-                        set,
-                        lp as u32,
-                        nc as u32,
-                        CullHook::new(opts),
-                    ))))
+                    let opts = bslc_options(props.as_ref(), overrides)?;
+                    let mut lvc =
+                        LvcBptIntegrator::new(set, lp as u32, nc as u32, CullHook::new(opts));
+                    lvc.techniques = bslc_techniques(props.as_ref(), overrides)?;
+                    AnyIntegrator::Bslc(Box::new(BslcIntegrator::new(lvc)))
                 } else {
                     AnyIntegrator::Lvc(LvcBptIntegrator::new(set, lp as u32, nc as u32, NoExtra))
                 }
@@ -223,39 +252,86 @@ impl AnyIntegrator {
     }
 }
 
-/// Reads the culling options of `bslc` (see `integrator::bdpt::bslc` docs).
-fn bslc_options(props: Option<&Props>) -> Result<BslcOptions, Diagnostic> {
+/// Reads the culling options of `bslc` (see `integrator::bdpt::bslc` docs): XML properties, then
+/// the command-line overrides. An error from an override has no span (it names the option).
+fn bslc_options(
+    props: Option<&Props>,
+    ov: &IntegratorOverrides,
+) -> Result<BslcOptions, Diagnostic> {
     let mut o = BslcOptions::default();
-    let Some(p) = props else {
-        return Ok(o);
+    let ov = &ov.cull;
+    let span = |n: &str| props.and_then(|p| p.property(n)).map(|x| x.value_span);
+    // (value, came from the command line)
+    let c = match (ov.c, props) {
+        (Some(c), _) => (c, true),
+        (None, Some(p)) => (p.float_or("c", o.c as f64)?, false),
+        (None, None) => (o.c as f64, false),
     };
-    let span = |n: &str| p.property(n).map(|x| x.value_span);
-    let c = p.float_or("c", o.c as f64)?;
-    if !(c > 0.0 && c.is_finite()) {
+    if !(c.0 > 0.0 && c.0.is_finite() && c.0 <= f32::MAX as f64) {
         return Err(Diagnostic::error(
-            "bslc: c must be a positive finite number",
-            span("c"),
+            format!("bslc: c must be a positive finite number, not {}", c.0),
+            span("c").filter(|_| !c.1),
         ));
     }
-    o.c = c as f32;
-    let a = p.float_or("alpha_max", o.alpha_max as f64)?;
-    if !(a > 0.0 && a <= 1.0) {
+    o.c = c.0 as f32;
+    let a = match (ov.alpha_max, props) {
+        (Some(a), _) => (a, true),
+        (None, Some(p)) => (p.float_or("alpha_max", o.alpha_max as f64)?, false),
+        (None, None) => (o.alpha_max as f64, false),
+    };
+    if !(a.0 > 0.0 && a.0 <= 1.0) {
         return Err(Diagnostic::error(
-            "bslc: alpha_max must be in (0, 1]",
-            span("alpha_max"),
+            format!("bslc: alpha_max must be in (0, 1], not {}", a.0),
+            span("alpha_max").filter(|_| !a.1),
         ));
     }
-    o.alpha_max = a as f32;
-    if let Some(r) = p.string("rng")? {
+    o.alpha_max = a.0 as f32;
+    let rng = match (&ov.rng, props) {
+        (Some(r), _) => Some((r.as_str(), true)),
+        (None, Some(p)) => p.string("rng")?.map(|r| (r, false)),
+        (None, None) => None,
+    };
+    if let Some((r, cli)) = rng {
         o.rng = parse_rng(r).ok_or_else(|| {
             Diagnostic::error(
                 format!("bslc: rng must be semi_stratified, f32, f64 or precomputed, not '{r}'"),
-                span("rng"),
+                span("rng").filter(|_| !cli),
             )
         })?;
     }
-    o.culling = p.bool_or("culling", true)?;
+    o.culling = match (ov.culling, props) {
+        (Some(b), _) => b,
+        (None, Some(p)) => p.bool_or("culling", true)?,
+        (None, None) => true,
+    };
     Ok(o)
+}
+
+/// Reads `bslc`'s `technique` option: "mis" (default, the renderer), "cull_only" (the culling
+/// technique alone, weight 1) or "regular_cull_class" (regular cache connections restricted to the
+/// pairs culling could select, weight 1); the last two estimate the same image (verification,
+/// algorithm.md §d.9; see [`Techniques`]).
+fn bslc_techniques(
+    props: Option<&Props>,
+    ov: &IntegratorOverrides,
+) -> Result<Techniques, Diagnostic> {
+    let (t, cli) = match (&ov.cull.technique, props) {
+        (Some(t), _) => (Some(t.as_str()), true),
+        (None, Some(p)) => (p.string("technique")?, false),
+        (None, None) => (None, false),
+    };
+    match t {
+        None | Some("mis") => Ok(Techniques::All),
+        Some("cull_only") => Ok(Techniques::ExtraOnly),
+        Some("regular_cull_class") => Ok(Techniques::RegularInExtraClass),
+        Some(other) => Err(Diagnostic::error(
+            format!("bslc: technique must be mis, cull_only or regular_cull_class, not '{other}'"),
+            props
+                .and_then(|p| p.property("technique"))
+                .map(|x| x.value_span)
+                .filter(|_| !cli),
+        )),
+    }
 }
 
 /// Reads the settings shared by `bdpt` and `lvcbpt` (see `integrator::bdpt` docs).

@@ -339,8 +339,19 @@ impl Integrator for BslcIntegrator {
             format!("{:.2}", per(t.cull.vertices_tested)),
         ));
         out.push((
-            "culling: accepted connections (= shadow rays, upper bound) per glossy vertex".into(),
+            "culling: accepted vertices per glossy vertex".into(),
             format!("{:.3}", per(t.cull.accepted)),
+        ));
+        // Accepted vertices beyond the path-length limit, or whose BSDF/cosine product is zero,
+        // trace no shadow ray; occluded ones trace one and connect nothing.
+        let st = self.inner.stats.snapshot();
+        out.push((
+            "culling: shadow rays per glossy vertex".into(),
+            format!("{:.3}", per(st.extra_shadow_rays)),
+        ));
+        out.push((
+            "culling: unoccluded connections per glossy vertex".into(),
+            format!("{:.3}", per(st.extra_connected)),
         ));
         out.push((
             "culling: BVH vertices (mean |V_B| per pass)".into(),

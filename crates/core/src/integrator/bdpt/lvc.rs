@@ -58,6 +58,23 @@ struct PassState {
     light_vertices_total: u64,
 }
 
+/// Which techniques contribute to the image (verification of the extra technique; algorithm.md
+/// §d.9). Both restricted modes estimate the same quantity — the sum over every eye vertex z and
+/// every cached light vertex y with extra count n_extra(z, y) > 0 of the *unweighted* connection
+/// contribution — by two independent estimators, so their images must agree within confidence
+/// intervals; the regular techniques (NEE, emitter hits, light tracing) are off in both.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Techniques {
+    /// All techniques, combined by MIS (the renderer).
+    #[default]
+    All,
+    /// Only the extra technique's own connections, weight 1: contrib / n_extra per selection.
+    ExtraOnly,
+    /// Only regular cache connections whose (z, y) the extra technique could have selected
+    /// (n_extra > 0), weight 1: contrib · |V|/(n_C·N_L).
+    RegularInExtraClass,
+}
+
 /// LVC-BPT integrator with an extra-technique hook `H`.
 #[derive(Debug, Default)]
 pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
@@ -67,6 +84,7 @@ pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
     /// n_C (0: average cached vertices per light path).
     pub connections: u32,
     pub hook: H,
+    pub techniques: Techniques,
     pub stats: Stats,
     state: PassState,
 }
@@ -86,6 +104,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             light_paths,
             connections,
             hook,
+            techniques: Techniques::All,
             stats: Stats::default(),
             state: PassState::default(),
         }
@@ -395,7 +414,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     if y.kind == VertexKind::Surface && y.delta() {
                         continue;
                     }
-                    if this.set.policy(y.index as usize + 1, 1).is_none() {
+                    if this.set.policy(y.index as usize + 1, 1).is_none()
+                        || this.techniques != Techniques::All
+                    {
                         continue;
                     }
                     let Some(tc) = to_camera(scene, y) else {
@@ -468,11 +489,12 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         let n_cache = cache.len();
         let conn_scale = n_cache as f32 / (self.state.n_c as f32 * c.n_l);
         let mut l = Rgb::ZERO;
+        let all = self.techniques == Techniques::All;
         for i in 1..eye.len() {
             let z = eye[i];
             let t = i + 1;
             stats.eye_vertices += 1;
-            if !(i == 1 && set.hide_emitters) {
+            if all && !(i == 1 && set.hide_emitters) {
                 if let Some(pol) = set.policy(0, t) {
                     if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
                         let w = if pol {
@@ -489,7 +511,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             if z.delta() {
                 continue;
             }
-            if set.depth_ok(i + 1) && !scene.lights.is_empty() {
+            if all && set.depth_ok(i + 1) && !scene.lights.is_empty() {
                 if let Some(pol) = set.policy(1, t) {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
@@ -517,7 +539,26 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 let y = &cache[sampler.next_index(n_cache as u32) as usize];
                 let s = y.index as usize + 1;
                 stats.connections += 1;
-                if !set.depth_ok(s + i) {
+                if !set.depth_ok(s + i) || self.techniques == Techniques::ExtraOnly {
+                    continue;
+                }
+                if self.techniques == Techniques::RegularInExtraClass {
+                    let extra = self.hook.extra_count_at(
+                        scene,
+                        &z,
+                        z.wo,
+                        y.p(),
+                        false,
+                        Some(y.index as u32),
+                    );
+                    if !(extra > 0.0) || set.policy(s, t).is_none() {
+                        continue;
+                    }
+                    if let Some(cn) = connect(scene, y, &z) {
+                        let v = cn.contrib * conn_scale;
+                        l += v;
+                        stats.add(Class::Connect, v);
+                    }
                     continue;
                 }
                 let Some(pol) = set.policy(s, t) else {
@@ -542,7 +583,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
             }
             // Extra technique (backward culling): light endpoints have index ≥ 2, so s ≥ 3.
-            if set.depth_ok(i + 3) {
+            if set.depth_ok(i + 3) && self.techniques != Techniques::RegularInExtraClass {
                 let id = ((ctx.pixel as u64) << 16) | i as u64;
                 let aovs = &mut *ctx.aovs;
                 let eye_ref: &[Vertex] = eye;
@@ -560,9 +601,29 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         if set.policy(s, t) != Some(true) {
                             return;
                         }
-                        let Some(cn) = connect(scene, y, &z) else {
+                        stats.extra_selected += 1;
+                        let Some(cn) = connect_counted(scene, y, &z, &mut stats.extra_shadow_rays)
+                        else {
                             return;
                         };
+                        if !all {
+                            // Culling alone, weight 1: contrib / n_extra (= contrib/(N_L·P)).
+                            let extra = self.hook.extra_count_at(
+                                scene,
+                                &z,
+                                z.wo,
+                                y.p(),
+                                false,
+                                Some(y.index as u32),
+                            );
+                            let v = cn.contrib * (1.0 / extra);
+                            if extra > 0.0 && v.is_finite() {
+                                stats.extra_connected += 1;
+                                l += v;
+                                stats.add(Class::Connect, v);
+                            }
+                            return;
+                        }
                         let (w, extra_s) = self.conn_weight(scene, y, eye_ref, i, &cn, &c);
                         if !(extra_s > 0.0) || !(p > 0.0) {
                             // Cannot happen when the hook is consistent: its selection implies
@@ -578,13 +639,14 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         if !v.is_finite() {
                             return;
                         }
+                        stats.extra_connected += 1;
                         l += v;
                         stats.add(Class::Connect, v);
                         record_aov(set, aovs, s, t, unweighted, w);
                     });
             }
         }
-        if let (Some(esc), Some(env)) = (escape, scene.environment) {
+        if let (true, Some(esc), Some(env)) = (all, escape, scene.environment) {
             l += super::classic::env_hit(scene, set, eye, &esc, env, stats);
         }
         if last_in_tile(scene, ctx.pixel) {

@@ -265,6 +265,12 @@ pub struct LocalStats {
     pub eye_vertices: u64,
     pub connections: u64,
     pub samples: u64,
+    /// Extra-technique (culling) selections handed to the connection code.
+    pub extra_selected: u64,
+    /// Shadow rays traced for them (selections with a zero BSDF/cosine product trace none).
+    pub extra_shadow_rays: u64,
+    /// Of those, unoccluded connections with a finite, non-zero contribution.
+    pub extra_connected: u64,
 }
 
 impl LocalStats {
@@ -275,6 +281,9 @@ impl LocalStats {
         self.eye_vertices += o.eye_vertices;
         self.connections += o.connections;
         self.samples += o.samples;
+        self.extra_selected += o.extra_selected;
+        self.extra_shadow_rays += o.extra_shadow_rays;
+        self.extra_connected += o.extra_connected;
     }
     #[inline]
     pub fn add(&mut self, c: Class, v: Rgb) {
@@ -425,6 +434,17 @@ pub(crate) struct Connection {
 /// Connects surface light vertex `y` (index ≥ 1) with surface eye vertex `z` (index ≥ 1); both
 /// non-delta. Visibility is tested only if the contribution is nonzero.
 pub(crate) fn connect(scene: &Scene, y: &Vertex, z: &Vertex) -> Option<Connection> {
+    connect_counted(scene, y, z, &mut 0)
+}
+
+/// [`connect`], adding 1 to `shadow_rays` when the visibility ray is actually traced (the BSDFs
+/// and the geometry term are evaluated first, so zero contributions cost no ray).
+pub(crate) fn connect_counted(
+    scene: &Scene,
+    y: &Vertex,
+    z: &Vertex,
+    shadow_rays: &mut u64,
+) -> Option<Connection> {
     let v = z.p() - y.p();
     let d2 = v.length_squared();
     if !(d2 > 0.0) {
@@ -448,6 +468,7 @@ pub(crate) fn connect(scene: &Scene, y: &Vertex, z: &Vertex) -> Option<Connectio
     }
     let o = y.its.spawn_point(dir);
     let target = bslc_accel::offset_ray_origin(z.p(), z.its.ng, -dir);
+    *shadow_rays += 1;
     if scene.occluded_segment(o, target) {
         return None;
     }
