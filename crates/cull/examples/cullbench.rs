@@ -34,7 +34,10 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use bslc_cull::{accept_prob, CullBvh, CullStats, EyeLobe, RandomVariant};
+use bslc_cull::{
+    accept_prob, cull_build_config, CullBvh, CullStats, EyeLobe, RandomVariant,
+    DEFAULT_COLLAPSE_MAX,
+};
 use bslc_math::warp::square_to_uniform_sphere;
 use bslc_math::{hash_u64, Pcg32};
 use common::{lobe_aimed_at, median_topology, surface_points};
@@ -111,13 +114,31 @@ fn calibrate_cull(bvh: &CullBvh, lobes: &[EyeLobe], target: f64) -> f32 {
     10f64.powf(0.5 * (lo + hi)) as f32
 }
 
-/// CPU time of this thread in ns (Linux `/proc/thread-self/schedstat`; 0 if unavailable). The
-/// machine is shared, so wall-clock times overstate the cost; we report both.
+/// CPU time of this thread in ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, ns resolution; 0 if
+/// unavailable). `/proc/thread-self/schedstat`, used before, only advances at scheduler ticks
+/// (≈ 4 ms), which quantised the per-query figures to ±2 µs at 2000 queries. The machine is
+/// shared, so wall-clock times overstate the cost; we report both.
 fn cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|t| t.parse().ok()))
-        .unwrap_or(0)
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            sec: i64,
+            nsec: i64,
+        }
+        extern "C" {
+            fn clock_gettime(clk: i32, tp: *mut Timespec) -> i32;
+        }
+        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+        let mut t = Timespec { sec: 0, nsec: 0 };
+        // SAFETY: `clock_gettime` only writes the `timespec` we pass (same layout as the C struct
+        // on 64-bit Linux); libc is always linked by std on Linux.
+        let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+        if rc == 0 {
+            return (t.sec as u64) * 1_000_000_000 + t.nsec as u64;
+        }
+    }
+    0
 }
 
 struct Row {
@@ -256,6 +277,65 @@ fn build_timings(base: &[Vec3]) {
     }
 }
 
+/// The 1e4 → 1e6 scaling table only (per-N calibrated C for 16 accepted vertices), each
+/// configuration timed `reps` times (best CPU time kept: the machine is shared, interference only
+/// ever adds time). Node, vertex and accepted counts are deterministic.
+fn scaling(base: &[Vec3], sizes: &[usize], alphas: &[f32], nq: usize, reps: usize, collapse: u32) {
+    println!(
+        "# cullbench scaling: {nq} queries per configuration, best of {reps} timings, collapse ≤ {collapse}"
+    );
+    let mut bvhs = Vec::new();
+    for &n in sizes {
+        let Ok(bvh) = CullBvh::build_with(&base[..n], None, &cull_build_config(), collapse) else {
+            println!("build failed");
+            return;
+        };
+        println!(
+            "N = {n:>8}: {} nodes, {:.1} bytes/vertex",
+            bvh.node_count(),
+            bvh.memory_bytes() as f64 / n as f64
+        );
+        bvhs.push(bvh);
+    }
+    println!("alpha      N        C        cpu µs/q  nodes/q   tested/q  accepted/q");
+    for &alpha in alphas {
+        let mut first = None;
+        for (k, &n) in sizes.iter().enumerate() {
+            let pts = &base[..n];
+            let cal = queries(pts, alpha, 300, 50 + k as u64);
+            let c = calibrate_cull(&bvhs[k], &cal, 16.0);
+            let lobes = queries(pts, alpha, nq, 1 + k as u64);
+            let mut r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
+            for _ in 1..reps {
+                let r2 = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
+                r.cpu = r.cpu.min(r2.cpu);
+            }
+            let row = (
+                r.cpu,
+                per(r.stats.nodes_visited, r.q),
+                per(r.stats.vertices_tested, r.q),
+            );
+            println!(
+                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>9.2} {:>9.1} {:>9.1} {:>9.2}",
+                row.0 * 1e-3,
+                row.1,
+                row.2,
+                per(r.stats.accepted, r.q)
+            );
+            match first {
+                None => first = Some(row),
+                Some(f) if k == sizes.len() - 1 => println!(
+                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}, tested ×{:.2}",
+                    row.0 / f.0,
+                    row.1 / f.1,
+                    row.2 / f.2
+                ),
+                _ => {}
+            }
+        }
+    }
+}
+
 fn per(x: u64, q: usize) -> f64 {
     x as f64 / q as f64
 }
@@ -273,6 +353,14 @@ fn main() {
     let base = surface_points(sizes[2], 8, &mut rng);
     if has("build") {
         build_timings(&base);
+        return;
+    }
+    if has("scaling") {
+        let collapse = args
+            .iter()
+            .find_map(|a| a.strip_prefix("collapse=").and_then(|v| v.parse().ok()))
+            .unwrap_or(DEFAULT_COLLAPSE_MAX);
+        scaling(&base, &sizes, &alphas, nq, 3, collapse);
         return;
     }
     let median = has("median");

@@ -188,6 +188,27 @@ impl NodeTest {
 }
 
 impl NodeTest {
+    /// Conservative vertex pre-test: false only if `y` certainly lies outside `E(sqrt(C/ξ))`, in
+    /// which case `ξ ≥ P(z, y)` and the roulette rejects `y` (an accepted vertex lies in the
+    /// acceptance region of scale `sqrt(C/ξ_y)`, the bound every node test relies on). It is the
+    /// node test for the zero-extent box `[y, y]` without the world-AABB part, so it inherits that
+    /// test's margins. About a third of the cost of [`accept_prob`] (one f32 divide and square
+    /// root, five f64 dot products), and most vertices of an entered leaf fail it.
+    #[inline(always)]
+    pub fn point_may_accept(&self, y: Vec3, xi: f32) -> bool {
+        let s = self.scale(xi);
+        if !(s < 1e150) {
+            return true;
+        }
+        let c = y.as_dvec3() - self.z;
+        let d0 = s * self.e - self.rows[0].dot(c);
+        let d1 = self.rows[1].dot(c);
+        let d2 = self.rows[2].dot(c);
+        let db = self.slab.dot(c);
+        let s2 = s * s;
+        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)) & (db * db <= s2 * self.w2)
+    }
+
     /// [`NodeTest::intersects_scaled`] for the two child boxes of an inner node at once
     /// (branch-free, lane-parallel so the compiler can use 2-wide f64 SIMD).
     #[inline(always)]
@@ -412,8 +433,13 @@ impl CullBvh {
         let mut accepted = 0u64;
         let verts = &self.verts;
         let mut item = |slot: u32, xi: f32| {
-            tested += 1;
             let v = &verts[slot as usize];
+            // With culling, vertices outside their own E(sqrt(C/ξ_y)) are rejected without
+            // evaluating P (same accepted set; `vertices_tested` counts P evaluations).
+            if cull_enabled && !test.point_may_accept(Vec3::from_array(v.pos), xi) {
+                return;
+            }
+            tested += 1;
             let p = accept_prob(lobe, Vec3::from_array(v.pos), c);
             if xi < p {
                 accepted += 1;
@@ -546,6 +572,11 @@ impl CullBvh {
                 self.leaf::<MODE>(kh, cur, &mut item);
             } else {
                 let inner = &self.inners[cur.node as usize];
+                // Start fetching both children now, ≈ 100 cycles of hashing and box tests before
+                // either is needed (profiling showed the node load as the hottest instruction at
+                // 1e6 vertices); a culled child's prefetch only costs bandwidth.
+                self.prefetch_child(inner.child[0]);
+                self.prefetch_child(inner.child[1]);
                 let n0 = inner.left_count;
                 let n1 = cur.count - n0;
                 let (a, b) = if MODE == MODE_PRE {
@@ -571,13 +602,11 @@ impl CullBvh {
                 on_node(cur.first..cur.first + n0, a.0);
                 on_node(cur.first + n0..cur.first + cur.count, b.0);
                 let [enter_a, enter_b] = filter.enter_pair(&inner.lo, &inner.hi, [a.2, b.2]);
+                // (A branch-free variant — write both entries, advance `sp` by the test results
+                // — measured no better.)
                 if enter_b {
-                    let node = inner.child[1];
-                    if node & LEAF_BIT == 0 {
-                        prefetch(&self.inners[node as usize]);
-                    }
                     stack[sp] = Entry {
-                        node,
+                        node: inner.child[1],
                         count: n1,
                         first: cur.first + n0,
                         m: b.0,
@@ -605,6 +634,20 @@ impl CullBvh {
             cur = stack[sp];
         }
         visited
+    }
+
+    /// Cache hint for a child reference: the inner node's line, or a leaf's first vertex.
+    #[inline(always)]
+    fn prefetch_child(&self, node: u32) {
+        if node & LEAF_BIT == 0 {
+            // (Also prefetching the child's own first child, one more level ahead, measured no
+            // gain.)
+            if let Some(n) = self.inners.get(node as usize) {
+                prefetch(n);
+            }
+        } else if let Some(v) = self.verts.get((node & !LEAF_BIT) as usize) {
+            prefetch(v);
+        }
     }
 
     /// Vertices of an entered leaf: split off one item at a time (§b.5), then call `item`.

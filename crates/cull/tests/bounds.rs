@@ -219,6 +219,67 @@ fn accepted_vertices_lie_in_the_scaled_spheroid() {
     assert!(inside_count > 1000, "{inside_count}");
 }
 
+#[test]
+fn vertex_pre_test_never_rejects_an_accepted_vertex() {
+    // `NodeTest::point_may_accept(y, ξ)` (used by the culled traversal to skip the evaluation of
+    // P at most leaf vertices) must be true whenever ξ < P(z, y), including points in the thin
+    // shell around the scaled spheroid, far from the origin (f32 rounding of z and y) and at
+    // α = 1e-4; and it must reject most points clearly outside, or it would be useless.
+    let mut rng = Pcg32::new(64, 1);
+    let (mut accepted, mut rejected_outside, mut outside) = (0usize, 0usize, 0usize);
+    for k in 0..3000 {
+        let alpha = ALPHAS[k % 5];
+        let off = if k % 3 == 0 {
+            Vec3::new(3.0e3, -1.0e3, 2.0e3)
+        } else {
+            Vec3::ZERO
+        };
+        let Some(lobe) = random_lobe(&mut rng, off, alpha) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let xi = if k % 50 == 0 {
+            0.0
+        } else {
+            rng.next_f32().max(1e-7)
+        };
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let test = NodeTest::new(&sph, c);
+        let s = (c as f64 / xi.max(1e-7) as f64).sqrt();
+        for j in 0..40 {
+            // Half the points in a shell 0.99–1.01 of E(s) (where rounding matters), the rest in
+            // 1.5·E(s).
+            let mut u = unit_ball(&mut rng);
+            if j % 2 == 0 {
+                u = u.normalize() * (0.99 + 0.02 * rng.next_f64());
+            } else {
+                u *= 1.5;
+            }
+            let y = sph.focus
+                + s * (sph.axis * sph.a * (u.x + sph.e)
+                    + sph.t1 * sph.b * u.y
+                    + sph.t2 * sph.b * u.z);
+            let y = y.as_vec3();
+            let may = test.point_may_accept(y, xi);
+            if xi < accept_prob(&lobe, y, c) {
+                accepted += 1;
+                assert!(may, "α={alpha} k={k}: accepted vertex pre-rejected");
+            }
+            if u.length() > 1.2 {
+                outside += 1;
+                rejected_outside += usize::from(!may);
+            }
+        }
+    }
+    assert!(accepted > 5000, "{accepted}");
+    // Points beyond 1.2·E(s) are outside E(s(1 + margin)) and must be rejected (exactly those
+    // with ξ > 0; ξ = 0 accepts everything).
+    assert!(
+        rejected_outside as f64 > 0.95 * outside as f64,
+        "{rejected_outside}/{outside}"
+    );
+}
+
 /// Exact squared distance in test space from the sphere centre to the image of the box
 /// (min over u ∈ [-1,1]³ of |g + Mh u|²), by active-set enumeration with QR least squares.
 fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
