@@ -19,6 +19,13 @@
 //! different methods can be compared side by side. `--previews DIR` writes sRGB PNGs of the
 //! reference and of every image (same exposure), which the equal-time report shows.
 //!
+//! Agreement test (`--ztest`, both images need `variance.R/G/B` channels = variance of the mean, as
+//! `bslc render --variance` and tools/mitsuba_ref.py write them): Mitsuba's image-regression test —
+//! per pixel and channel z = (x − r)/√(var_x + var_r), two-sided, Šidák-corrected at a family-wise
+//! α = 0.01 — reported as the pass fraction; the same over 8×8-pixel block sums (less sensitive
+//! to heavy-tailed per-pixel estimates); and the z of the difference of the image means (pixels
+//! taken as independent). Two unbiased estimators agree when ≈ 100 % pass and |mean z| is small.
+//!
 //! Exit codes follow the CLI: 2 for bad input (unreadable file, size mismatch, bad arguments).
 
 use crate::{bad_input, Failure};
@@ -59,6 +66,104 @@ pub struct CompareArgs {
     /// Also report metrics over a region, as X,Y,W,H in pixels (e.g. around a caustic).
     #[arg(long, value_name = "X,Y,W,H")]
     region: Option<String>,
+    /// Also run the per-pixel Z-test of agreement (needs variance.R/G/B channels in both images).
+    #[arg(long)]
+    ztest: bool,
+}
+
+/// Side of the blocks of the block Z-test.
+pub const ZTEST_BLOCK: usize = 8;
+
+/// Result of the agreement test (see the module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZTest {
+    pub tested: usize,
+    pub pass_fraction: f64,
+    pub worst_z: f64,
+    pub block_tested: usize,
+    pub block_pass_fraction: f64,
+    /// (mean x − mean r) / mean r.
+    pub mean_rel_diff: f64,
+    /// z of the difference of the image means.
+    pub mean_z: f64,
+}
+
+/// Two-sided Šidák-corrected Z-test over value pairs (x, r, var_x + var_r).
+fn ztest_values(vals: &[(f64, f64, f64)]) -> (usize, f64, f64) {
+    use bslc_testkit::special::{normal_cdf, sidak};
+    let level = sidak(0.01, vals.len().max(1));
+    let mut passed = 0;
+    let mut worst = 0.0f64;
+    for &(x, r, v) in vals {
+        let ok = if v > 0.0 {
+            let z = (x - r) / v.sqrt();
+            worst = worst.max(z.abs());
+            2.0 * (1.0 - normal_cdf(z.abs())) > level
+        } else {
+            (x - r).abs() <= 1e-5 * x.abs().max(r.abs()).max(1e-6)
+        };
+        passed += ok as usize;
+    }
+    (vals.len(), passed as f64 / vals.len().max(1) as f64, worst)
+}
+
+fn ztest(img: &Rgb, var: &[Vec<f64>; 3], reference: &Rgb, ref_var: &[Vec<f64>; 3]) -> ZTest {
+    let (w, h) = (img.width, img.height);
+    let mut vals = Vec::with_capacity(3 * w * h);
+    let (bw, bh) = (w.div_ceil(ZTEST_BLOCK), h.div_ceil(ZTEST_BLOCK));
+    let mut blocks = vec![(0.0, 0.0, 0.0); 3 * bw * bh];
+    let (mut sx, mut sr, mut sv) = (0.0, 0.0, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let p = y * w + x;
+            let b = (y / ZTEST_BLOCK) * bw + x / ZTEST_BLOCK;
+            for c in 0..3 {
+                let (a, r) = (img.planes[c][p], reference.planes[c][p]);
+                let v = var[c][p] + ref_var[c][p];
+                vals.push((a, r, v));
+                let e = &mut blocks[3 * b + c];
+                e.0 += a;
+                e.1 += r;
+                e.2 += v;
+                sx += a;
+                sr += r;
+                sv += v;
+            }
+        }
+    }
+    let (tested, pass_fraction, worst_z) = ztest_values(&vals);
+    let (block_tested, block_pass_fraction, _) = ztest_values(&blocks);
+    ZTest {
+        tested,
+        pass_fraction,
+        worst_z,
+        block_tested,
+        block_pass_fraction,
+        mean_rel_diff: if sr != 0.0 { sx / sr - 1.0 } else { 0.0 },
+        mean_z: if sv > 0.0 { (sx - sr) / sv.sqrt() } else { 0.0 },
+    }
+}
+
+/// The `variance.R/G/B` planes of an image (non-finite values count as 0).
+fn variance_planes(path: &Path, img: &Image) -> Result<[Vec<f64>; 3], Failure> {
+    let mut out: [Vec<f64>; 3] = Default::default();
+    for (k, name) in ["variance.R", "variance.G", "variance.B"]
+        .iter()
+        .enumerate()
+    {
+        let ch = img.channel(name).ok_or_else(|| {
+            bad_input(format!(
+                "error: --ztest: '{}' has no {name} channel (render with --variance)",
+                path.display()
+            ))
+        })?;
+        out[k] = ch
+            .data
+            .iter()
+            .map(|&v| if v.is_finite() { v as f64 } else { 0.0 })
+            .collect();
+    }
+    Ok(out)
 }
 
 /// Metrics of one image against the reference (see the module doc).
@@ -119,8 +224,11 @@ fn to_rgb(path: &Path, img: &Image) -> Result<Rgb, Failure> {
     })
 }
 
-/// Reads an image and (for EXR) its string metadata.
-fn read(path: &Path) -> Result<(Rgb, Vec<(String, String)>), Failure> {
+/// Reads an image, (for EXR) its string metadata and, if `variance`, its variance planes.
+fn read(
+    path: &Path,
+    variance: bool,
+) -> Result<(Rgb, Vec<(String, String)>, Option<[Vec<f64>; 3]>), Failure> {
     let is_exr = path
         .extension()
         .and_then(|e| e.to_str())
@@ -134,7 +242,12 @@ fn read(path: &Path) -> Result<(Rgb, Vec<(String, String)>), Failure> {
     if img.width == 0 || img.height == 0 {
         return Err(bad_input(format!("error: '{}' is empty", path.display())));
     }
-    Ok((to_rgb(path, &img)?, meta))
+    let var = if variance {
+        Some(variance_planes(path, &img)?)
+    } else {
+        None
+    };
+    Ok((to_rgb(path, &img)?, meta, var))
 }
 
 /// Per-pixel relative error e_p = mean_c (x − r)² / (r² + ε), over the pixels in `pixels`.
@@ -298,6 +411,7 @@ struct Row {
     region: Option<Metrics>,
     error_image: Option<PathBuf>,
     preview: Option<PathBuf>,
+    ztest: Option<ZTest>,
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), Failure> {
@@ -307,7 +421,7 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
     if !a.exposure.is_finite() {
         return Err(bad_input("error: --exposure must be finite"));
     }
-    let (reference, ref_meta) = read(&a.reference)?;
+    let (reference, ref_meta, ref_var) = read(&a.reference, a.ztest)?;
     let (w, h) = (reference.width, reference.height);
     let region = match &a.region {
         Some(s) => Some(parse_region(s, w, h)?),
@@ -316,7 +430,7 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
     // Read every image first, so a bad one fails before any output is written.
     let mut inputs = Vec::new();
     for p in &a.images {
-        let (img, meta) = read(p)?;
+        let (img, meta, var) = read(p, a.ztest)?;
         if (img.width, img.height) != (w, h) {
             return Err(bad_input(format!(
                 "error: size mismatch: '{}' is {}x{} but the reference '{}' is {w}x{h}",
@@ -326,7 +440,7 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
                 a.reference.display()
             )));
         }
-        inputs.push((p.clone(), img, meta));
+        inputs.push((p.clone(), img, meta, var));
     }
     for d in [&a.error_images, &a.previews].into_iter().flatten() {
         ensure_dir(d)?;
@@ -346,7 +460,7 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
     let all_pixels: Vec<usize> = (0..w * h).collect();
     let mut used = Vec::new();
     let mut rows = Vec::new();
-    for (path, img, meta) in inputs {
+    for (path, img, meta, var) in inputs {
         let stem = unique_stem(&path, &mut used);
         let error_image = match &a.error_images {
             Some(d) => {
@@ -369,6 +483,10 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
             region: region
                 .as_ref()
                 .map(|px| metrics(&img, &reference, px, a.trim)),
+            ztest: match (&var, &ref_var) {
+                (Some(v), Some(rv)) => Some(ztest(&img, v, &reference, rv)),
+                _ => None,
+            },
             non_finite: img.non_finite,
             path,
             meta,
@@ -434,6 +552,21 @@ fn print_table(rows: &[Row], with_region: bool) {
                 .as_ref()
                 .map_or(String::new(), |g| format!("  {:.4e}", g.rel_mse))
         );
+    }
+    for r in rows {
+        if let Some(z) = &r.ztest {
+            println!(
+                "{}: z-test {:.3} % of {} values pass (blocks {ZTEST_BLOCK}x{ZTEST_BLOCK}: {:.3} % of {}), worst |z| {:.2}, mean diff {:+.4} % (z {:+.2})",
+                r.path.display(),
+                100.0 * z.pass_fraction,
+                z.tested,
+                100.0 * z.block_pass_fraction,
+                z.block_tested,
+                z.worst_z,
+                100.0 * z.mean_rel_diff,
+                z.mean_z
+            );
+        }
     }
 }
 
@@ -537,16 +670,29 @@ fn to_json(
             .region
             .as_ref()
             .map_or("null".into(), |m| format!("{{{}}}", jmetrics(m)));
+        let ztest = r.ztest.as_ref().map_or("null".into(), |z| {
+            format!(
+                "{{\"tested\": {}, \"pass_fraction\": {}, \"worst_z\": {}, \"block\": {ZTEST_BLOCK}, \"block_tested\": {}, \"block_pass_fraction\": {}, \"mean_rel_diff\": {}, \"mean_z\": {}}}",
+                z.tested,
+                jn(z.pass_fraction),
+                jn(z.worst_z),
+                z.block_tested,
+                jn(z.block_pass_fraction),
+                jn(z.mean_rel_diff),
+                jn(z.mean_z)
+            )
+        });
         let _ = write!(
             s,
-            "    {{\"path\": {}, {}, \"non_finite\": {}, \"region\": {}, \"error_image\": {}, \"preview\": {}, \"metadata\": {}}}",
+            "    {{\"path\": {}, {}, \"non_finite\": {}, \"region\": {}, \"error_image\": {}, \"preview\": {}, \"metadata\": {}, \"ztest\": {}}}",
             js(&r.path.display().to_string()),
             jmetrics(&r.all),
             r.non_finite,
             region,
             jpath(r.error_image.as_deref()),
             jpath(r.preview.as_deref()),
-            jmeta(&r.meta)
+            jmeta(&r.meta),
+            ztest
         );
         let _ = writeln!(s, "{}", if i + 1 < rows.len() { "," } else { "" });
     }
