@@ -15,7 +15,11 @@ render time and setup, and the plots use the measured wall time.
 
 Errors: `bslc compare REF IMG... --json` (relMSE, robust relMSE, mean ratios, false-colour maps).
 Reference: per scene, a long run of a chosen method (config "reference"), cached next to the
-results with the settings it was made with, or an existing file ("file").
+results with the settings it was made with, or an existing file ("file"). A "check" entry
+({"method": ..., "time": ..., "seed": ...}) renders a second, independent long run (best: another
+estimator) and records `bslc compare --ztest` of it against the reference (per-pixel and 8x8-block
+Z-tests, mean difference in standard errors): the evidence that the reference can be trusted.
+bslc methods may carry extra command-line arguments ("args": ["--cull-c", "4"]).
 
 Usage:
   python3 tools/eqtime/eqtime.py --preset talk          # the talk figures (a few minutes)
@@ -93,9 +97,12 @@ class Bslc:
         self.threads = threads
         self.known = {}
 
-    def cmd(self, s, integrator, out, seed, time_s=None, spp=None, max_depth=None):
+    def cmd(self, s, integrator, out, seed, time_s=None, spp=None, max_depth=None, args=(),
+            variance=False):
         c = [self.exe, "render", scene_path(s), "--integrator", integrator, "-o", out,
-             "--seed", str(seed), "--quiet"]
+             "--seed", str(seed), "--quiet"] + list(args)
+        if variance:
+            c.append("--variance")
         if "res" in s:
             c += ["--res", "%dx%d" % tuple(s["res"])]
         for k, v in s.get("params", {}).items():
@@ -125,22 +132,23 @@ class Bslc:
 
     def probe(self, s, m, tmp):
         """1-spp run: is the integrator known, and how long is setup (load + BVH) here?"""
-        key = (s["id"], m["integrator"], m.get("max_depth"))
+        key = (s["id"], m["integrator"], m.get("max_depth"), tuple(m.get("args", ())))
         if key not in self.known:
             out = os.path.join(tmp, "probe-%s-%s.exr" % (s["id"], m["id"]))
             r = self.run(self.cmd(s, m["integrator"], out, 0, spp=1,
-                                  max_depth=m.get("max_depth")), out)
+                                  max_depth=m.get("max_depth"), args=m.get("args", ())), out)
             self.known[key] = r
         return self.known[key]
 
-    def render(self, s, m, budget, seed, out, tmp):
+    def render(self, s, m, budget, seed, out, tmp, variance=False):
         pr = self.probe(s, m, tmp)
         if not pr["ok"]:
             return pr
         setup = max(pr["setup"], 0.0)
         t = max(budget - setup, 0.05)
         return self.run(self.cmd(s, m["integrator"], out, seed, time_s=t,
-                                 max_depth=m.get("max_depth")), out)
+                                 max_depth=m.get("max_depth"), args=m.get("args", ()),
+                                 variance=variance), out)
 
 
 def exr_meta(exe, path):
@@ -221,6 +229,8 @@ def make_reference(cfg, s, bslc, sdir, tmp):
     budget = float(ref.get("time", 60))
     seed = int(ref.get("seed", 1000003))
     desc = {"method": m, "time": budget, "seed": seed, "scene": s}
+    if "check" in ref:
+        desc["check"] = ref["check"]
     key = hashlib.sha1(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:12]
     out = os.path.join(sdir, "reference.exr" if m["kind"] == "bslc" else "reference.pfm")
     side = os.path.join(sdir, "reference.json")
@@ -232,16 +242,44 @@ def make_reference(cfg, s, bslc, sdir, tmp):
             return out, old
     log("reference for %s: %s for %.0f s" % (s["id"], m["label"], budget))
     if m["kind"] == "bslc":
-        r = bslc.render(s, m, budget, seed, out, tmp)
+        r = bslc.render(s, m, budget, seed, out, tmp, variance=True)
     else:
         r = peer_render(cfg, s, m, budget, seed, out)
     if not r.get("ok"):
         raise SystemExit("reference for %s failed: %s" % (s["id"], r.get("error")))
     info = {"key": key, "how": "%s, %.0f s wall, %d spp, seed %d" % (
         m["label"], r["wall"], r["spp"], seed), "run": r}
+    if "check" in ref:
+        info["check"] = check_reference(s, bslc, sdir, tmp, out, ref["check"])
     with open(side, "w") as f:
         json.dump(info, f, indent=1)
     return out, info
+
+
+def check_reference(s, bslc, sdir, tmp, ref_out, chk):
+    """Renders the independent check run of a reference and Z-tests it against the reference."""
+    m = method_spec(chk.get("method", "bslc:bdpt"))
+    if m["kind"] != "bslc":
+        raise SystemExit("reference check: only bslc methods can be checked (need --variance)")
+    budget = float(chk.get("time", 60))
+    seed = int(chk.get("seed", 2000003))
+    out = os.path.join(sdir, "reference-check.exr")
+    log("reference check for %s: %s for %.0f s" % (s["id"], m["label"], budget))
+    r = bslc.render(s, m, budget, seed, out, tmp, variance=True)
+    if not r.get("ok"):
+        raise SystemExit("reference check for %s failed: %s" % (s["id"], r.get("error")))
+    return {"how": "%s, %.0f s wall, %d spp, seed %d" % (m["label"], r["wall"], r["spp"], seed),
+            "run": r, "ztest": ztest(bslc.exe, ref_out, out, s)}
+
+
+def ztest(exe, ref, img, s):
+    """`bslc compare --ztest` of one image against the reference (whole image and crop)."""
+    cmd = [exe, "compare", ref, img, "--json", "--ztest"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit("bslc compare --ztest failed: " + p.stderr)
+    r = json.loads(p.stdout)["images"][0]
+    return {"ztest": r["ztest"], "mean_ratio": r["mean_ratio"], "rel_mse": r["rel_mse"]}
 
 
 def compare(exe, ref, images, sdir, s, exposure):

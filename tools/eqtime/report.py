@@ -306,14 +306,28 @@ def ramp_css():
         "rgb(%d,%d,%d)" % tuple(round(255 * c) for c in s) for s in stops)
 
 
+def check_text(ref):
+    """One sentence on the reference's independent check run (eqtime "check"), or ''."""
+    c = ref.get("check")
+    if not c:
+        return ""
+    z = c["ztest"]["ztest"]
+    return ("Checked against %s: %.2f %% of per-pixel values and %.1f %% of 8x8 blocks pass the "
+            "Z-test (Sidak, alpha 0.01), image means differ by %+.3f %% (%+.2f standard errors)"
+            % (c["how"], 100 * z["pass_fraction"], 100 * z["block_pass_fraction"],
+               100 * z["mean_rel_diff"], z["mean_z"]))
+
+
 def scene_html(s):
     sid = html.escape(s["id"])
     out = ['<section id="scene-%s"><h2>%s</h2>' % (sid, html.escape(s["title"]))]
     params = ", ".join("%s=%s" % kv for kv in s["params"].items())
-    out.append('<p class="note">scene <code>%s</code> %s, %s px, max_depth %s. Reference: %s.</p>'
+    chk = check_text(s["reference"])
+    out.append('<p class="note">scene <code>%s</code> %s, %s px, max_depth %s. Reference: %s.%s</p>'
                % (html.escape(s["file"]), html.escape(params),
                   "x".join(str(v) for v in s["res"] or []), s.get("max_depth"),
-                  html.escape(s["reference"].get("how", "?"))))
+                  html.escape(s["reference"].get("how", "?")),
+                  (" " + html.escape(chk) + ".") if chk else ""))
     for sk in s["skipped"]:
         out.append('<p class="note">not run: %s (%s)</p>' % (html.escape(sk["label"]),
                                                              html.escape(sk["why"])))
@@ -411,6 +425,8 @@ def markdown(res):
     for s in res["scenes"]:
         out.append("### %s\n" % s["title"])
         out.append("Reference: %s.\n" % s["reference"].get("how", "?"))
+        if check_text(s["reference"]):
+            out.append(check_text(s["reference"]) + ".\n")
         if s["skipped"]:
             out.append("Not run: %s.\n" % ", ".join(k["label"] for k in s["skipped"]))
         base = s["methods"][0] if s["methods"] else None

@@ -317,3 +317,75 @@ fn info_describes_the_scene() {
     assert!(s.contains("resolution: 8x8"), "{s}");
     assert!(s.contains("shapes: 1 (2 triangles, 0 spheres)"), "{s}");
 }
+
+/// Culling options: checked like the XML properties, exit 2 with a message naming the option, and
+/// refused for integrators other than `bslc`; the previous output stays untouched.
+#[test]
+fn culling_options_are_checked() {
+    let xml = scene_with(RECT);
+    expect_bad(
+        "cull-not-bslc",
+        &xml,
+        &[],
+        &["--cull-c", "4"],
+        "apply to the bslc integrator only",
+        None,
+    );
+    let dir = scratch("cull-opts");
+    std::fs::write(dir.join("scene.xml"), &xml).unwrap();
+    for (args, needle) in [
+        (&["--cull-c=-1"][..], "c must be a positive"),
+        (&["--cull-c", "inf"][..], "c must be a positive"),
+        (&["--alpha-max", "0"][..], "alpha_max must be in (0, 1]"),
+        (&["--cull-rng", "pcg"][..], "rng must be semi_stratified"),
+        (&["--technique", "cull"][..], "technique must be mis"),
+    ] {
+        std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
+        let mut all = vec![
+            "render",
+            "scene.xml",
+            "-o",
+            "good.exr",
+            "--quiet",
+            "--integrator",
+            "bslc",
+            "--spp",
+            "1",
+        ];
+        all.extend_from_slice(args);
+        let r = run(&dir, &all);
+        assert_eq!(r.code, 2, "{args:?}: exit {} ({})", r.code, r.stderr);
+        assert!(r.stderr.contains(needle), "{args:?}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"), "{args:?}: {}", r.stderr);
+        assert_eq!(
+            std::fs::read(dir.join("good.exr")).unwrap(),
+            b"previous good image"
+        );
+    }
+    // Good values render.
+    let r = run(
+        &dir,
+        &[
+            "render",
+            "scene.xml",
+            "-o",
+            "ok.exr",
+            "--quiet",
+            "--integrator",
+            "bslc",
+            "--spp",
+            "1",
+            "--cull-c",
+            "8",
+            "--alpha-max",
+            "0.3",
+            "--cull-rng",
+            "f64",
+            "--no-culling",
+            "--technique",
+            "cull_only",
+        ],
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(dir.join("ok.exr").exists());
+}
