@@ -224,11 +224,13 @@ fn to_rgb(path: &Path, img: &Image) -> Result<Rgb, Failure> {
     })
 }
 
+/// Variance-of-the-mean planes (R, G, B).
+type VariancePlanes = [Vec<f64>; 3];
+/// A read image: colour planes, EXR metadata, variance planes if asked for.
+type ReadImage = (Rgb, Vec<(String, String)>, Option<VariancePlanes>);
+
 /// Reads an image, (for EXR) its string metadata and, if `variance`, its variance planes.
-fn read(
-    path: &Path,
-    variance: bool,
-) -> Result<(Rgb, Vec<(String, String)>, Option<[Vec<f64>; 3]>), Failure> {
+fn read(path: &Path, variance: bool) -> Result<ReadImage, Failure> {
     let is_exr = path
         .extension()
         .and_then(|e| e.to_str())
