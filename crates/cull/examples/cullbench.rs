@@ -34,6 +34,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
+use bslc_accel::BuildConfig;
 use bslc_cull::{
     accept_prob, cull_build_config, CullBvh, CullStats, EyeLobe, RandomVariant,
     DEFAULT_COLLAPSE_MAX,
@@ -280,13 +281,22 @@ fn build_timings(base: &[Vec3]) {
 /// The 1e4 → 1e6 scaling table only (per-N calibrated C for 16 accepted vertices), each
 /// configuration timed `reps` times (best CPU time kept: the machine is shared, interference only
 /// ever adds time). Node, vertex and accepted counts are deterministic.
-fn scaling(base: &[Vec3], sizes: &[usize], alphas: &[f32], nq: usize, reps: usize, collapse: u32) {
+fn scaling(
+    base: &[Vec3],
+    sizes: &[usize],
+    alphas: &[f32],
+    nq: usize,
+    reps: usize,
+    collapse: u32,
+    cfg: &BuildConfig,
+) {
     println!(
-        "# cullbench scaling: {nq} queries per configuration, best of {reps} timings, collapse ≤ {collapse}"
+        "# cullbench scaling: {nq} queries per configuration, best of {reps} timings, collapse ≤ {collapse}, {} SAH bins",
+        cfg.bins
     );
     let mut bvhs = Vec::new();
     for &n in sizes {
-        let Ok(bvh) = CullBvh::build_with(&base[..n], None, &cull_build_config(), collapse) else {
+        let Ok(bvh) = CullBvh::build_with(&base[..n], None, cfg, collapse) else {
             println!("build failed");
             return;
         };
@@ -356,11 +366,16 @@ fn main() {
         return;
     }
     if has("scaling") {
-        let collapse = args
-            .iter()
-            .find_map(|a| a.strip_prefix("collapse=").and_then(|v| v.parse().ok()))
-            .unwrap_or(DEFAULT_COLLAPSE_MAX);
-        scaling(&base, &sizes, &alphas, nq, 3, collapse);
+        let opt = |k: &str| {
+            args.iter()
+                .find_map(|a| a.strip_prefix(k).and_then(|v| v.parse::<u32>().ok()))
+        };
+        let mut cfg = cull_build_config();
+        if let Some(b) = opt("bins=") {
+            cfg.bins = b as usize;
+        }
+        let collapse = opt("collapse=").unwrap_or(DEFAULT_COLLAPSE_MAX);
+        scaling(&base, &sizes, &alphas, nq, 3, collapse, &cfg);
         return;
     }
     let median = has("median");

@@ -127,7 +127,8 @@ pub struct CullVertex {
 }
 
 /// Default for `collapse_max` in [`CullBvh::from_topology`]: inner subtrees with at most this many
-/// vertices are stored as one leaf (chosen by `examples/cullbench.rs`).
+/// vertices are stored as one leaf (chosen by `examples/cullbench.rs`; re-checked with the vertex
+/// pre-test: 4, 8 and 16 give the same CPU time within noise, 4 the fewest vertices per query).
 pub const DEFAULT_COLLAPSE_MAX: u32 = 4;
 
 /// BVH over light-vertex positions for backward stochastic light culling.

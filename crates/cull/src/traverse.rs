@@ -33,6 +33,29 @@
 //! accepted): the slab removes 17–20 % of the visited boxes at α = 1e‑2, 5–7 % at 1e‑3 and nothing
 //! at 1e‑4 (needle lobes), the world AABB another 2–3 %. A second Arvo frame (t₁, t₂ rotated 45°
 //! about r, the optional refinement of §b.6) removed only 2–4 % and was not kept.
+//!
+//! Cost model (measured with `cullbench -- scaling`, see its module doc): a query costs ≈ 33 ns
+//! per tested box at every cache size, and almost nothing else, so CPU time grows like the box
+//! count. Two things keep it that way at 1e6 vertices (a 37 MB tree, ≫ the 2 MB L2):
+//! * both children's lines (an inner node, or a leaf's first vertex) are prefetched when a node
+//!   is entered, before its hash and box tests; before, the node load was the hottest
+//!   instruction and the per-box cost at 1e6 was ≈ 20 % above that at 1e4;
+//! * at an entered leaf each vertex first gets the conservative point test
+//!   [`NodeTest::point_may_accept`] (`y ∈ E(sqrt(C/ξ_y))`, implied by `ξ_y < P`), and `P` is
+//!   evaluated only for the ≈ 1/3 that pass (`CullStats::vertices_tested` counts those).
+//!
+//! Tried and not kept (no gain beyond the ±5 % noise): a branch-free push of the entered children,
+//! prefetching one more level (the child's first child), computing both children's reciprocals
+//! ahead of the child choice, huge pages for the node and vertex arrays, 32 instead of 8 SAH bins,
+//! and leaves of up to 8 or 16 vertices (fewer boxes, more leaf items; same CPU time). Dropping
+//! the world-AABB part of the box test did not change the time per box either: the traversal is
+//! bound by the latency of its dependent chain (hash → stratum → divide → square root → test →
+//! branch), not by arithmetic, so an f32 box test or quantised boxes would not pay; and with the
+//! prefetch the per-box cost no longer depends on the tree size, so a smaller or re-laid-out node
+//! has no memory stall left to remove. A 4-ary node (two binary levels, the binary stratum
+//! recursion emulated inside) would test 4 boxes where the binary tree tests `2 + 2·1.16` on
+//! average (measured: an entered inner node has 0, 1, 2 surviving children with frequencies
+//! ≈ 0.17, 0.50, 0.33), i.e. save at most ≈ 7 % of the box tests, not worth its complexity.
 
 use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
@@ -77,7 +100,8 @@ pub enum RandomVariant {
 pub struct CullStats {
     /// Nodes whose box was tested (or, with culling disabled, visited).
     pub nodes_visited: u64,
-    /// Vertices for which `P(z, y)` was evaluated.
+    /// Vertices for which `P(z, y)` was evaluated (with culling, vertices rejected by the
+    /// conservative pre-test [`NodeTest::point_may_accept`] are not counted).
     pub vertices_tested: u64,
     /// Vertices accepted by the roulette.
     pub accepted: u64,
