@@ -12,24 +12,46 @@
 //! vertices), and the mean `P` of the accepted vertices: together they show how much of the growth
 //! is inherent (sparser acceptance at larger N) and how much is the node test's slack.
 //!
-//! Measured (per-N calibrated C, 4000 queries; shared 2-core machine at load ≈ 12, so CPU times are
-//! ±30 %; node and vertex counts are deterministic). nodes/q, tested/q, CPU µs/q at 1e4 → 1e6:
+//! Two tables: `C` calibrated at 1e4 and scaled as `C ∝ 1/N` (Σ P is then constant only where no
+//! `P` is capped at 1; at 1e4 most accepted `P` are capped, so the accepted count grows ×2–13 with
+//! N there), and `C` calibrated per N for 16 accepted vertices per query (constant expected
+//! accepted count, the fair test of the traversal's scaling; the `scaling` mode prints only this).
 //!
-//! | α    | before (median tree, spheroid test)   | after (SAH + slab + world AABB)     | oracle |
-//! |------|---------------------------------------|-------------------------------------|--------|
-//! | 1e-2 | 265→830 (×3.13), 80→153, 10.8→31.9    | 182→562 (×3.09), 62→73, 6.9→31.0    | ×2.78  |
-//! | 1e-3 | 241→516 (×2.14), 71→128, 11.8→19.8    | 173→361 (×2.09), 66→68, 5.5→17.7    | ×1.52  |
-//! | 1e-4 | 270→451 (×1.67), 79→105, 19.4→18.0    | 205→324 (×1.58), 74→70, 6.8→17.4    | ×1.29  |
+//! Measured, per-N calibrated C (`cullbench -- 4000 scaling`: 4000 queries per configuration,
+//! best of 3 timings per run, best over 3 runs alternating the old and new binaries in one
+//! session; shared 2-core machine at load ≈ 3–4, CPU times ±5–10 %, node and vertex counts are
+//! deterministic; the CPU time is the thread's `CLOCK_THREAD_CPUTIME_ID`). nodes/q, tested/q
+//! (P evaluations), CPU µs/q at N = 1e4 → 1e5 → 1e6:
 //!
-//! ("oracle" = growth of `ideal/q`.) At α = 1e‑2 the accepted vertices go from near-certain
-//! (mean P 0.60 at 1e4) to a sparse subsample (mean P 0.04 at 1e6), so even the oracle traversal
-//! grows ×2.8: each accepted vertex then needs its own root-to-leaf chain.
+//! | α    | before (06fd421)                                | after (prefetch + vertex pre-test)              |
+//! |------|-------------------------------------------------|-------------------------------------------------|
+//! | 1e-2 | 182→345→562 (×3.09), 62→73→73, 6.06→10.1→21.2 (×3.49) | 182→345→562 (×3.09), 22→20→20, 5.78→9.10→18.7 (×3.24) |
+//! | 1e-3 | 173→242→361 (×2.10), 66→62→68, 5.97→7.70→14.0 (×2.34) | 173→242→361 (×2.10), 30→23→19, 5.68→7.18→12.1 (×2.12) |
+//! | 1e-4 | 205→247→324 (×1.58), 74→65→70, 6.87→7.92→12.7 (×1.84) | 205→247→324 (×1.58), 33→26→26, 6.49→7.45→11.6 (×1.78) |
 //!
-//! Run: `cargo run --release -p bslc-cull --example cullbench -- 4000 [quick] [median]` (queries
-//! per configuration, default 4000; `quick` skips the variant/threshold/C sweeps), or
-//! `RAYON_NUM_THREADS=1 cargo run --release -p bslc-cull --example cullbench -- build` for the
-//! build timings only (CPU time is the process's user+system time, 10 ms granularity; on a shared
-//! machine it is the robust figure, wall time is printed too).
+//! New/old CPU time at 1e6: 0.88 (α = 1e-2), 0.86 (1e-3), 0.91 (1e-4); at 1e4: 0.94–0.95. The
+//! old figures in this doc (×4.5, ×3.2, ×2.5 CPU growth) came from a tick-granular CPU clock
+//! (`/proc/thread-self/schedstat`, ±2 µs per query at 2000 queries) and overstated the growth.
+//! After the change a query costs ≈ 33 ns per tested box at every N (a linear fit leaves no fixed
+//! part), so CPU growth now equals box-count growth; before, the box cost at 1e6 was ≈ 15–20 %
+//! higher (node-load stalls). Box counts are unchanged (same tree, same test, same accepted sets
+//! bit for bit). Oracle box growth (`ideal/q`, full mode) is ×2.78, ×1.52, ×1.29: at α = 1e‑2 the
+//! accepted vertices go from near-certain (mean P 0.60 at 1e4) to a sparse subsample (mean P 0.04
+//! at 1e6), so even an oracle traversal of a binary tree grows ×2.8 (each accepted vertex needs
+//! its own root-to-leaf chain; the deepest visited inner nodes are at depth ≈ 24 at 1e6, 15 at 1e4).
+//! Memory: 37.3 B/vertex (16 per vertex + 64 per inner node, ≈ N/3 inner nodes); with
+//! precomputed numbers 44.0 B/vertex.
+//!
+//! History (earlier change, same benchmark, coarse clock): median tree + spheroid test → SAH +
+//! slab + world AABB took the boxes per query from 265→830, 241→516, 270→451 to the figures above.
+//!
+//! Run: `cargo run --release -p bslc-cull --example cullbench -- 4000 scaling [collapse=K]
+//! [bins=B]` for the scaling table only (≈ 10 s; `collapse=`/`bins=` override the collapse
+//! threshold and the SAH bin count), `-- 4000 [quick] [median]` for everything (queries per
+//! configuration, default 4000; `quick` skips the variant/threshold/C sweeps; `median` uses the
+//! median-split test topology, the pre-SAH baseline), or `RAYON_NUM_THREADS=1 cargo run --release
+//! -p bslc-cull --example cullbench -- build` for the build timings only (CPU time is the
+//! process's user+system time, 10 ms granularity; wall time is printed too).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
