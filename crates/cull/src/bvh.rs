@@ -11,7 +11,7 @@
 //! and vertices are stored in the same order, so every subtree is a contiguous slot range. The
 //! traversal descends into the smaller child and pushes the larger one, which bounds the pending
 //! stack by log₂(N) + 1 entries (every pending entry's parent is at most half the size of the
-//! previous one), so a fixed 64-entry stack can never overflow. Empty subtrees are dropped, and
+//! previous one), so a small fixed stack can never overflow (see `traverse`). Empty subtrees are dropped, and
 //! inner subtrees with at most `collapse_max` vertices become single multi-vertex leaves (the
 //! traversal splits leaf items one at a time, §b.5, so this is only a speed/memory trade-off).
 //!

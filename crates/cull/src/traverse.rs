@@ -16,7 +16,12 @@
 //!
 //! Traversal order: an inner node draws both children's `(m, hi)`, tests both child boxes (stored
 //! in the parent's cache line) and descends into the smaller surviving child, pushing the larger
-//! one; so a culled child is never fetched and the stack stays below log₂(N) + 1 entries.
+//! one; so a culled child is never fetched and the stack stays bounded (see `STACK_SIZE`).
+//! When the next pending entry is an inner node too, it is expanded together with the current
+//! node ("pairing"): the two nodes' dependent chains (hash → stratum → divide → square root →
+//! box test) are independent and overlap in the CPU, and since the pending entry is replaced in
+//! place by its entered children, leaves are still reached in the same depth-first order (the
+//! accepted vertices are reported in slot order, as without pairing).
 //!
 //! Node test (§b.6): in the space `T(x) = diag(1/A,1/B,1/B)·Rᵀ(x − z)` the spheroid `E(s)` is the
 //! sphere of radius `s` centred at `(s·e, 0, 0)`; the node box maps to a parallelepiped whose AABB
@@ -68,8 +73,12 @@ use glam::{DVec3, Vec3};
 /// Relative inflation of `s²` in the node test (false positives only; see module doc).
 pub const NODE_TEST_MARGIN: f64 = 1e-5;
 
-/// Stack capacity. The layout (smaller child first) bounds the pending entries by log₂(N) + 1 ≤ 32.
-const STACK_SIZE: usize = 64;
+/// Stack capacity. Without pairing the layout (smaller child first) bounds the pending entries
+/// by log₂(N) + 1 ≤ 32: the parents of successive entries at least halve in size. Pairing expands
+/// the top entry in place (raising `sp` by at most 2) and is only done while `sp ≤ PAIR_MAX_SP`;
+/// above that, the entries pushed form such a halving chain again, so `sp ≤ 50 + 32 < 96`.
+const STACK_SIZE: usize = 96;
+const PAIR_MAX_SP: usize = 48;
 
 const ROOT_ID: u64 = u64::MAX;
 
@@ -594,60 +603,39 @@ impl CullBvh {
         loop {
             if cur.node & LEAF_BIT != 0 {
                 self.leaf::<MODE>(kh, cur, &mut item);
+            } else if sp > 0 && sp <= PAIR_MAX_SP && stack[sp - 1].node & LEAF_BIT == 0 {
+                // Two independent inner nodes at once: the current one and the next pending one
+                // (expanded in place, so the leaves are still reached in the same depth-first
+                // order and `on_accept` sees the same sequence). Their dependent chains overlap.
+                let next = stack[sp - 1];
+                let ([ca, cb], [ea, eb]) =
+                    self.expand::<MODE>(kh, filter, &cur, &mut on_node, &mut visited);
+                let ([na, nb], [fa, fb]) =
+                    self.expand::<MODE>(kh, filter, &next, &mut on_node, &mut visited);
+                sp -= 1;
+                stack[sp] = nb;
+                sp += fb as usize;
+                stack[sp] = na;
+                sp += fa as usize;
+                if eb {
+                    stack[sp] = cb;
+                    sp += 1;
+                }
+                if ea {
+                    cur = ca;
+                    continue;
+                }
             } else {
-                let inner = &self.inners[cur.node as usize];
-                // Start fetching both children now, ≈ 100 cycles of hashing and box tests before
-                // either is needed (profiling showed the node load as the hottest instruction at
-                // 1e6 vertices); a culled child's prefetch only costs bandwidth.
-                self.prefetch_child(inner.child[0]);
-                self.prefetch_child(inner.child[1]);
-                let n0 = inner.left_count;
-                let n1 = cur.count - n0;
-                let (a, b) = if MODE == MODE_PRE {
-                    let mins = self.child_min[cur.node as usize];
-                    (
-                        (mins[0], 0.0, filter.scale(mins[0])),
-                        (mins[1], 0.0, filter.scale(mins[1])),
-                    )
-                } else {
-                    let h = kh.node(cur.node as u64);
-                    let inherit0 = choose(h as u32, n0, cur.count);
-                    let n_o = if inherit0 { n1 } else { n0 };
-                    let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, n_o);
-                    let other = (mo, hio, filter.scale(mo));
-                    let same = (cur.m, cur.hi, cur.s);
-                    if inherit0 {
-                        (same, other)
-                    } else {
-                        (other, same)
-                    }
-                };
-                visited += 2;
-                on_node(cur.first..cur.first + n0, a.0);
-                on_node(cur.first + n0..cur.first + cur.count, b.0);
-                let [enter_a, enter_b] = filter.enter_pair(&inner.lo, &inner.hi, [a.2, b.2]);
+                let ([a, b], [enter_a, enter_b]) =
+                    self.expand::<MODE>(kh, filter, &cur, &mut on_node, &mut visited);
                 // (A branch-free variant — write both entries, advance `sp` by the test results
                 // — measured no better.)
                 if enter_b {
-                    stack[sp] = Entry {
-                        node: inner.child[1],
-                        count: n1,
-                        first: cur.first + n0,
-                        m: b.0,
-                        hi: b.1,
-                        s: b.2,
-                    };
+                    stack[sp] = b;
                     sp += 1;
                 }
                 if enter_a {
-                    cur = Entry {
-                        node: inner.child[0],
-                        count: n0,
-                        first: cur.first,
-                        m: a.0,
-                        hi: a.1,
-                        s: a.2,
-                    };
+                    cur = a;
                     continue;
                 }
             }
@@ -658,6 +646,72 @@ impl CullBvh {
             cur = stack[sp];
         }
         visited
+    }
+
+    /// One inner node: draws both children's `(m, hi)` (the same numbers whatever is culled),
+    /// reports them to `on_node`, tests both child boxes (stored in the node) and returns the
+    /// children's entries and whether each is entered.
+    #[inline(always)]
+    fn expand<const MODE: u8>(
+        &self,
+        kh: KeyHash,
+        filter: &impl Filter,
+        cur: &Entry,
+        on_node: &mut impl FnMut(std::ops::Range<u32>, f32),
+        visited: &mut u64,
+    ) -> ([Entry; 2], [bool; 2]) {
+        let inner = &self.inners[cur.node as usize];
+        // Start fetching both children now, ≈ 100 cycles of hashing and box tests before
+        // either is needed (profiling showed the node load as the hottest instruction at
+        // 1e6 vertices); a culled child's prefetch only costs bandwidth.
+        self.prefetch_child(inner.child[0]);
+        self.prefetch_child(inner.child[1]);
+        let n0 = inner.left_count;
+        let n1 = cur.count - n0;
+        let (a, b) = if MODE == MODE_PRE {
+            let mins = self.child_min[cur.node as usize];
+            (
+                (mins[0], 0.0, filter.scale(mins[0])),
+                (mins[1], 0.0, filter.scale(mins[1])),
+            )
+        } else {
+            let h = kh.node(cur.node as u64);
+            let inherit0 = choose(h as u32, n0, cur.count);
+            let n_o = if inherit0 { n1 } else { n0 };
+            let (mo, hio) = other_child::<MODE>(cur.m, cur.hi, h, n_o);
+            let other = (mo, hio, filter.scale(mo));
+            let same = (cur.m, cur.hi, cur.s);
+            if inherit0 {
+                (same, other)
+            } else {
+                (other, same)
+            }
+        };
+        *visited += 2;
+        on_node(cur.first..cur.first + n0, a.0);
+        on_node(cur.first + n0..cur.first + cur.count, b.0);
+        let enter = filter.enter_pair(&inner.lo, &inner.hi, [a.2, b.2]);
+        (
+            [
+                Entry {
+                    node: inner.child[0],
+                    count: n0,
+                    first: cur.first,
+                    m: a.0,
+                    hi: a.1,
+                    s: a.2,
+                },
+                Entry {
+                    node: inner.child[1],
+                    count: n1,
+                    first: cur.first + n0,
+                    m: b.0,
+                    hi: b.1,
+                    s: b.2,
+                },
+            ],
+            enter,
+        )
     }
 
     /// Cache hint for a child reference: the inner node's line, or a leaf's first vertex.

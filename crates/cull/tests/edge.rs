@@ -1,7 +1,7 @@
 //! algorithm.md §d.10 (the parts owned by culling) and construction edge cases: P = 0 below the
 //! tangent plane, P = 1 at d = 0, empty BVH, a single vertex (acceptance frequency = P),
 //! topology validation errors, empty subtrees, degenerate deep trees (stack bound), collapse,
-//! determinism, memory per vertex.
+//! determinism, callback order (slot order, also on random unbalanced trees), memory per vertex.
 
 mod common;
 
@@ -9,7 +9,9 @@ use bslc_cull::{
     accept_prob, CullBuildError, CullBvh, CullStats, EyeLobe, RandomVariant, TopoNode,
 };
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points};
+use common::{
+    c_for_target, lobe_aimed_at, median_topology, random_lobe, random_topology, surface_points,
+};
 use glam::Vec3;
 
 const VARIANTS: [RandomVariant; 3] = [
@@ -336,6 +338,64 @@ fn results_are_deterministic_per_key() {
         },
     );
     assert_eq!(st.accepted as usize, a.len());
+}
+
+#[test]
+fn accepted_vertices_are_reported_in_slot_order() {
+    // The traversal expands the next pending node early ("pairing"); leaves must still be reached
+    // depth-first, i.e. `on_accept` sees increasing slots, with and without culling. Random
+    // unbalanced trees (deep, irregular stacks) and the SAH tree; many accepted per query.
+    let mut total = 0usize;
+    for seed in 0..5u64 {
+        let mut rng = Pcg32::new(300 + seed, 1);
+        let n = 4000;
+        let pts = surface_points(n, 3, &mut rng);
+        let bvh = if seed == 4 {
+            CullBvh::build(&pts, None).unwrap()
+        } else {
+            let (nodes, idx) = random_topology(n, &mut rng, 6);
+            CullBvh::from_topology(&nodes, &idx, &pts, None).unwrap()
+        };
+        let mut slot_of = vec![0u32; n];
+        for (sl, v) in bvh.vertices().iter().enumerate() {
+            slot_of[v.index as usize] = sl as u32;
+        }
+        for k in 0..20u64 {
+            let target = pts[rng.next_below(n as u32) as usize];
+            let z = target + Vec3::new(0.5, 1.0, -0.7) * (1.0 + 0.2 * k as f32);
+            let Some(lobe) = lobe_aimed_at(
+                &mut rng,
+                z,
+                target,
+                [1e-1, 1e-2, 1e-3][k as usize % 3],
+                0.6,
+                1.0,
+            ) else {
+                continue;
+            };
+            let c = c_for_target(&lobe, target, 50.0);
+            for v in VARIANTS {
+                for cull in [true, false] {
+                    let mut slots = Vec::new();
+                    bvh.cull(
+                        &lobe,
+                        c,
+                        v,
+                        hash_u64(&[seed, k]),
+                        cull,
+                        &mut CullStats::default(),
+                        |i, _| slots.push(slot_of[i as usize]),
+                    );
+                    assert!(
+                        slots.windows(2).all(|w| w[0] < w[1]),
+                        "seed {seed} query {k} {v:?} cull={cull}: not in slot order"
+                    );
+                    total += slots.len();
+                }
+            }
+        }
+    }
+    assert!(total > 2000, "cases too trivial: {total}");
 }
 
 #[test]
