@@ -18,27 +18,30 @@
 //! accepted count, the fair test of the traversal's scaling; the `scaling` mode prints only this).
 //!
 //! Measured, per-N calibrated C (`cullbench -- 4000 scaling`: 4000 queries per configuration,
-//! best of 3 timings per run, best over 3 runs alternating the old and new binaries in one
-//! session; shared 2-core machine at load ≈ 3–4, CPU times ±5–10 %, node and vertex counts are
-//! deterministic; the CPU time is the thread's `CLOCK_THREAD_CPUTIME_ID`). nodes/q, tested/q
-//! (P evaluations), CPU µs/q at N = 1e4 → 1e5 → 1e6:
+//! best of 3 timings per run, best over 8 runs alternating the old and new binaries in one
+//! session; shared 2-core machine at load ≈ 3–3.5, CPU times ±5–10 %, node, vertex and accepted
+//! counts are deterministic; CPU time is the thread's `CLOCK_THREAD_CPUTIME_ID`). nodes/q,
+//! tested/q (P evaluations), CPU µs/q at N = 1e4 → 1e5 → 1e6 (growth 1e4 → 1e6):
 //!
-//! | α    | before (06fd421)                                | after (prefetch + vertex pre-test)              |
-//! |------|-------------------------------------------------|-------------------------------------------------|
-//! | 1e-2 | 182→345→562 (×3.09), 62→73→73, 6.06→10.1→21.2 (×3.49) | 182→345→562 (×3.09), 22→20→20, 5.78→9.10→18.7 (×3.24) |
-//! | 1e-3 | 173→242→361 (×2.10), 66→62→68, 5.97→7.70→14.0 (×2.34) | 173→242→361 (×2.10), 30→23→19, 5.68→7.18→12.1 (×2.12) |
-//! | 1e-4 | 205→247→324 (×1.58), 74→65→70, 6.87→7.92→12.7 (×1.84) | 205→247→324 (×1.58), 33→26→26, 6.49→7.45→11.6 (×1.78) |
+//! | α    | before (06fd421)                                      | after (prefetch, vertex pre-test, pairing)            |
+//! |------|-------------------------------------------------------|-------------------------------------------------------|
+//! | 1e-2 | 182→345→562 (×3.09), 62→73→73, 6.04→10.2→21.5 (×3.57) | 182→345→562 (×3.09), 22→20→20, 5.35→8.42→15.6 (×2.92) |
+//! | 1e-3 | 173→242→361 (×2.10), 66→62→68, 5.97→7.82→13.7 (×2.29) | 173→242→361 (×2.10), 30→23→19, 5.31→6.72→10.7 (×2.02) |
+//! | 1e-4 | 205→247→324 (×1.58), 74→65→70, 6.85→7.95→12.6 (×1.84) | 205→247→324 (×1.58), 33→26→26, 6.05→6.71→9.86 (×1.63) |
 //!
-//! New/old CPU time at 1e6: 0.88 (α = 1e-2), 0.86 (1e-3), 0.91 (1e-4); at 1e4: 0.94–0.95. The
-//! old figures in this doc (×4.5, ×3.2, ×2.5 CPU growth) came from a tick-granular CPU clock
-//! (`/proc/thread-self/schedstat`, ±2 µs per query at 2000 queries) and overstated the growth.
-//! After the change a query costs ≈ 33 ns per tested box at every N (a linear fit leaves no fixed
-//! part), so CPU growth now equals box-count growth; before, the box cost at 1e6 was ≈ 15–20 %
-//! higher (node-load stalls). Box counts are unchanged (same tree, same test, same accepted sets
-//! bit for bit). Oracle box growth (`ideal/q`, full mode) is ×2.78, ×1.52, ×1.29: at α = 1e‑2 the
-//! accepted vertices go from near-certain (mean P 0.60 at 1e4) to a sparse subsample (mean P 0.04
-//! at 1e6), so even an oracle traversal of a binary tree grows ×2.8 (each accepted vertex needs
-//! its own root-to-leaf chain; the deepest visited inner nodes are at depth ≈ 24 at 1e6, 15 at 1e4).
+//! New/old CPU time: 0.72, 0.79, 0.78 at 1e6 (α = 1e-2, 1e-3, 1e-4), 0.88–0.89 at 1e4. Accepted
+//! per query 16.4/14.5/14.6, 16.2/13.9/13.9, 16.2/13.9/14.4, identical before and after (same
+//! tree, same node test, same random numbers: the accepted sets are the same bit for bit, and so
+//! are the box counts). The figures previously in this doc (CPU growth ×4.5, ×3.2, ×2.5) came
+//! from a tick-granular CPU clock (`/proc/thread-self/schedstat`, ±2 µs per query at 2000
+//! queries) and overstated the growth. After the change a query costs ≈ 30 ns per tested box at
+//! every N, so CPU growth follows the box-count growth (slightly below it at α = 1e-2, where
+//! pairing finds more independent work); before, a box cost 15–25 % more at 1e6 than at 1e4
+//! (node-load stalls). Oracle box growth (`ideal/q`, full mode) is ×2.78, ×1.52, ×1.29: at
+//! α = 1e‑2 the accepted vertices go from near-certain (mean P 0.60 at 1e4) to a sparse subsample
+//! (mean P 0.04 at 1e6), so even an oracle traversal of a binary tree grows ×2.8 (each accepted
+//! vertex needs its own root-to-leaf chain; the deepest visited inner nodes are at depth ≈ 24 at
+//! 1e6, 15 at 1e4).
 //! Memory: 37.3 B/vertex (16 per vertex + 64 per inner node, ≈ N/3 inner nodes); with
 //! precomputed numbers 44.0 B/vertex.
 //!

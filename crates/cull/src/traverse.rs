@@ -39,12 +39,14 @@
 //! at 1e‑4 (needle lobes), the world AABB another 2–3 %. A second Arvo frame (t₁, t₂ rotated 45°
 //! about r, the optional refinement of §b.6) removed only 2–4 % and was not kept.
 //!
-//! Cost model (measured with `cullbench -- scaling`, see its module doc): a query costs ≈ 33 ns
+//! Cost model (measured with `cullbench -- scaling`, see its module doc): a query costs ≈ 30 ns
 //! per tested box at every cache size, and almost nothing else, so CPU time grows like the box
-//! count. Two things keep it that way at 1e6 vertices (a 37 MB tree, ≫ the 2 MB L2):
+//! count. Three things get it there at 1e6 vertices (a 37 MB tree, ≫ the 2 MB L2), together
+//! 21–28 % less CPU time per query at 1e6 and 11 % at 1e4 than the plain traversal:
 //! * both children's lines (an inner node, or a leaf's first vertex) are prefetched when a node
 //!   is entered, before its hash and box tests; before, the node load was the hottest
-//!   instruction and the per-box cost at 1e6 was ≈ 20 % above that at 1e4;
+//!   instruction and the per-box cost at 1e6 was 15–25 % above that at 1e4;
+//! * pairing (above): two independent nodes per step;
 //! * at an entered leaf each vertex first gets the conservative point test
 //!   [`NodeTest::point_may_accept`] (`y ∈ E(sqrt(C/ξ_y))`, implied by `ξ_y < P`), and `P` is
 //!   evaluated only for the ≈ 1/3 that pass (`CullStats::vertices_tested` counts those).
@@ -52,15 +54,17 @@
 //! Tried and not kept (no gain beyond the ±5 % noise): a branch-free push of the entered children,
 //! prefetching one more level (the child's first child), computing both children's reciprocals
 //! ahead of the child choice, huge pages for the node and vertex arrays, 32 instead of 8 SAH bins,
-//! and leaves of up to 8 or 16 vertices (fewer boxes, more leaf items; same CPU time). Dropping
-//! the world-AABB part of the box test did not change the time per box either: the traversal is
-//! bound by the latency of its dependent chain (hash → stratum → divide → square root → test →
-//! branch), not by arithmetic, so an f32 box test or quantised boxes would not pay; and with the
-//! prefetch the per-box cost no longer depends on the tree size, so a smaller or re-laid-out node
-//! has no memory stall left to remove. A 4-ary node (two binary levels, the binary stratum
-//! recursion emulated inside) would test 4 boxes where the binary tree tests `2 + 2·1.16` on
-//! average (measured: an entered inner node has 0, 1, 2 surviving children with frequencies
-//! ≈ 0.17, 0.50, 0.33), i.e. save at most ≈ 7 % of the box tests, not worth its complexity.
+//! leaves of up to 8 or 16 vertices (fewer boxes, more leaf items; same CPU time), and pairing a
+//! leaf with the next pending inner node. The second Arvo frame (see above) removed 2–3.5 % of
+//! the boxes but cost 7–10 % more time; dropping the world-AABB part (≈ 1/4 of the box-test
+//! arithmetic) saved as much time per box as its 2–4 % extra boxes cost. The per-box cost is
+//! mostly the latency of a dependent chain (hash → stratum → divide → square root → test →
+//! branch), which is what pairing overlaps; with the prefetch it no longer depends on the tree
+//! size, so a smaller (quantised) or re-laid-out node has no memory stall left to remove. A 4-ary
+//! node (two binary levels, the binary stratum recursion emulated inside) would test 4 boxes where
+//! the binary tree tests `2 + 2·1.16` on average (measured: an entered inner node has 0, 1, 2
+//! surviving children with frequencies ≈ 0.17, 0.50, 0.33), i.e. save at most ≈ 7 % of the box
+//! tests, not worth its complexity.
 
 use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
