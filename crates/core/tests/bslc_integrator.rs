@@ -189,6 +189,7 @@ fn culled_equals_unculled() {
     ] {
         let opts = BslcOptions {
             rng,
+            c: 1.0,
             ..Default::default()
         };
         let mut on = bslc(8, opts);
@@ -225,9 +226,14 @@ fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usi
 #[test]
 fn bslc_bit_identical_on_one_and_two_threads() {
     let s = scene(SDG, &[("mirror_alpha", "0.01")], 40, 24);
-    let mut i1 = bslc(8, BslcOptions::default());
+    // C = 1: culling accepts vertices at this small N_L (the default 2⁻⁸ hardly would).
+    let opts = BslcOptions {
+        c: 1.0,
+        ..Default::default()
+    };
+    let mut i1 = bslc(8, opts);
     let a = render_on_threads(&s, &mut i1, 1);
-    let mut i2 = bslc(8, BslcOptions::default());
+    let mut i2 = bslc(8, opts);
     let b = render_on_threads(&s, &mut i2, 2);
     assert!(i1.cull_totals().cull.accepted > 0);
     assert!(a.iter().any(|&v| v > 0.0));

@@ -38,11 +38,15 @@ use bslc_math::{hash_u64, Rgb, Vec3};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Default C of the culling probability (scene units²): on sdg-mirror-caustic at 400×300
-/// (N_L = 120 000, |V_B| ≈ 4 200) it accepts ≈ 0.5 vertices per glossy eye vertex on average (more
-/// near the caustic) at ≈ 11 vertex tests and 68 node tests. Scene-dependent (algorithm.md §e.8):
-/// the expected accepted count grows ∝ C·|V_B|.
-pub const DEFAULT_C: f32 = 2.0;
+/// Default C of the culling probability (scene units²): 2⁻⁸, chosen by the equal-time sweep in
+/// docs/culling.md (sdg-mirror-caustic, 400×300, 30 s, C = 2⁻¹⁶ … 64 at α = 1e-2, 1e-3, 1e-4): within
+/// 5 % of the lowest caustic-crop relMSE at every α (the lowest at 1e-2). Because P = min(C·q/d², 1)
+/// saturates at 1 where the GGX lobe is strong, even this small C gathers the lobe core of a
+/// near-mirror deterministically and samples only its fringe; larger C mostly buys costly fringe
+/// connections (at α = 1e-2, C = 2 accepts ≈ 50 vertices per glossy eye vertex at 400×300 and the
+/// sample rate falls 7×), smaller C (2⁻¹⁶) loses the core at α = 1e-2 (crop relMSE 20× worse).
+/// Scene-dependent (algorithm.md §e.8): the accepted count outside the core grows ∝ C·|V_B|.
+pub const DEFAULT_C: f32 = 1.0 / 256.0;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
 /// Tag of the per-pass culling key.
