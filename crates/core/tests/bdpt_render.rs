@@ -4,43 +4,15 @@
 //! `sdg_check`); every single technique (unweighted) against the analytic value inside an
 //! emitting diffuse sphere; bit-identical images on 1 and 2 threads.
 
-use bslc_core::build::build_scene;
-use bslc_core::film::Filter;
 use bslc_core::integrator::bdpt::mis::Heuristic;
 use bslc_core::integrator::bdpt::{BdptIntegrator, BdptSettings, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::path::PathIntegrator;
-use bslc_core::integrator::{render, Budget, Integrator};
+use bslc_core::integrator::Integrator;
 use bslc_core::{BuildOptions, LoadedScene};
 use bslc_testkit::ztest::compare;
 
-fn scene(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenes")
-        .join(rel);
-    let params: Vec<(String, String)> = params
-        .iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
-    let opts = BuildOptions {
-        strict: false,
-        resolution: Some((w, h)),
-    };
-    let mut s = match build_scene(&path, &params, &opts) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    };
-    // Box filter: with a wider filter, light-tracing splats within the filter radius of the image
-    // border lose the filter mass outside the image while camera samples are renormalised (a film
-    // property, see the report), which biases border pixels of t = 1 against `path`.
-    s.scene.filter = Filter::Box;
-    s
-}
-
-/// (image, variance of the mean) of a render.
-fn run<I: Integrator>(s: &LoadedScene, integ: &mut I, spp: u32, seed: u64) -> (Vec<f32>, Vec<f32>) {
-    let out = render(&s.scene, integ, Budget::Samples(spp), seed, |_| {});
-    (out.film.image(), out.film.variance_of_mean())
-}
+mod common;
+use common::{run, scene};
 
 fn path_tracer(max_depth: i32) -> PathIntegrator {
     PathIntegrator {

@@ -4,11 +4,9 @@
 //! `lvcbpt` on a diffuse-only scene (no eligible vertex ⇒ same random streams, same weights);
 //! culled vs unculled traversal bit-identical (same accepted sets); 1 vs 2 threads bit-identical.
 
-use bslc_core::build::build_scene;
-use bslc_core::film::Filter;
 use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
 use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
-use bslc_core::integrator::{render, Budget, Integrator};
+use bslc_core::integrator::Integrator;
 use bslc_core::{BuildOptions, LoadedScene};
 use bslc_cull::RandomVariant;
 use bslc_testkit::ztest::compare;
@@ -16,31 +14,8 @@ use bslc_testkit::ztest::compare;
 const CBOX: &str = "mitsuba3-cbox/cbox.xml";
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
 
-fn scene(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenes")
-        .join(rel);
-    let params: Vec<(String, String)> = params
-        .iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
-    let opts = BuildOptions {
-        strict: false,
-        resolution: Some((w, h)),
-    };
-    let mut s = match build_scene(&path, &params, &opts) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    };
-    // Box filter as in bdpt_render.rs (light-tracing splats near the border).
-    s.scene.filter = Filter::Box;
-    s
-}
-
-fn run<I: Integrator>(s: &LoadedScene, integ: &mut I, spp: u32, seed: u64) -> (Vec<f32>, Vec<f32>) {
-    let out = render(&s.scene, integ, Budget::Samples(spp), seed, |_| {});
-    (out.film.image(), out.film.variance_of_mean())
-}
+mod common;
+use common::{run, scene};
 
 fn settings(max_depth: i32) -> BdptSettings {
     BdptSettings {

@@ -252,6 +252,28 @@ impl AnyIntegrator {
     }
 }
 
+/// Where an option's value came from: the command line (no span: the message names the option)
+/// or an XML property (its value's span).
+type Sourced<T> = Option<(T, Option<bslc_scene::Span>)>;
+
+/// Option `name`: the command-line value if given, else the XML property read by `read`, else
+/// None. Returns the value with the span to report an invalid value at.
+fn cli_or_xml<'a, T>(
+    cli: Option<T>,
+    props: Option<&Props<'a>>,
+    name: &str,
+    read: impl FnOnce(&Props<'a>, &str) -> Result<Option<T>, Diagnostic>,
+) -> Result<Sourced<T>, Diagnostic> {
+    if let Some(v) = cli {
+        return Ok(Some((v, None)));
+    }
+    let Some(p) = props else {
+        return Ok(None);
+    };
+    let span = p.property(name).map(|x| x.value_span);
+    Ok(read(p, name)?.map(|v| (v, span)))
+}
+
 /// Reads the culling options of `bslc` (see `integrator::bdpt::bslc` docs): XML properties, then
 /// the command-line overrides. An error from an override has no span (it names the option).
 fn bslc_options(
@@ -260,50 +282,35 @@ fn bslc_options(
 ) -> Result<BslcOptions, Diagnostic> {
     let mut o = BslcOptions::default();
     let ov = &ov.cull;
-    let span = |n: &str| props.and_then(|p| p.property(n)).map(|x| x.value_span);
-    // (value, came from the command line)
-    let c = match (ov.c, props) {
-        (Some(c), _) => (c, true),
-        (None, Some(p)) => (p.float_or("c", o.c as f64)?, false),
-        (None, None) => (o.c as f64, false),
-    };
-    if !(c.0 > 0.0 && c.0.is_finite() && c.0 <= f32::MAX as f64) {
-        return Err(Diagnostic::error(
-            format!("bslc: c must be a positive finite number, not {}", c.0),
-            span("c").filter(|_| !c.1),
-        ));
+    if let Some((c, span)) = cli_or_xml(ov.c, props, "c", |p, n| p.float(n))? {
+        if !(c > 0.0 && c.is_finite() && c <= f32::MAX as f64) {
+            return Err(Diagnostic::error(
+                format!("bslc: c must be a positive finite number, not {c}"),
+                span,
+            ));
+        }
+        o.c = c as f32;
     }
-    o.c = c.0 as f32;
-    let a = match (ov.alpha_max, props) {
-        (Some(a), _) => (a, true),
-        (None, Some(p)) => (p.float_or("alpha_max", o.alpha_max as f64)?, false),
-        (None, None) => (o.alpha_max as f64, false),
-    };
-    if !(a.0 > 0.0 && a.0 <= 1.0) {
-        return Err(Diagnostic::error(
-            format!("bslc: alpha_max must be in (0, 1], not {}", a.0),
-            span("alpha_max").filter(|_| !a.1),
-        ));
+    if let Some((a, span)) = cli_or_xml(ov.alpha_max, props, "alpha_max", |p, n| p.float(n))? {
+        if !(a > 0.0 && a <= 1.0) {
+            return Err(Diagnostic::error(
+                format!("bslc: alpha_max must be in (0, 1], not {a}"),
+                span,
+            ));
+        }
+        o.alpha_max = a as f32;
     }
-    o.alpha_max = a.0 as f32;
-    let rng = match (&ov.rng, props) {
-        (Some(r), _) => Some((r.as_str(), true)),
-        (None, Some(p)) => p.string("rng")?.map(|r| (r, false)),
-        (None, None) => None,
-    };
-    if let Some((r, cli)) = rng {
+    if let Some((r, span)) = cli_or_xml(ov.rng.as_deref(), props, "rng", |p, n| p.string(n))? {
         o.rng = parse_rng(r).ok_or_else(|| {
             Diagnostic::error(
                 format!("bslc: rng must be semi_stratified, f32, f64 or precomputed, not '{r}'"),
-                span("rng").filter(|_| !cli),
+                span,
             )
         })?;
     }
-    o.culling = match (ov.culling, props) {
-        (Some(b), _) => b,
-        (None, Some(p)) => p.bool_or("culling", true)?,
-        (None, None) => true,
-    };
+    if let Some((b, _)) = cli_or_xml(ov.culling, props, "culling", |p, n| p.bool(n))? {
+        o.culling = b;
+    }
     Ok(o)
 }
 
@@ -315,21 +322,16 @@ fn bslc_techniques(
     props: Option<&Props>,
     ov: &IntegratorOverrides,
 ) -> Result<Techniques, Diagnostic> {
-    let (t, cli) = match (&ov.cull.technique, props) {
-        (Some(t), _) => (Some(t.as_str()), true),
-        (None, Some(p)) => (p.string("technique")?, false),
-        (None, None) => (None, false),
-    };
+    let t = cli_or_xml(ov.cull.technique.as_deref(), props, "technique", |p, n| {
+        p.string(n)
+    })?;
     match t {
-        None | Some("mis") => Ok(Techniques::All),
-        Some("cull_only") => Ok(Techniques::ExtraOnly),
-        Some("regular_cull_class") => Ok(Techniques::RegularInExtraClass),
-        Some(other) => Err(Diagnostic::error(
+        None | Some(("mis", _)) => Ok(Techniques::All),
+        Some(("cull_only", _)) => Ok(Techniques::ExtraOnly),
+        Some(("regular_cull_class", _)) => Ok(Techniques::RegularInExtraClass),
+        Some((other, span)) => Err(Diagnostic::error(
             format!("bslc: technique must be mis, cull_only or regular_cull_class, not '{other}'"),
-            props
-                .and_then(|p| p.property("technique"))
-                .map(|x| x.value_span)
-                .filter(|_| !cli),
+            span,
         )),
     }
 }

@@ -293,6 +293,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
 
     /// Weight w_s of the connection technique of cache vertex `y` with eye vertex `eye[i]`
     /// (combined count c_s = n_VC + n_extra) and the raw n_extra of technique s.
+    /// Extra count n_extra of connecting cache vertex `y` to eye vertex `z` (exact y: the value
+    /// the hook's own selection used, bit for bit).
+    #[inline]
+    fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
+        self.hook
+            .extra_count_at(scene, z, z.wo, y.p(), false, Some(y.index as u32))
+    }
+
     fn conn_weight(
         &self,
         scene: &Scene,
@@ -304,8 +312,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     ) -> (f32, f32) {
         let h = c.h;
         let z = &eye[i];
-        let m = y.index as u32;
-        let s = m + 1;
+        let s = y.index as u32 + 1;
         let cm = self.light_endpoint_count(scene, y, cn.dir, c);
         let light = light_sum(
             y.partial,
@@ -313,9 +320,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             h.apply(ratio(cn.y_rev, y.fwd)),
             h.apply(ratio(cn.y_prev_rev, y.fwd_prev)),
         );
-        let extra_s = self
-            .hook
-            .extra_count_at(scene, z, z.wo, y.p(), false, Some(m));
+        let extra_s = self.conn_extra_count(scene, y, z);
         let cs = h.apply(c.n_vc + extra_s);
         let c_next = self.eye_endpoint_count(scene, eye, i - 1, s, c);
         let eye_s = eye_sum(
@@ -543,15 +548,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     continue;
                 }
                 if self.techniques == Techniques::RegularInExtraClass {
-                    let extra = self.hook.extra_count_at(
-                        scene,
-                        &z,
-                        z.wo,
-                        y.p(),
-                        false,
-                        Some(y.index as u32),
-                    );
-                    if !(extra > 0.0) || set.policy(s, t).is_none() {
+                    if !(self.conn_extra_count(scene, y, &z) > 0.0) || set.policy(s, t).is_none() {
                         continue;
                     }
                     if let Some(cn) = connect(scene, y, &z) {
@@ -608,14 +605,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         };
                         if !all {
                             // Culling alone, weight 1: contrib / n_extra (= contrib/(N_L·P)).
-                            let extra = self.hook.extra_count_at(
-                                scene,
-                                &z,
-                                z.wo,
-                                y.p(),
-                                false,
-                                Some(y.index as u32),
-                            );
+                            let extra = self.conn_extra_count(scene, y, &z);
                             let v = cn.contrib * (1.0 / extra);
                             if extra > 0.0 && v.is_finite() {
                                 stats.extra_connected += 1;

@@ -370,23 +370,7 @@ pub(crate) fn start_light_path(
         flags |= POINT_LIGHT | UNHITTABLE;
     }
     let fwd = le.pdf_pos * sel;
-    let y0 = Vertex {
-        its: Vertex::point(le.p, le.n),
-        wo: Vec3::ZERO,
-        beta: le.le / fwd,
-        fwd,
-        rev: 0.0,
-        fwd_prev: 0.0,
-        g_prev: 0.0,
-        prev_dist: 0.0,
-        extra: 0.0,
-        partial: 0.0,
-        nee_ratio: 1.0,
-        light: li,
-        index: 0,
-        flags,
-        kind: VertexKind::Light,
-    };
+    let y0 = Vertex::light_endpoint(le.p, le.n, le.le / fwd, fwd, li, flags);
     let cos = if point { 1.0 } else { le.n.dot(le.dir).abs() };
     let beta = le.le * (cos / (fwd * le.pdf_dir));
     let origin = bslc_accel::offset_ray_origin(le.p, le.n, le.dir);
@@ -557,23 +541,7 @@ pub(crate) fn nee(scene: &Scene, z: &Vertex, sampler: &mut crate::sampler::Sampl
     } else {
         ls.pdf * sel * cos_l / d2
     };
-    let y0 = Vertex {
-        its: Vertex::point(ls.p, ls.n),
-        wo: Vec3::ZERO,
-        beta: Rgb::ZERO,
-        fwd: fwd0,
-        rev: 0.0,
-        fwd_prev: 0.0,
-        g_prev: 0.0,
-        prev_dist: 0.0,
-        extra: 0.0,
-        partial: 0.0,
-        nee_ratio: 1.0,
-        light: li,
-        index: 0,
-        flags,
-        kind: VertexKind::Light,
-    };
+    let y0 = Vertex::light_endpoint(ls.p, ls.n, Rgb::ZERO, fwd0, li, flags);
     Some(Nee {
         contrib,
         y0,

@@ -100,6 +100,27 @@ impl Vertex {
             self.its.ng,
         )
     }
+    /// The light endpoint y_0 at `p` (normal `n`) of light `light`, with throughput `beta` and
+    /// forward area pdf `fwd` (light selection included); no predecessor.
+    pub fn light_endpoint(p: Vec3, n: Vec3, beta: Rgb, fwd: f32, light: u32, flags: u8) -> Vertex {
+        Vertex {
+            its: Vertex::point(p, n),
+            wo: Vec3::ZERO,
+            beta,
+            fwd,
+            rev: 0.0,
+            fwd_prev: 0.0,
+            g_prev: 0.0,
+            prev_dist: 0.0,
+            extra: 0.0,
+            partial: 0.0,
+            nee_ratio: 1.0,
+            light,
+            index: 0,
+            flags,
+            kind: VertexKind::Light,
+        }
+    }
     /// Pseudo interaction for a light or camera endpoint.
     pub fn point(p: Vec3, n: Vec3) -> Interaction {
         Interaction {
