@@ -5,7 +5,7 @@
 //! `cargo run --profile bench -p bslc-bench --bin raybench [--features embree] --
 //!  [--tris N] [--res N] [--reps N] [--no-synthetic] [--leaf N] [--bins N] [--tcost PERCENT]
 //!  [--portable] [SCENE.xml ...]`, e.g. with
-//! `/work/shared/scenes/bitterli-veach-ajar/scene_v3.xml` (all its OBJ/PLY shapes, transformed).
+//! `scenes/bitterli-veach-ajar/scene_v3.xml` (all its OBJ/PLY shapes, transformed).
 //! `--portable` forces the SSE2 box test instead of the runtime-detected AVX one; `--ab-pairs`
 //! (`--ab-prefetch`) also times ours with AVX packet pairs (child prefetch) off, interleaved in
 //! the same run (A/B under equal load).
