@@ -81,6 +81,12 @@ REFS = {
     # variance, so only a low-variance estimator (bslc) notices; this one is tight enough for it.
     "sdg_mirror_caustic_hq": ("scenes/sdg-mirror-caustic/scene.xml", 32, 32, 32768, 16,
                               {"mirror_alpha": "0.01", "resx": "32", "resy": "32"}),
+    # The renderer's target roughness (issue: independent proof at alpha = 1e-3 and 1e-4): 48x36
+    # keeps the scene's 4:3 aspect; 16 x 65536 spp each (about 5-10 minutes on 2 cores).
+    "sdg_a1e3": ("scenes/sdg-mirror-caustic/scene.xml", 48, 36, 65536, 16,
+                 {"mirror_alpha": "0.001", "resx": "48", "resy": "36"}),
+    "sdg_a1e4": ("scenes/sdg-mirror-caustic/scene.xml", 48, 36, 65536, 16,
+                 {"mirror_alpha": "0.0001", "resx": "48", "resy": "36"}),
     "infinite_mirrors": ("scenes/mitsuba3-data-tests/tests/scenes/infinite_mirrors/scene_path.xml",
                          32, 32, 256, 16, {}),
     "directional_direct": ("scenes/mitsuba3-data-tests/tests/scenes/floating_sphere/"
