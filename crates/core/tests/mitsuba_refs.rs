@@ -78,12 +78,9 @@ fn check(c: &Case) {
         Ok(l) => l,
         Err(e) => panic!("{}: {}", c.name, e.message),
     };
-    let overrides = IntegratorOverrides {
-        type_name: Some("path".into()),
-        ..Default::default()
-    };
-    // The scene's own integrator node (its max_depth, hide_emitters) when it is a path tracer.
-    let node = loaded.integrator;
+    // The scene's own integrator node (its type, max_depth, hide_emitters). A scene whose
+    // integrator cannot be built fails the test: falling back to another integrator would test
+    // something else than the case claims.
     let own = IntegratorOverrides {
         cull: bslc_core::integrator::factory::CullOverrides {
             c: c.cull_c,
@@ -91,12 +88,12 @@ fn check(c: &Case) {
         },
         ..Default::default()
     };
-    let (mut integ, _) = match create_integrator(&loaded.desc, node, &own) {
+    let (mut integ, _) = match create_integrator(&loaded.desc, loaded.integrator, &own) {
         Ok(x) => x,
-        Err(_) => match create_integrator(&loaded.desc, None, &overrides) {
-            Ok(x) => x,
-            Err(e) => panic!("{}: {}", c.name, e.message),
-        },
+        Err(e) => panic!(
+            "{}: the scene's integrator cannot be built: {}",
+            c.name, e.message
+        ),
     };
     let out = integ.render(&loaded.scene, Budget::Samples(c.spp), 0x5eed, |_| {});
     let img = out.film.image();

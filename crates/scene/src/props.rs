@@ -387,6 +387,34 @@ impl<'a> Props<'a> {
         out
     }
 
+    /// Names of the properties and named children never queried through this view (unnamed
+    /// children as their description), in document order.
+    pub fn unused_names(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for (p, q) in self
+            .obj
+            .props
+            .iter()
+            .zip(self.queried_props.borrow().iter())
+        {
+            if !q {
+                out.push(p.name.clone());
+            }
+        }
+        for (i, (c, q)) in self
+            .obj
+            .children
+            .iter()
+            .zip(self.queried_children.borrow().iter())
+            .enumerate()
+        {
+            if !q {
+                out.push(c.name.clone().unwrap_or_else(|| self.child_desc(i)));
+            }
+        }
+        out
+    }
+
     /// Warnings for every property and child never queried through this view.
     pub fn unused(&self) -> Vec<Diagnostic> {
         let mut out = Vec::new();

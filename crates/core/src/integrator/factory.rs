@@ -84,10 +84,14 @@ pub fn create_integrator(
         .clone()
         .or(xml_type.clone())
         .unwrap_or_else(|| "path".to_string());
-    // XML properties only apply when the XML's integrator type is the one being built.
-    let props = node
-        .filter(|_| xml_type.as_deref() == Some(name.as_str()))
-        .map(|n| Props::new(desc, n));
+    // The scene's integrator properties apply to the integrator being built even when
+    // `--integrator` changes the type: the settings every Mitsuba integrator shares (max_depth,
+    // rr_depth, hide_emitters) and any other property the new type also reads carry over, so that
+    // switching the estimator never silently changes the light transport being estimated (a
+    // dropped max_depth would become unbounded). Properties only the old type knows are reported
+    // in one warning below.
+    let replaced = xml_type.as_deref().filter(|t| *t != name.as_str());
+    let props = node.map(|n| Props::new(desc, n));
     if name != "bslc" && overrides.cull.any() {
         return Err(Diagnostic::error(
             format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc integrator only, not '{name}'"),
@@ -204,7 +208,17 @@ pub fn create_integrator(
         // max_depth belongs to every Mitsuba integrator; read it so it is not reported unused.
         let _ = p.int("max_depth")?;
         let _ = p.bool("hide_emitters")?;
-        warnings.extend(p.unused());
+        let unused = p.unused();
+        match replaced {
+            Some(old) if !unused.is_empty() => {
+                let names = p.unused_names().join(", ");
+                warnings.push(Diagnostic::warning(
+                    format!("--integrator {name} replaces the scene's '{old}' integrator; its properties not used by {name}: {names}"),
+                    node.map(|n| desc.object(n).type_span),
+                ));
+            }
+            _ => warnings.extend(unused),
+        }
     }
     let _ = overrides.max_depth;
     Ok((integrator, warnings))

@@ -266,6 +266,10 @@ impl Integrator for BdptIntegrator {
             if y.kind == VertexKind::Surface && y.delta() {
                 continue;
             }
+            // s = 1, t = 1 is the emitter seen directly: hidden like its s = 0 twin.
+            if m == 0 && set.hide_emitters {
+                continue;
+            }
             let Some(pol) = set.policy(m + 1, 1) else {
                 continue;
             };

@@ -419,6 +419,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     if y.kind == VertexKind::Surface && y.delta() {
                         continue;
                     }
+                    // s = 1, t = 1 is the emitter seen directly: hidden like its s = 0 twin.
+                    if y.index == 0 && this.set.hide_emitters {
+                        continue;
+                    }
                     if this.set.policy(y.index as usize + 1, 1).is_none()
                         || this.techniques != Techniques::All
                     {
