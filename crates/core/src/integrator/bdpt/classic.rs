@@ -55,7 +55,7 @@ pub(crate) struct Overrides {
 impl BdptIntegrator {
     /// Explicit MIS weight of technique s = light.len(), t = eye.len().
     #[allow(clippy::too_many_arguments)]
-    fn weight(
+    pub(super) fn weight(
         &self,
         light: &[Vertex],
         eye: &[Vertex],

@@ -115,7 +115,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         &self.state.cache
     }
 
-    fn counts(&self) -> Counts {
+    pub(super) fn counts(&self) -> Counts {
         Counts {
             n_vc: self.state.n_vc,
             n_l: self.state.n_l as f32,
@@ -163,7 +163,13 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// c_m (β applied) of the technique whose eye endpoint is light vertex `y` (index m ≥ 1) with
     /// its lobe viewing `view`.
     #[inline]
-    fn light_endpoint_count(&self, scene: &Scene, y: &Vertex, view: Vec3, c: &Counts) -> f32 {
+    pub(super) fn light_endpoint_count(
+        &self,
+        scene: &Scene,
+        y: &Vertex,
+        view: Vec3,
+        c: &Counts,
+    ) -> f32 {
         if y.index == 1 {
             c.h.apply(y.nee_ratio)
         } else if y.flags & PREV_DELTA != 0 {
@@ -185,7 +191,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// c (β applied) of the technique with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
     /// `eye[j+1]` at light index `y_index`.
     #[inline]
-    fn eye_endpoint_count(
+    pub(super) fn eye_endpoint_count(
         &self,
         scene: &Scene,
         eye: &[Vertex],
@@ -210,7 +216,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// Weight of light tracing from light vertex `y` (s = index + 1 = k).
-    fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
+    pub(super) fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
         let h = c.h;
         let cs = h.apply(c.n_l);
         let light = if y.kind == VertexKind::Light {
@@ -229,7 +235,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// Weight of NEE at eye vertex `eye[i]` (s = 1).
-    fn nee_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, n: &Nee, c: &Counts) -> f32 {
+    pub(super) fn nee_weight(
+        &self,
+        scene: &Scene,
+        eye: &[Vertex],
+        i: usize,
+        n: &Nee,
+        c: &Counts,
+    ) -> f32 {
         let h = c.h;
         let z = &eye[i];
         let c0 = if n.y0.flags & UNHITTABLE != 0 {
@@ -250,7 +263,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// Weight of the emitter hit at eye vertex `eye[i]` (s = 0).
-    fn hit_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, hit: &Hit, c: &Counts) -> f32 {
+    pub(super) fn hit_weight(
+        &self,
+        scene: &Scene,
+        eye: &[Vertex],
+        i: usize,
+        hit: &Hit,
+        c: &Counts,
+    ) -> f32 {
         let h = c.h;
         let z = &eye[i];
         let u0 = h.apply(ratio(hit.fwd0, z.fwd));
@@ -296,12 +316,12 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Extra count n_extra of connecting cache vertex `y` to eye vertex `z` (exact y: the value
     /// the hook's own selection used, bit for bit).
     #[inline]
-    fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
+    pub(super) fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
         self.hook
             .extra_count_at(scene, z, z.wo, y.p(), false, Some(y.index as u32))
     }
 
-    fn conn_weight(
+    pub(super) fn conn_weight(
         &self,
         scene: &Scene,
         y: &Vertex,

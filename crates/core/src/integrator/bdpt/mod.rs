@@ -28,6 +28,8 @@
 //! `lvcbpt` option plus `c`, `alpha_max`, `rng` and `culling` (see [`bslc`]).
 
 pub mod bslc;
+#[doc(hidden)]
+pub mod check;
 pub mod classic;
 pub mod lvc;
 pub mod mis;
@@ -490,8 +492,20 @@ pub(crate) fn nee(scene: &Scene, z: &Vertex, sampler: &mut crate::sampler::Sampl
     let u_sel = sampler.next_1d();
     let u = sampler.next_2d();
     let (li, sel, _) = scene.light_selection.sample(u_sel)?;
+    let ls = scene.lights[li as usize].sample_li(scene, z.p(), u)?;
+    nee_from_sample(scene, z, li, sel, &ls)
+}
+
+/// NEE at `z` toward the light sample `ls` of light `li` (selected with probability `sel`):
+/// visibility, contribution and densities.
+pub(crate) fn nee_from_sample(
+    scene: &Scene,
+    z: &Vertex,
+    li: u32,
+    sel: f32,
+    ls: &crate::light::LiSample,
+) -> Option<Nee> {
     let light = &scene.lights[li as usize];
-    let ls = light.sample_li(scene, z.p(), u)?;
     if !(ls.pdf > 0.0) || ls.radiance == Rgb::ZERO {
         return None;
     }

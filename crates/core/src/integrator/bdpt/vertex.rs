@@ -175,14 +175,12 @@ pub fn random_walk<H: ExtraCount>(
         TransportMode::Radiance => 1.0,
         TransportMode::Importance => max_component(beta).max(1e-30),
     };
-    let light = path[base].light;
     loop {
         if path.len() - base >= ws.max_vertices {
             return None;
         }
         let hit = scene.intersect(&ray);
         let n = path.len() - base;
-        let prev = path[base + n - 1];
         let Some(its) = hit else {
             return (ws.mode == TransportMode::Radiance).then_some(Escape {
                 dir: ray.d,
@@ -192,55 +190,8 @@ pub fn random_walk<H: ExtraCount>(
                 depth: n as u32,
             });
         };
-        let d2 = (its.p - prev.p()).length_squared();
-        if !(d2 > 0.0) {
-            return None;
-        }
-        let cos_here = its.ng.dot(ray.d).abs();
-        let g_prev = match prev.kind {
-            VertexKind::Camera => 0.0,
-            VertexKind::Light if prev.flags & POINT_LIGHT != 0 => 1.0 / d2,
-            _ => prev.its.ng.dot(ray.d).abs() / d2,
-        };
-        let shape = &scene.shapes[its.shape as usize];
-        let bsdf = SurfaceBsdf::new(
-            scene.materials[shape.material as usize].bsdf(its.uv),
-            its.frame,
-            its.ng,
-        );
-        let mut flags = if bsdf.is_delta() { DELTA } else { 0 };
-        if dir_delta {
-            flags |= PREV_DELTA;
-        }
-        let wo = -ray.d;
-        let mut v = Vertex {
-            its,
-            wo,
-            beta,
-            fwd: pdf_dir * cos_here / d2,
-            rev: 0.0,
-            fwd_prev: prev.fwd,
-            g_prev,
-            prev_dist: d2.sqrt(),
-            extra: 0.0,
-            partial: 0.0,
-            nee_ratio: 1.0,
-            light,
-            index: n as u16,
-            flags,
-            kind: VertexKind::Surface,
-        };
-        if ws.mode == TransportMode::Importance && n == 1 {
-            v.nee_ratio = nee_ratio(scene, &path[base], v.p());
-        }
-        // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
-        // endpoint (the predecessor's lobe views its own predecessor).
-        if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
-            path[base + n - 1].extra =
-                ws.hook
-                    .extra_count(scene, &prev, prev.wo, ray.d, v.prev_dist, v.delta(), None);
-        }
-        path.push(v);
+        let bsdf = push_vertex(scene, path, base, its, ray.d, beta, pdf_dir, dir_delta, ws)?;
+        let wo = path[base + n].wo;
         if path.len() - base >= ws.max_vertices {
             return None;
         }
@@ -256,22 +207,7 @@ pub fn random_walk<H: ExtraCount>(
         } else {
             bsdf.pdf(s.wi, wo, ws.mode)
         };
-        if n >= 1 {
-            path[base + n - 1].rev = pdf_rev * v.g_prev;
-        }
-        if ws.mode == TransportMode::Importance && n >= 2 {
-            // Light side: the extra count of this vertex as eye endpoint (lobe toward the successor)
-            // with the predecessor (light index n − 1) as light endpoint.
-            path[base + n].extra = ws.hook.extra_count(
-                scene,
-                &v,
-                s.wi,
-                wo,
-                v.prev_dist,
-                prev.delta(),
-                Some((n - 1) as u32),
-            );
-        }
+        record_direction(scene, path, base, s.wi, pdf_rev, ws);
         beta *= s.weight(bsdf.cos_shading(s.wi));
         if beta == Rgb::ZERO || !beta.is_finite() {
             return None;
@@ -290,6 +226,162 @@ pub fn random_walk<H: ExtraCount>(
         dir_delta = delta;
         ray = Ray::new(its.spawn_point(s.wi), s.wi, f32::INFINITY);
     }
+}
+
+/// Appends the surface vertex `its` to the subpath `path[base..]`, reached from its last vertex
+/// along the unit ray direction `d` sampled there with solid-angle density `pdf_dir` (`dir_delta`:
+/// from a delta lobe), with throughput `beta`: its densities, flags, NEE ratio (light y_1) and, on
+/// eye subpaths, the predecessor's extra count. Returns the vertex's BSDF, or None for a
+/// degenerate segment. Shared by [`random_walk`] and [`replay_walk`], so the MIS records checked
+/// on replayed paths are the ones rendering stores.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn push_vertex<H: ExtraCount>(
+    scene: &Scene,
+    path: &mut Vec<Vertex>,
+    base: usize,
+    its: Interaction,
+    d: Vec3,
+    beta: Rgb,
+    pdf_dir: f32,
+    dir_delta: bool,
+    ws: &WalkSettings<H>,
+) -> Option<SurfaceBsdf> {
+    let n = path.len() - base;
+    let prev = path[base + n - 1];
+    let d2 = (its.p - prev.p()).length_squared();
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let cos_here = its.ng.dot(d).abs();
+    let g_prev = match prev.kind {
+        VertexKind::Camera => 0.0,
+        VertexKind::Light if prev.flags & POINT_LIGHT != 0 => 1.0 / d2,
+        _ => prev.its.ng.dot(d).abs() / d2,
+    };
+    let shape = &scene.shapes[its.shape as usize];
+    let bsdf = SurfaceBsdf::new(
+        scene.materials[shape.material as usize].bsdf(its.uv),
+        its.frame,
+        its.ng,
+    );
+    let mut flags = if bsdf.is_delta() { DELTA } else { 0 };
+    if dir_delta {
+        flags |= PREV_DELTA;
+    }
+    let mut v = Vertex {
+        its,
+        wo: -d,
+        beta,
+        fwd: pdf_dir * cos_here / d2,
+        rev: 0.0,
+        fwd_prev: prev.fwd,
+        g_prev,
+        prev_dist: d2.sqrt(),
+        extra: 0.0,
+        partial: 0.0,
+        nee_ratio: 1.0,
+        light: prev.light,
+        index: n as u16,
+        flags,
+        kind: VertexKind::Surface,
+    };
+    if ws.mode == TransportMode::Importance && n == 1 {
+        v.nee_ratio = nee_ratio(scene, &path[base], v.p());
+    }
+    // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
+    // endpoint (the predecessor's lobe views its own predecessor).
+    if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
+        path[base + n - 1].extra =
+            ws.hook
+                .extra_count(scene, &prev, prev.wo, d, v.prev_dist, v.delta(), None);
+    }
+    path.push(v);
+    Some(bsdf)
+}
+
+/// Records the direction `wi` sampled at the last vertex of `path[base..]`, whose BSDF samples the
+/// reverse direction with density `pdf_rev`: the predecessor's `rev` and, on light subpaths, this
+/// vertex's extra count (lobe toward the successor, predecessor as light endpoint).
+#[inline]
+fn record_direction<H: ExtraCount>(
+    scene: &Scene,
+    path: &mut [Vertex],
+    base: usize,
+    wi: Vec3,
+    pdf_rev: f32,
+    ws: &WalkSettings<H>,
+) {
+    let n = path.len() - base - 1;
+    let v = path[base + n];
+    if n >= 1 {
+        path[base + n - 1].rev = pdf_rev * v.g_prev;
+    }
+    if ws.mode == TransportMode::Importance && n >= 2 {
+        let prev = path[base + n - 1];
+        path[base + n].extra = ws.hook.extra_count(
+            scene,
+            &v,
+            wi,
+            v.wo,
+            v.prev_dist,
+            prev.delta(),
+            Some((n - 1) as u32),
+        );
+    }
+}
+
+/// Test hook (MIS checks on real paths): extends the subpath `path` (which holds only its
+/// endpoint) through the given surface interactions with the bookkeeping of [`random_walk`], the
+/// directions taken instead of sampled. Each ray starts where rendering starts it (the offset
+/// origin of a surface or light endpoint, the camera origin) and aims at the next point; `pdf0`
+/// gives the endpoint's solid-angle density of the first direction. Non-delta densities are
+/// evaluated; at a delta vertex the lobe whose direction matches is found by sampling both ends
+/// of the lobe-selection range. Throughputs are left at 1. None if a segment is degenerate or a
+/// direction cannot be sampled.
+#[doc(hidden)]
+pub fn replay_walk<H: ExtraCount>(
+    scene: &Scene,
+    path: &mut Vec<Vertex>,
+    pdf0: impl Fn(Vec3) -> f32,
+    points: &[Interaction],
+    ws: &WalkSettings<H>,
+) -> Option<()> {
+    let origin = |v: &Vertex, target: Vec3| match v.kind {
+        VertexKind::Camera => v.p(),
+        _ => bslc_accel::offset_ray_origin(v.p(), v.its.ng, target - v.p()),
+    };
+    let first = path.last()?;
+    let mut d = (points.first()?.p - origin(first, points[0].p)).normalize();
+    let mut pdf_dir = pdf0(d);
+    let mut dir_delta = false;
+    for (i, its) in points.iter().enumerate() {
+        let bsdf = push_vertex(scene, path, 0, *its, d, Rgb::ONE, pdf_dir, dir_delta, ws)?;
+        let Some(next) = points.get(i + 1) else {
+            break;
+        };
+        let v = *path.last()?;
+        let wi = (next.p - origin(&v, next.p)).normalize();
+        let (fwd, rev, delta) = if bsdf.is_delta() {
+            let s = [0.0, 1.0 - f32::EPSILON]
+                .iter()
+                .filter_map(|&u| bsdf.sample(v.wo, u, [0.5, 0.5], ws.mode))
+                .find(|s| s.is_delta() && s.wi.dot(wi) > 1.0 - 1e-4)?;
+            (s.pdf, s.pdf, true)
+        } else {
+            (
+                bsdf.pdf(v.wo, wi, ws.mode),
+                bsdf.pdf(wi, v.wo, ws.mode),
+                false,
+            )
+        };
+        if !(fwd > 0.0 && rev > 0.0) {
+            return None;
+        }
+        record_direction(scene, path, 0, wi, rev, ws);
+        (d, pdf_dir, dir_delta) = (wi, fwd, delta);
+    }
+    Some(())
 }
 
 /// p_NEE(y_0 | x) / p_emit(y_0) in area measure for a light endpoint `y0` and a receiver at `x`.
