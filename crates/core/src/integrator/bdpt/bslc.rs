@@ -14,7 +14,8 @@
 //! is culling-eligible for its view direction toward x_{s+1} and x_{s−1} is non-delta with light
 //! index ≥ 2, else 0. The lobe comes from the one helper [`eye_lobe`] everywhere, so the count at
 //! connection time ([`ExtraCount::extra_count_at`], exact y) reproduces the traversal's P bit for
-//! bit. Terms stored along subpaths get y as z + d·ω (≈ 1 ulp from the vertex; negligible).
+//! bit. Terms stored along subpaths and recomputed at other connections use the exact vertex
+//! position too (`Vertex::prev_p`; z + d·ω from the offset ray was off by up to 2 % of P at α = 1e-4).
 //!
 //! Random numbers of the roulette are counter-based: `cull_key(pass_key, id)` with
 //! `pass_key = hash(seed, tag, pass)` and `id = pixel << 16 | eye index`; the eye sampler is never

@@ -359,6 +359,8 @@ fn emitter_interaction(scene: &Scene, path: &[Vertex]) -> Option<Interaction> {
 /// every emitter hit of the eye subpath, every unoccluded light-vertex to eye-vertex connection
 /// and every light vertex seen by the camera. Delta vertices are kept (their techniques are
 /// invalid, the others must still sum to 1).
+// Indices are the subpath vertex indices a, b of the path notation.
+#[allow(clippy::needless_range_loop)]
 #[doc(hidden)]
 pub fn sample_paths(scene: &Scene, seed: u64, samples: u64, max_k: usize) -> Vec<Vec<Interaction>> {
     let cam = &scene.camera;

@@ -175,15 +175,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         } else if y.flags & PREV_DELTA != 0 {
             0.0
         } else {
-            let extra = self.hook.extra_count(
-                scene,
-                y,
-                view,
-                y.wo,
-                y.prev_dist,
-                false,
-                Some(y.index as u32 - 1),
-            );
+            let extra =
+                self.hook
+                    .extra_count_at(scene, y, view, y.prev_p, false, Some(y.index as u32 - 1));
             c.h.apply(c.n_vc + extra)
         }
     }
@@ -209,9 +203,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         if z.delta() {
             return 0.0;
         }
-        let extra =
-            self.hook
-                .extra_count(scene, z, z.wo, -y.wo, y.prev_dist, y.delta(), Some(y_index));
+        let extra = self
+            .hook
+            .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index));
         c.h.apply(c.n_vc + extra)
     }
 
@@ -293,15 +287,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             } else if zpp.delta() {
                 0.0
             } else {
-                let extra = self.hook.extra_count(
-                    scene,
-                    zpp,
-                    zpp.wo,
-                    -zp.wo,
-                    zp.prev_dist,
-                    zp.delta(),
-                    Some(1),
-                );
+                let extra =
+                    self.hook
+                        .extra_count_at(scene, zpp, zpp.wo, zp.p(), zp.delta(), Some(1));
                 h.apply(c.n_vc + extra)
             };
             let u2 = h.apply(ratio(zpp.rev, zpp.fwd));

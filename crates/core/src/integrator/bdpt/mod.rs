@@ -392,6 +392,7 @@ pub(crate) fn camera_vertex(scene: &Scene) -> Vertex {
         fwd_prev: 0.0,
         g_prev: 0.0,
         prev_dist: 0.0,
+        prev_p: Vec3::ZERO,
         extra: 0.0,
         partial: 0.0,
         nee_ratio: 1.0,

@@ -67,6 +67,10 @@ pub struct Vertex {
     pub g_prev: f32,
     /// Distance to the predecessor.
     pub prev_dist: f32,
+    /// Position of the predecessor (exact: the culling count of a technique whose light endpoint
+    /// is the predecessor needs it; z + d·ω from the offset ray direction is off by up to the
+    /// 256-ulp origin offset, several percent of P in a GGX α = 1e-4 lobe fringe).
+    pub prev_p: Vec3,
     /// Raw extra count factor (see the module docs).
     pub extra: f32,
     /// Q (light) or W (eye) partial sum of the recursive MIS form (β already applied).
@@ -112,6 +116,7 @@ impl Vertex {
             fwd_prev: 0.0,
             g_prev: 0.0,
             prev_dist: 0.0,
+            prev_p: Vec3::ZERO,
             extra: 0.0,
             partial: 0.0,
             nee_ratio: 1.0,
@@ -278,6 +283,7 @@ fn push_vertex<H: ExtraCount>(
         fwd_prev: prev.fwd,
         g_prev,
         prev_dist: d2.sqrt(),
+        prev_p: prev.p(),
         extra: 0.0,
         partial: 0.0,
         nee_ratio: 1.0,
@@ -290,11 +296,11 @@ fn push_vertex<H: ExtraCount>(
         v.nee_ratio = nee_ratio(scene, &path[base], v.p());
     }
     // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
-    // endpoint (the predecessor's lobe views its own predecessor).
+    // endpoint (the predecessor's lobe views its own predecessor), at the exact light endpoint.
     if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
         path[base + n - 1].extra =
             ws.hook
-                .extra_count(scene, &prev, prev.wo, d, v.prev_dist, v.delta(), None);
+                .extra_count_at(scene, &prev, prev.wo, v.p(), v.delta(), None);
     }
     path.push(v);
     Some(bsdf)
@@ -302,7 +308,7 @@ fn push_vertex<H: ExtraCount>(
 
 /// Records the direction `wi` sampled at the last vertex of `path[base..]`, whose BSDF samples the
 /// reverse direction with density `pdf_rev`: the predecessor's `rev` and, on light subpaths, this
-/// vertex's extra count (lobe toward the successor, predecessor as light endpoint).
+/// vertex's extra count (lobe toward the successor, the exact predecessor as light endpoint).
 #[inline]
 fn record_direction<H: ExtraCount>(
     scene: &Scene,
@@ -319,15 +325,9 @@ fn record_direction<H: ExtraCount>(
     }
     if ws.mode == TransportMode::Importance && n >= 2 {
         let prev = path[base + n - 1];
-        path[base + n].extra = ws.hook.extra_count(
-            scene,
-            &v,
-            wi,
-            v.wo,
-            v.prev_dist,
-            prev.delta(),
-            Some((n - 1) as u32),
-        );
+        path[base + n].extra =
+            ws.hook
+                .extra_count_at(scene, &v, wi, prev.p(), prev.delta(), Some((n - 1) as u32));
     }
 }
 
