@@ -115,7 +115,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         &self.state.cache
     }
 
-    fn counts(&self) -> Counts {
+    pub(super) fn counts(&self) -> Counts {
         Counts {
             n_vc: self.state.n_vc,
             n_l: self.state.n_l as f32,
@@ -163,21 +163,21 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// c_m (β applied) of the technique whose eye endpoint is light vertex `y` (index m ≥ 1) with
     /// its lobe viewing `view`.
     #[inline]
-    fn light_endpoint_count(&self, scene: &Scene, y: &Vertex, view: Vec3, c: &Counts) -> f32 {
+    pub(super) fn light_endpoint_count(
+        &self,
+        scene: &Scene,
+        y: &Vertex,
+        view: Vec3,
+        c: &Counts,
+    ) -> f32 {
         if y.index == 1 {
             c.h.apply(y.nee_ratio)
         } else if y.flags & PREV_DELTA != 0 {
             0.0
         } else {
-            let extra = self.hook.extra_count(
-                scene,
-                y,
-                view,
-                y.wo,
-                y.prev_dist,
-                false,
-                Some(y.index as u32 - 1),
-            );
+            let extra =
+                self.hook
+                    .extra_count_at(scene, y, view, y.prev_p, false, Some(y.index as u32 - 1));
             c.h.apply(c.n_vc + extra)
         }
     }
@@ -185,7 +185,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// c (β applied) of the technique with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
     /// `eye[j+1]` at light index `y_index`.
     #[inline]
-    fn eye_endpoint_count(
+    pub(super) fn eye_endpoint_count(
         &self,
         scene: &Scene,
         eye: &[Vertex],
@@ -203,14 +203,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         if z.delta() {
             return 0.0;
         }
-        let extra =
-            self.hook
-                .extra_count(scene, z, z.wo, -y.wo, y.prev_dist, y.delta(), Some(y_index));
+        let extra = self
+            .hook
+            .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index));
         c.h.apply(c.n_vc + extra)
     }
 
     /// Weight of light tracing from light vertex `y` (s = index + 1 = k).
-    fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
+    pub(super) fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
         let h = c.h;
         let cs = h.apply(c.n_l);
         let light = if y.kind == VertexKind::Light {
@@ -229,7 +229,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// Weight of NEE at eye vertex `eye[i]` (s = 1).
-    fn nee_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, n: &Nee, c: &Counts) -> f32 {
+    pub(super) fn nee_weight(
+        &self,
+        scene: &Scene,
+        eye: &[Vertex],
+        i: usize,
+        n: &Nee,
+        c: &Counts,
+    ) -> f32 {
         let h = c.h;
         let z = &eye[i];
         let c0 = if n.y0.flags & UNHITTABLE != 0 {
@@ -250,7 +257,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// Weight of the emitter hit at eye vertex `eye[i]` (s = 0).
-    fn hit_weight(&self, scene: &Scene, eye: &[Vertex], i: usize, hit: &Hit, c: &Counts) -> f32 {
+    pub(super) fn hit_weight(
+        &self,
+        scene: &Scene,
+        eye: &[Vertex],
+        i: usize,
+        hit: &Hit,
+        c: &Counts,
+    ) -> f32 {
         let h = c.h;
         let z = &eye[i];
         let u0 = h.apply(ratio(hit.fwd0, z.fwd));
@@ -273,15 +287,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             } else if zpp.delta() {
                 0.0
             } else {
-                let extra = self.hook.extra_count(
-                    scene,
-                    zpp,
-                    zpp.wo,
-                    -zp.wo,
-                    zp.prev_dist,
-                    zp.delta(),
-                    Some(1),
-                );
+                let extra =
+                    self.hook
+                        .extra_count_at(scene, zpp, zpp.wo, zp.p(), zp.delta(), Some(1));
                 h.apply(c.n_vc + extra)
             };
             let u2 = h.apply(ratio(zpp.rev, zpp.fwd));
@@ -296,12 +304,12 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Extra count n_extra of connecting cache vertex `y` to eye vertex `z` (exact y: the value
     /// the hook's own selection used, bit for bit).
     #[inline]
-    fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
+    pub(super) fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
         self.hook
             .extra_count_at(scene, z, z.wo, y.p(), false, Some(y.index as u32))
     }
 
-    fn conn_weight(
+    pub(super) fn conn_weight(
         &self,
         scene: &Scene,
         y: &Vertex,
