@@ -138,6 +138,87 @@ fn cull_only_matches_regular_connections_in_its_class() {
     assert!(st.extra_connected < st.extra_shadow_rays && st.extra_connected > 0);
 }
 
+/// A pass whose culling BVH cannot be built (forced here by `fail_build_on`, the path every build
+/// failure takes) drops the culling technique from its MIS counts too: with every pass failing the
+/// image is `lvcbpt`'s bit for bit (no culling term anywhere, including the light pass's stored
+/// partials and t = 1 splats), while the same renderer with its BVH differs.
+#[test]
+fn failed_culling_builds_render_as_lvcbpt() {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
+    let opts = BslcOptions {
+        c: 1.0,
+        ..Default::default()
+    };
+    let reference = run(&s, &mut lvc(8), 16, 3).0;
+    let mut failing = bslc(8, opts);
+    failing.fail_build_on = Some(|_| true);
+    let img = run(&s, &mut failing, 16, 3).0;
+    assert_eq!(failing.build_failures(), 16, "every pass must fail");
+    assert_eq!(failing.cull_totals().traversals, 0);
+    assert!(reference.iter().any(|&v| v > 0.0));
+    assert!(
+        bit_equal(&img, &reference),
+        "failed culling passes differ from lvcbpt"
+    );
+    let stats = failing.statistics();
+    let line = stats
+        .iter()
+        .find(|(k, _)| k.starts_with("culling: passes without culling"));
+    match line {
+        Some((_, v)) => assert!(v.starts_with("16 of 16") && v.contains("forced"), "{v}"),
+        None => panic!("no failure line in {stats:?}"),
+    }
+    let mut working = bslc(8, opts);
+    let with_culling = run(&s, &mut working, 16, 3).0;
+    assert_eq!(working.build_failures(), 0);
+    assert!(working.cull_totals().cull.accepted > 0);
+    assert!(!bit_equal(&with_culling, &reference));
+}
+
+/// A failed pass between working ones (pass 1 of 3): the film is the sum of its passes, so the
+/// failed pass, recovered as 3·mixed₃ − bslc₁ − (3·bslc₃ − 2·bslc₂), must equal `lvcbpt`'s
+/// pass 1, 2·lvc₂ − lvc₁ (up to f32 rounding of the images), and passes 0 and 2 keep culling (the
+/// hook is re-enabled after the failure).
+#[test]
+fn failed_pass_between_working_passes_is_an_lvcbpt_pass() {
+    let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
+    let opts = BslcOptions {
+        c: 1.0,
+        ..Default::default()
+    };
+    let seed = 4;
+    let bslc_img = |spp: u32| run(&s, &mut bslc(8, opts), spp, seed).0;
+    let lvc_img = |spp: u32| run(&s, &mut lvc(8), spp, seed).0;
+    let (b1, b2, b3) = (bslc_img(1), bslc_img(2), bslc_img(3));
+    let (l1, l2) = (lvc_img(1), lvc_img(2));
+    let mut mixed = bslc(8, opts);
+    mixed.fail_build_on = Some(|pass| pass == 1);
+    let m3 = run(&s, &mut mixed, 3, seed).0;
+    assert_eq!(mixed.build_failures(), 1);
+    assert!(mixed.cull_totals().cull.accepted > 0);
+    let mut worst = 0.0f64;
+    let mut differs_from_bslc = false;
+    for i in 0..m3.len() {
+        let f = |v: &[f32]| v[i] as f64;
+        let failed_pass = 3.0 * f(&m3) - f(&b1) - (3.0 * f(&b3) - 2.0 * f(&b2));
+        let lvc_pass = 2.0 * f(&l2) - f(&l1);
+        let bslc_pass = 2.0 * f(&b2) - f(&b1);
+        // Rounding of the f32 images: a few ulps of the largest term.
+        let scale = [3.0 * f(&m3), f(&b1), 3.0 * f(&b3), 2.0 * f(&l2)]
+            .iter()
+            .fold(1e-30f64, |a, &b| a.max(b.abs()));
+        let err = (failed_pass - lvc_pass).abs() / scale;
+        worst = worst.max(err);
+        differs_from_bslc |= (bslc_pass - lvc_pass).abs() / scale > 1e-3;
+        assert!(
+            err < 1e-5,
+            "value {i}: failed pass {failed_pass} vs lvcbpt pass {lvc_pass}"
+        );
+    }
+    eprintln!("worst relative deviation {worst:e}");
+    assert!(differs_from_bslc, "culling does not change pass 1");
+}
+
 /// Diffuse-only scene: no culling-eligible vertex, so `bslc` must reproduce `lvcbpt` bit for bit
 /// (the culling consumes none of the eye sampler's numbers and adds no count).
 #[test]

@@ -20,6 +20,24 @@
 //! `pass_key = hash(seed, tag, pass)` and `id = pixel << 16 | eye index`; the eye sampler is never
 //! touched, so a scene without eligible vertices renders bit-identically to `lvcbpt`.
 //!
+//! Consistency of the counts with the technique actually performed: the culling technique samples
+//! only V_B of the pass, so every count uses the same eligibility (light index ≥ 2, non-delta,
+//! finite position; a non-finite y counts 0). If the pass's BVH cannot be built (more than 2³¹ − 1
+//! points, more cache vertices than u32 indices, failed allocation of the point list, any
+//! [`bslc_cull::CullBuildError`], or the test hook [`BslcIntegrator::fail_build_on`]), the hook is
+//! disabled for that pass (every extra count 0, no traversal) and the light pass is traced again —
+//! from the same counter-based samplers, so the same light paths — so that the stored Q partials
+//! and the t = 1 splats lose the culling term too: the pass renders exactly as `lvcbpt` and its
+//! weights still sum to 1. Such passes are reported in the statistics with the first reason. An
+//! empty V_B needs nothing: the technique was performed and selected nothing. (An allocation
+//! failure inside the BVH builder itself aborts the process with the allocator's message: not
+//! silent.)
+//!
+//! Each pass is unbiased whichever way it goes. A failure decided by the pass's own light paths
+//! (its size) selects passes by their content, which in principle can correlate the choice of
+//! estimator with its value; the genuine failures above are all-or-nothing in practice (≥ 2³¹
+//! points, or no memory), and the statistics line says how many passes failed.
+//!
 //! Options (XML properties of `<integrator type="bslc">`, besides all of `lvcbpt`): `c` (float, the
 //! C of P = min(C q/d², 1), in scene units², absolute — not normalised by N_L; default
 //! [`DEFAULT_C`]), `alpha_max` (float, default 0.15), `rng` ("semi_stratified" default | "f32" |
@@ -28,7 +46,7 @@
 
 use super::lvc::{LvcBptIntegrator, LvcScratch};
 use super::vertex::{Vertex, VertexKind};
-use super::ExtraCount;
+use super::{Class, ExtraCount};
 use crate::camera::CameraRay;
 use crate::film::Splat;
 use crate::integrator::{Integrator, SampleContext};
@@ -109,6 +127,9 @@ pub struct CullHook {
     /// BVH point index → cache index.
     map: Vec<u32>,
     totals: Mutex<CullTotals>,
+    /// The culling technique is off in the current pass (its BVH could not be built): every
+    /// extra count is 0 and nothing is selected.
+    disabled: bool,
 }
 
 /// The culling lobe of vertex `z` viewing `view` (unit, toward its eye-side neighbour), or None
@@ -148,6 +169,10 @@ impl CullHook {
 
     #[inline]
     fn count(&self, scene: &Scene, z: &Vertex, view: Vec3, y: Vec3) -> f32 {
+        // A non-finite y is never in V_B (see `BslcIntegrator::begin_pass`).
+        if self.disabled || !y.is_finite() {
+            return 0.0;
+        }
         match eye_lobe(scene, z, view, self.opts.alpha_max) {
             Some(lobe) => self.n_l * accept_prob(&lobe, y, self.opts.c),
             None => 0.0,
@@ -197,7 +222,7 @@ impl ExtraCount for CullHook {
         scratch: &mut CullScratch,
         mut on_accept: impl FnMut(u32, f32),
     ) {
-        if self.bvh.is_empty() {
+        if self.disabled || self.bvh.is_empty() {
             return;
         }
         let Some(lobe) = eye_lobe(scene, z, z.wo, self.opts.alpha_max) else {
@@ -239,6 +264,36 @@ pub struct BslcIntegrator {
     passes: u64,
     bvh_total: u64,
     build_errors: u64,
+    /// Why the first failed pass had no culling BVH.
+    first_build_error: Option<String>,
+    /// Test hook: passes (by index) whose BVH build is treated as failed, to exercise the failure
+    /// path (module docs). Independent of the pass's content, so it selects no passes by it.
+    pub fail_build_on: Option<fn(u32) -> bool>,
+}
+
+/// Why a pass has no culling BVH.
+#[derive(Clone, Debug)]
+enum PassBuildError {
+    /// More cache vertices than the u32 indices of the BVH's point map.
+    CacheTooLarge(usize),
+    /// [`BslcIntegrator::fail_build_on`] chose this pass.
+    Forced,
+    /// The point list could not be allocated.
+    Alloc(usize),
+    Build(bslc_cull::CullBuildError),
+}
+
+impl std::fmt::Display for PassBuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PassBuildError::CacheTooLarge(n) => {
+                write!(f, "light vertex cache of {n} vertices exceeds u32 indices")
+            }
+            PassBuildError::Forced => write!(f, "failure forced by the test hook"),
+            PassBuildError::Alloc(n) => write!(f, "cannot allocate {n} culling vertices"),
+            PassBuildError::Build(e) => write!(f, "{e}"),
+        }
+    }
 }
 
 impl BslcIntegrator {
@@ -252,6 +307,69 @@ impl BslcIntegrator {
     /// Totals of the culling traversals so far.
     pub fn cull_totals(&self) -> CullTotals {
         self.inner.hook.totals()
+    }
+
+    /// Passes rendered without the culling technique because its BVH could not be built.
+    pub fn build_failures(&self) -> u64 {
+        self.build_errors
+    }
+
+    fn light_trace_sum(&self) -> f64 {
+        self.inner.stats.snapshot().class_sum[Class::LightTrace as usize]
+    }
+
+    fn set_light_trace_sum(&self, v: f64) {
+        if let Ok(mut g) = self.inner.stats.inner.lock() {
+            g.class_sum[Class::LightTrace as usize] = v;
+        }
+    }
+
+    /// Builds the culling BVH of the current cache over V_B (and its point → cache map).
+    fn build_bvh(&mut self, pass: u32) -> Result<CullBvh, PassBuildError> {
+        let mut map = std::mem::take(&mut self.inner.hook.map);
+        let r = self.build_bvh_into(&mut map, pass);
+        self.inner.hook.map = map;
+        r
+    }
+
+    fn build_bvh_into(&mut self, map: &mut Vec<u32>, pass: u32) -> Result<CullBvh, PassBuildError> {
+        let cache = self.inner.cache();
+        if cache.len() > u32::MAX as usize {
+            return Err(PassBuildError::CacheTooLarge(cache.len()));
+        }
+        self.points.clear();
+        map.clear();
+        // V_B: the cache holds the non-delta surface vertices (index ≥ 1); drop index 1 and any
+        // non-finite position (which `CullHook::count` gives count 0, matching).
+        let eligible = |y: &Vertex| y.index >= 2 && !y.delta() && y.p().is_finite();
+        let n = cache.iter().filter(|y| eligible(y)).count();
+        if self.fail_build_on.is_some_and(|f| f(pass)) {
+            return Err(PassBuildError::Forced);
+        }
+        if self.points.try_reserve_exact(n).is_err() || map.try_reserve_exact(n).is_err() {
+            return Err(PassBuildError::Alloc(n));
+        }
+        for (ci, y) in cache.iter().enumerate() {
+            if eligible(y) {
+                self.points.push(y.p());
+                map.push(ci as u32);
+            }
+        }
+        let xi = if self.inner.hook.opts.rng == RandomVariant::Precomputed {
+            let key = self.inner.hook.pass_key;
+            self.xi.clear();
+            if self.xi.try_reserve_exact(n).is_err() {
+                return Err(PassBuildError::Alloc(n));
+            }
+            self.xi.extend((0..self.points.len() as u64).map(|k| {
+                // 24 high bits → [0, 1) in f32 exactly.
+                (hash_u64(&[key, k]) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+            }));
+            Some(self.xi.as_slice())
+        } else {
+            None
+        };
+        CullBvh::build(&self.points, xi).map_err(PassBuildError::Build)
     }
 }
 
@@ -276,43 +394,32 @@ impl Integrator for BslcIntegrator {
         let n_l = self.inner.light_paths_per_pass(scene) as usize;
         self.inner.hook.n_l = n_l as f64 as f32;
         self.inner.hook.pass_key = hash_u64(&[seed, BSLC_TAG, pass as u64]);
-        let splats = self.inner.begin_pass(scene, seed, pass);
+        self.inner.hook.disabled = false;
+        let lt_share_before = self.light_trace_sum();
+        let mut splats = self.inner.begin_pass(scene, seed, pass);
         let t0 = Instant::now();
-        self.points.clear();
-        let mut map = std::mem::take(&mut self.inner.hook.map);
-        map.clear();
-        for (ci, y) in self.inner.cache().iter().enumerate() {
-            // The cache holds the non-delta surface vertices (index ≥ 1); V_B drops index 1.
-            if y.index >= 2 && !y.delta() && y.p().is_finite() {
-                self.points.push(y.p());
-                map.push(ci as u32);
-            }
-        }
-        let xi = if self.inner.hook.opts.rng == RandomVariant::Precomputed {
-            let key = self.inner.hook.pass_key;
-            self.xi.clear();
-            self.xi.extend((0..self.points.len() as u64).map(|k| {
-                // 24 high bits → [0, 1) in f32 exactly.
-                (hash_u64(&[key, k]) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
-            }));
-            Some(self.xi.as_slice())
-        } else {
-            None
-        };
-        self.inner.hook.bvh = match CullBvh::build(&self.points, xi) {
-            Ok(b) => b,
-            Err(_) => {
-                // Unreachable in practice (non-finite points are filtered; ≥ 2³¹ points). The
-                // pass then has no culled connections although its MIS counts include them:
-                // reported in the statistics.
-                self.build_errors += 1;
-                CullBvh::default()
-            }
-        };
-        self.inner.hook.map = map;
-        self.bvh_total += self.points.len() as u64;
+        let built = self.build_bvh(pass);
         self.passes += 1;
         self.build_time += t0.elapsed();
+        match built {
+            Ok(bvh) => {
+                self.inner.hook.bvh = bvh;
+                self.bvh_total += self.points.len() as u64;
+            }
+            Err(e) => {
+                // The light pass above stored Q partials and weighted its splats with culling
+                // counts; trace it again with the technique off (same samplers, same paths) so
+                // this pass is plain LVC-BPT throughout. The light-tracing share of the discarded
+                // trace is taken out of the statistics again.
+                self.build_errors += 1;
+                self.first_build_error.get_or_insert_with(|| e.to_string());
+                self.inner.hook.bvh = CullBvh::default();
+                self.inner.hook.map.clear();
+                self.inner.hook.disabled = true;
+                self.set_light_trace_sum(lt_share_before);
+                splats = self.inner.begin_pass(scene, seed, pass);
+            }
+        }
         splats
     }
 
@@ -358,8 +465,11 @@ impl Integrator for BslcIntegrator {
             format!("{:.3}", per(st.extra_connected)),
         ));
         out.push((
-            "culling: BVH vertices (mean |V_B| per pass)".into(),
-            format!("{:.1}", self.bvh_total as f64 / self.passes.max(1) as f64),
+            "culling: BVH vertices (mean |V_B| per pass with a BVH)".into(),
+            format!(
+                "{:.1}",
+                self.bvh_total as f64 / (self.passes - self.build_errors).max(1) as f64
+            ),
         ));
         out.push((
             "culling: time BVH build".into(),
@@ -367,8 +477,13 @@ impl Integrator for BslcIntegrator {
         ));
         if self.build_errors > 0 {
             out.push((
-                "culling: BVH build failures (passes without culling)".into(),
-                format!("{}", self.build_errors),
+                "culling: passes without culling (BVH build failed; MIS without its counts)".into(),
+                format!(
+                    "{} of {} (first: {})",
+                    self.build_errors,
+                    self.passes,
+                    self.first_build_error.as_deref().unwrap_or("?")
+                ),
             ));
         }
         out.push((
