@@ -389,3 +389,45 @@ fn culling_options_are_checked() {
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(dir.join("ok.exr").exists());
 }
+
+/// `--cull-rng f32` and the XML `rng=f32` print one warning line that the variant only
+/// reproduces the talk's precision artefact (hidden by `--quiet`); other variants print none.
+#[test]
+fn f32_cull_rng_warns() {
+    let dir = scratch("cull-rng-f32");
+    let needle = "rng=f32 exists only to reproduce";
+    let render = |xml: &str, extra: &[&str]| {
+        std::fs::write(dir.join("scene.xml"), xml).unwrap();
+        let mut all = vec![
+            "render",
+            "scene.xml",
+            "-o",
+            "out.exr",
+            "--integrator",
+            "bslc",
+            "--spp",
+            "1",
+        ];
+        all.extend_from_slice(extra);
+        let r = run(&dir, &all);
+        assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
+        r.stderr
+    };
+    let plain = scene_with(RECT);
+    let e = render(&plain, &["--cull-rng", "f32"]);
+    let lines: Vec<&str> = e.lines().filter(|l| l.contains(needle)).collect();
+    assert_eq!(lines.len(), 1, "{e}");
+    assert!(lines[0].starts_with("warning: "), "{e}");
+    assert!(lines[0].contains("not meant for real renders"), "{e}");
+    let xml = scene_with(&format!(
+        r#"<integrator type="bslc"><string name="rng" value="f32"/></integrator>{RECT}"#
+    ));
+    let e = render(&xml, &[]);
+    assert_eq!(e.lines().filter(|l| l.contains(needle)).count(), 1, "{e}");
+    let e = render(&plain, &["--cull-rng", "f64"]);
+    assert!(!e.contains(needle), "{e}");
+    let e = render(&plain, &[]);
+    assert!(!e.contains(needle), "{e}");
+    let e = render(&plain, &["--cull-rng", "f32", "--quiet"]);
+    assert!(!e.contains(needle), "{e}");
+}

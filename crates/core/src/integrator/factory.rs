@@ -183,6 +183,10 @@ pub fn create_integrator(
                 }
                 if name == "bslc" {
                     let opts = bslc_options(props.as_ref(), overrides)?;
+                    if opts.rng == bslc_cull::RandomVariant::NonStratifiedF32 {
+                        let w = super::bdpt::bslc::F32_RNG_WARNING;
+                        warnings.push(Diagnostic::warning(w, None));
+                    }
                     let mut lvc =
                         LvcBptIntegrator::new(set, lp as u32, nc as u32, CullHook::new(opts));
                     lvc.techniques = bslc_techniques(props.as_ref(), overrides)?;

@@ -91,6 +91,11 @@ impl Default for BslcOptions {
     }
 }
 
+/// Warning printed when `rng` = `f32` is chosen: that variant computes each node's minimum
+/// naively in single precision, which collapses small minima for large subtrees (docs/culling.md);
+/// it exists to reproduce that artefact of the talk, not for real renders.
+pub const F32_RNG_WARNING: &str = "bslc: rng=f32 exists only to reproduce the talk's single-precision artefact (naive non-stratified minima); it is not meant for real renders (use semi_stratified, the default)";
+
 /// Parses the `rng` option.
 pub fn parse_rng(s: &str) -> Option<RandomVariant> {
     match s {
