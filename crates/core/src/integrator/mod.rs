@@ -5,6 +5,12 @@
 //! merges tiles and splats in tile order, which keeps images bit-identical on any thread count.
 //! Integrators with a per-pass preprocess (the light pass of cache-based BPT) do it in
 //! [`Integrator::begin_pass`], which may splat too.
+//!
+//! Non-finite values never reach the film: integrators test each technique's weighted
+//! contribution with [`NonFinite::check`] (through [`SampleContext::non_finite`]) before adding
+//! it, the driver tests every splat (light tracing, t = 1), every camera sample's total and every
+//! AOV value, and each discarded value is counted per technique ([`RenderOutput::non_finite`],
+//! also the last line of [`RenderOutput::statistics`]), so a NaN/Inf is reported, not hidden.
 
 use crate::camera::CameraRay;
 use crate::film::{Film, SampleBuffer, Splat};
@@ -29,7 +35,90 @@ pub struct SampleContext<'a> {
     /// Index of the pass (the sample index of every pixel).
     pub pass: u32,
     pub pixel: u32,
+    /// Counter of discarded non-finite contributions of this tile.
+    pub non_finite: &'a mut NonFinite,
 }
+
+/// Technique classes of [`NonFinite`] (the integrators' techniques, and the driver's own checks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Technique {
+    /// Emitter hit by the eye path (s = 0; `path`: BSDF sampling), environment included.
+    Hit = 0,
+    /// Next-event estimation (s = 1).
+    Nee = 1,
+    /// Vertex connection (s ≥ 2, t ≥ 2), regular.
+    Connection = 2,
+    /// Connection selected by backward culling (`bslc`).
+    Culling = 3,
+    /// Light-tracing splat (t = 1), checked by the driver.
+    LightTrace = 4,
+    /// A camera sample's total (finite terms can still sum to ∞), checked by the driver.
+    Sample = 5,
+    /// An AOV value, checked by the driver.
+    Aov = 6,
+}
+
+const TECHNIQUE_NAMES: [&str; 7] = [
+    "hit",
+    "nee",
+    "connection",
+    "culling",
+    "light tracing",
+    "sample total",
+    "aov",
+];
+
+/// Counts of non-finite (NaN/±∞) values discarded per [`Technique`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NonFinite {
+    pub counts: [u64; 7],
+}
+
+impl NonFinite {
+    /// `Some(v)` if `v` is finite; otherwise counts it under `t` and returns None.
+    #[inline]
+    pub fn check(&mut self, t: Technique, v: Rgb) -> Option<Rgb> {
+        if v.is_finite() {
+            Some(v)
+        } else {
+            self.counts[t as usize] += 1;
+            None
+        }
+    }
+
+    /// Discarded values of technique `t`.
+    pub fn get(&self, t: Technique) -> u64 {
+        self.counts[t as usize]
+    }
+
+    pub fn total(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    pub fn merge(&mut self, o: &NonFinite) {
+        for (a, b) in self.counts.iter_mut().zip(o.counts) {
+            *a += b;
+        }
+    }
+
+    /// "0", or the total with the non-zero techniques: "3 (nee 2, light tracing 1)".
+    pub fn summary(&self) -> String {
+        let parts: Vec<String> = TECHNIQUE_NAMES
+            .iter()
+            .zip(self.counts)
+            .filter(|(_, c)| *c > 0)
+            .map(|(n, c)| format!("{n} {c}"))
+            .collect();
+        if parts.is_empty() {
+            "0".into()
+        } else {
+            format!("{} ({})", self.total(), parts.join(", "))
+        }
+    }
+}
+
+/// Statistics key of the non-finite line.
+pub const NON_FINITE_KEY: &str = "non-finite contributions (discarded, not in the image)";
 
 /// A rendering algorithm.
 pub trait Integrator: Send + Sync {
@@ -96,7 +185,10 @@ pub struct RenderOutput {
     pub film: Film,
     pub elapsed: Duration,
     pub passes: u32,
+    /// Integrator statistics, then the [`NON_FINITE_KEY`] line.
     pub statistics: Vec<(String, String)>,
+    /// Non-finite values discarded per technique.
+    pub non_finite: NonFinite,
 }
 
 const TILE: i32 = 16;
@@ -150,6 +242,7 @@ pub fn render<I: Integrator>(
     let mut pass = 0u32;
     let mut pass_buf = film.new_pass_buffer();
     let mut splat_buf = vec![0.0f64; 3 * cam.pixel_count()];
+    let mut non_finite = NonFinite::default();
     loop {
         if let Some(m) = max_passes {
             if pass >= m {
@@ -161,9 +254,10 @@ pub fn render<I: Integrator>(
                 break;
             }
         }
-        let light_splats = integrator.begin_pass(scene, seed, pass);
+        let mut light_splats = integrator.begin_pass(scene, seed, pass);
+        drop_non_finite_splats(&mut light_splats, &mut non_finite);
         let integ: &I = integrator;
-        let results: Vec<(SampleBuffer, Vec<Splat>)> = tiles
+        let results: Vec<(SampleBuffer, Vec<Splat>, NonFinite)> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
                 let tw = TILE.min(w - tx);
@@ -178,6 +272,7 @@ pub fn render<I: Integrator>(
                 let mut splats = Vec::new();
                 let mut scratch = I::Scratch::default();
                 let mut aovs = vec![0.0f32; aov_count];
+                let mut nf = NonFinite::default();
                 for y in ty..ty + th {
                     for x in tx..tx + tw {
                         let pixel = (y * w + x) as u32;
@@ -192,24 +287,29 @@ pub fn render<I: Integrator>(
                             aovs: &mut aovs,
                             pass,
                             pixel,
+                            non_finite: &mut nf,
                         };
-                        let mut l = integ.li(scene, &ray, &mut ctx, &mut scratch);
-                        if !l.is_finite() {
-                            // Guard: a NaN/Inf sample would poison the pixel forever.
-                            l = Rgb::ZERO;
+                        let l = integ.li(scene, &ray, &mut ctx, &mut scratch);
+                        // A NaN/Inf sample would poison the pixel forever: counted, not added.
+                        let l = nf.check(Technique::Sample, l).unwrap_or(Rgb::ZERO);
+                        for a in aovs.iter_mut().filter(|a| !a.is_finite()) {
+                            nf.counts[Technique::Aov as usize] += 1;
+                            *a = 0.0;
                         }
                         buf.add(&filter, w, h, px, py, l, &aovs);
                     }
                 }
                 flush_ray_count();
-                (buf, splats)
+                drop_non_finite_splats(&mut splats, &mut nf);
+                (buf, splats, nf)
             })
             .collect();
         pass_buf.clear();
         splat_buf.iter_mut().for_each(|v| *v = 0.0);
         film.splat_into(&light_splats, &mut splat_buf);
         let mut any_splat = !light_splats.is_empty();
-        for (buf, splats) in &results {
+        for (buf, splats, nf) in &results {
+            non_finite.merge(nf);
             pass_buf.merge(buf);
             film.splat_into(splats, &mut splat_buf);
             any_splat |= !splats.is_empty();
@@ -225,10 +325,26 @@ pub fn render<I: Integrator>(
             camera_samples: pass as u64 * cam.pixel_count() as u64,
         });
     }
+    let mut statistics = integrator.statistics();
+    statistics.push((NON_FINITE_KEY.to_string(), non_finite.summary()));
     RenderOutput {
         film,
         elapsed: start.elapsed(),
         passes: pass,
-        statistics: integrator.statistics(),
+        statistics,
+        non_finite,
     }
+}
+
+/// Removes non-finite splats (light tracing, t = 1), counting them.
+fn drop_non_finite_splats(splats: &mut Vec<Splat>, nf: &mut NonFinite) {
+    splats.retain(|s| {
+        // A non-finite raster position would land on an arbitrary pixel: counted the same way.
+        let v = if s.raster.iter().all(|r| r.is_finite()) {
+            s.value
+        } else {
+            Rgb::splat(f32::NAN)
+        };
+        nf.check(Technique::LightTrace, v).is_some()
+    });
 }

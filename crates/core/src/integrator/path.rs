@@ -7,7 +7,7 @@
 //! AOVs (first hit): `albedo.R/G/B`, `normal.X/Y/Z` (shading normal, world space), `depth.Z`
 //! (distance along the camera ray).
 
-use super::{Integrator, SampleContext};
+use super::{Integrator, SampleContext, Technique};
 use crate::camera::CameraRay;
 use crate::scene::{Interaction, Scene};
 use bslc_accel::Ray;
@@ -128,6 +128,7 @@ impl Integrator for PathIntegrator {
         let mut prev_p = cam.origin;
         let mut eta_scale = 1.0f32;
         let sampler = &mut ctx.sampler;
+        let nf = &mut *ctx.non_finite;
         loop {
             let hit = scene.intersect(&ray);
             depth += 1;
@@ -143,7 +144,9 @@ impl Integrator for PathIntegrator {
                                 * scene.light_selection.pmf(env);
                             power_heuristic(prev_pdf, pl)
                         };
-                        l += beta * le * w;
+                        if let Some(v) = nf.check(Technique::Hit, beta * le * w) {
+                            l += v;
+                        }
                     }
                 }
                 break;
@@ -169,7 +172,9 @@ impl Integrator for PathIntegrator {
                                 * scene.light_selection.pmf(e);
                             power_heuristic(prev_pdf, pl)
                         };
-                        l += beta * le * w;
+                        if let Some(v) = nf.check(Technique::Hit, beta * le * w) {
+                            l += v;
+                        }
                     }
                 }
             }
@@ -184,7 +189,10 @@ impl Integrator for PathIntegrator {
             let u_sel = sampler.next_1d();
             let u_light = sampler.next_2d();
             if !bsdf.is_delta() && !scene.lights.is_empty() {
-                l += beta * estimate_direct(scene, &its, &bsdf, wo, u_sel, u_light);
+                let d = beta * estimate_direct(scene, &its, &bsdf, wo, u_sel, u_light);
+                if let Some(v) = nf.check(Technique::Nee, d) {
+                    l += v;
+                }
             }
             let u_lobe = sampler.next_1d();
             let u_dir = sampler.next_2d();

@@ -8,7 +8,7 @@ use super::mis::{weight_explicit, MisVertex};
 use super::vertex::{random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
 use super::*;
 use crate::camera::CameraRay;
-use crate::integrator::{Integrator, SampleContext};
+use crate::integrator::{Integrator, NonFinite, SampleContext, Technique};
 use bslc_accel::Ray;
 
 /// The classic BPT integrator.
@@ -135,6 +135,7 @@ impl Integrator for BdptIntegrator {
             stats,
         } = sc;
         let sampler = &mut ctx.sampler;
+        let nf = &mut *ctx.non_finite;
         // Light subpath.
         light.clear();
         if set.light_vertices() > 0 && !scene.lights.is_empty() {
@@ -181,9 +182,11 @@ impl Integrator for BdptIntegrator {
                         } else {
                             1.0
                         };
-                        l += hit.contrib * w;
-                        stats.add(Class::Hit, hit.contrib * w);
-                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                        if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
+                            l += v;
+                            stats.add(Class::Hit, v);
+                            record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                        }
                     }
                 }
             }
@@ -213,9 +216,11 @@ impl Integrator for BdptIntegrator {
                             let y0 = [n.y0];
                             self.weight(&y0, &eye[..=i], ov, n.nee_ratio, n_l, mis, counts)
                         };
-                        l += n.contrib * w;
-                        stats.add(Class::Nee, n.contrib * w);
-                        record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                        if let Some(v) = nf.check(Technique::Nee, n.contrib * w) {
+                            l += v;
+                            stats.add(Class::Nee, v);
+                            record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                        }
                     }
                 }
             }
@@ -255,9 +260,11 @@ impl Integrator for BdptIntegrator {
                 } else {
                     1.0
                 };
-                l += c.contrib * w;
-                stats.add(Class::Connect, c.contrib * w);
-                record_aov(set, ctx.aovs, s, t, c.contrib, w);
+                if let Some(v) = nf.check(Technique::Connection, c.contrib * w) {
+                    l += v;
+                    stats.add(Class::Connect, v);
+                    record_aov(set, ctx.aovs, s, t, c.contrib, w);
+                }
             }
         }
         // t = 1: light tracing.
@@ -286,13 +293,16 @@ impl Integrator for BdptIntegrator {
             };
             let v = tc.contrib * w;
             if v != Rgb::ZERO {
+                // Non-finite splats are counted and discarded by the driver.
                 ctx.splats.push(splat(tc.splat_raster, v));
-                stats.add(Class::LightTrace, v);
+                if v.is_finite() {
+                    stats.add(Class::LightTrace, v);
+                }
             }
         }
         // Environment seen by the eye subpath (s = 0 against NEE only).
         if let (Some(esc), Some(env)) = (escape, scene.environment) {
-            l += env_hit(scene, set, eye, &esc, env, stats);
+            l += env_hit(scene, set, eye, &esc, env, stats, nf);
         }
         if last_in_tile(scene, ctx.pixel) {
             self.pixels.store(
@@ -336,6 +346,7 @@ pub(crate) fn env_hit(
     esc: &super::vertex::Escape,
     env: u32,
     stats: &mut LocalStats,
+    nf: &mut NonFinite,
 ) -> Rgb {
     if esc.depth == 1 && set.hide_emitters {
         return Rgb::ZERO;
@@ -354,7 +365,9 @@ pub(crate) fn env_hit(
         let (a, b) = (set.heuristic.apply(esc.pdf), set.heuristic.apply(pl));
         a / (a + b)
     };
-    let v = esc.beta * le * w;
+    let Some(v) = nf.check(Technique::Hit, esc.beta * le * w) else {
+        return Rgb::ZERO;
+    };
     stats.add(Class::Hit, v);
     v
 }

@@ -31,7 +31,7 @@ use super::vertex::{
 };
 use super::*;
 use crate::camera::CameraRay;
-use crate::integrator::{Integrator, SampleContext};
+use crate::integrator::{Integrator, SampleContext, Technique};
 use crate::sampler::Sampler;
 use bslc_accel::Ray;
 use rayon::prelude::*;
@@ -434,7 +434,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     };
                     let v = tc.contrib * w;
                     if v != Rgb::ZERO {
-                        sum += luminance(v) as f64;
+                        // Non-finite splats are counted and discarded by the driver.
+                        if v.is_finite() {
+                            sum += luminance(v) as f64;
+                        }
                         out.push(splat(tc.splat_raster, v));
                     }
                 }
@@ -477,6 +480,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             hook: hook_scratch,
         } = sc;
         let sampler = &mut ctx.sampler;
+        let nf = &mut *ctx.non_finite;
         eye.clear();
         eye.push(camera_vertex(scene));
         let ws = WalkSettings {
@@ -507,9 +511,11 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         } else {
                             1.0
                         };
-                        l += hit.contrib * w;
-                        stats.add(Class::Hit, hit.contrib * w);
-                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                        if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
+                            l += v;
+                            stats.add(Class::Hit, v);
+                            record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
+                        }
                     }
                 }
             }
@@ -531,9 +537,11 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         } else {
                             self.nee_weight(scene, eye, i, &n, &c)
                         };
-                        l += n.contrib * w;
-                        stats.add(Class::Nee, n.contrib * w);
-                        record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                        if let Some(v) = nf.check(Technique::Nee, n.contrib * w) {
+                            l += v;
+                            stats.add(Class::Nee, v);
+                            record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                        }
                     }
                 }
             }
@@ -552,9 +560,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         continue;
                     }
                     if let Some(cn) = connect(scene, y, &z) {
-                        let v = cn.contrib * conn_scale;
-                        l += v;
-                        stats.add(Class::Connect, v);
+                        if let Some(v) = nf.check(Technique::Connection, cn.contrib * conn_scale) {
+                            l += v;
+                            stats.add(Class::Connect, v);
+                        }
                     }
                     continue;
                 }
@@ -574,10 +583,11 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 } else {
                     1.0
                 };
-                let v = cn.contrib * (w * conn_scale);
-                l += v;
-                stats.add(Class::Connect, v);
-                record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
+                if let Some(v) = nf.check(Technique::Connection, cn.contrib * (w * conn_scale)) {
+                    l += v;
+                    stats.add(Class::Connect, v);
+                    record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
+                }
             }
             // Extra technique (backward culling): light endpoints have index ≥ 2, so s ≥ 3.
             if set.depth_ok(i + 3) && self.techniques != Techniques::RegularInExtraClass {
@@ -606,8 +616,12 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         if !all {
                             // Culling alone, weight 1: contrib / n_extra (= contrib/(N_L·P)).
                             let extra = self.conn_extra_count(scene, y, &z);
-                            let v = cn.contrib * (1.0 / extra);
-                            if extra > 0.0 && v.is_finite() {
+                            if !(extra > 0.0) {
+                                return;
+                            }
+                            if let Some(v) =
+                                nf.check(Technique::Culling, cn.contrib * (1.0 / extra))
+                            {
                                 stats.extra_connected += 1;
                                 l += v;
                                 stats.add(Class::Connect, v);
@@ -625,10 +639,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                             w * (extra_s / (c.n_vc + extra_s)),
                             cn.contrib * (1.0 / extra_s),
                         );
-                        let v = unweighted * w;
-                        if !v.is_finite() {
+                        let Some(v) = nf.check(Technique::Culling, unweighted * w) else {
                             return;
-                        }
+                        };
                         stats.extra_connected += 1;
                         l += v;
                         stats.add(Class::Connect, v);
@@ -637,7 +650,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             }
         }
         if let (true, Some(esc), Some(env)) = (all, escape, scene.environment) {
-            l += super::classic::env_hit(scene, set, eye, &esc, env, stats);
+            l += super::classic::env_hit(scene, set, eye, &esc, env, stats, nf);
         }
         if last_in_tile(scene, ctx.pixel) {
             self.stats.flush(stats);

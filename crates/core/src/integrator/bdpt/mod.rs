@@ -447,7 +447,8 @@ pub(crate) fn connect_counted(
         return None;
     }
     let contrib = y.beta * fy * z.beta * fz * (by.cos_shading(dir) * bz.cos_shading(dir) / d2);
-    if contrib == Rgb::ZERO || !contrib.is_finite() {
+    // A non-finite contribution is passed on: the caller counts and discards it (never silently).
+    if contrib == Rgb::ZERO {
         return None;
     }
     let o = y.its.spawn_point(dir);
@@ -500,10 +501,8 @@ pub(crate) fn nee(scene: &Scene, z: &Vertex, sampler: &mut crate::sampler::Sampl
     if f == Rgb::ZERO {
         return None;
     }
+    // A non-finite contribution is passed on: the caller counts and discards it.
     let contrib = z.beta * f * ls.radiance * (bz.cos_shading(ls.wi) / (ls.pdf * sel));
-    if !contrib.is_finite() {
-        return None;
-    }
     let o = z.its.spawn_point(ls.wi);
     let visible = if ls.infinite {
         !scene.occluded(&bslc_accel::Ray::new(o, ls.wi, f32::INFINITY))
@@ -627,8 +626,9 @@ pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
     if f_cos == Rgb::ZERO {
         return None;
     }
+    // A non-finite contribution is passed on: the driver counts and discards the splat.
     let contrib = y.beta * f_cos * (importance * cos_theta / d2);
-    if !contrib.is_finite() || contrib == Rgb::ZERO {
+    if contrib == Rgb::ZERO {
         return None;
     }
     let o = if y.kind == VertexKind::Surface {
