@@ -77,13 +77,26 @@ impl PathCheck {
     }
 }
 
+/// Where the replayed rays start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Origins {
+    /// As rendering starts them: offset from the surface (self-intersection guard). The records
+    /// are the renderer's, including their dependence on the sampling direction's origin.
+    Rendering,
+    /// At the vertices themselves: the records of the exact path geometry, as every connection
+    /// evaluates them (isolates the MIS formulas from the offset inconsistency).
+    Exact,
+}
+
 /// Light subpath x_0 … x_{k−1} and eye subpath x_k (camera) … x_0 of the path `x` (x_0 on an
 /// area emitter, camera implied), with the records rendering stores (partials not yet filled).
 fn replay_both<H: ExtraCount>(
     scene: &Scene,
     hook: &H,
     x: &[Interaction],
+    origins: Origins,
 ) -> Option<(Vec<Vertex>, Vec<Vertex>)> {
+    let exact = origins == Origins::Exact;
     let e = scene.shapes.get(x.first()?.shape as usize)?.emitter?;
     let light = scene.lights.get(e as usize)?;
     let sel = scene.light_selection.pmf(e);
@@ -103,6 +116,7 @@ fn replay_both<H: ExtraCount>(
         |d| light.pdf_le(scene, n, d).1,
         &x[1..],
         &ws,
+        exact,
     )?;
     let cam = &scene.camera;
     let mut ep = vec![camera_vertex(scene)];
@@ -117,6 +131,7 @@ fn replay_both<H: ExtraCount>(
         |d| cam.pdf_direction(d.dot(cam.forward)),
         &rev,
         &ws,
+        exact,
     )?;
     (lp.len() == x.len() && ep.len() == x.len() + 1).then_some((lp, ep))
 }
@@ -157,8 +172,19 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// path cannot be replayed.
     #[doc(hidden)]
     pub fn check_path(&self, scene: &Scene, x: &[Interaction]) -> Option<PathCheck> {
+        self.check_path_with(scene, x, Origins::Rendering)
+    }
+
+    /// [`Self::check_path`] with the replayed rays starting at `origins`.
+    #[doc(hidden)]
+    pub fn check_path_with(
+        &self,
+        scene: &Scene,
+        x: &[Interaction],
+        origins: Origins,
+    ) -> Option<PathCheck> {
         let c = self.counts();
-        let (mut lp, mut ep) = replay_both(scene, &self.hook, x)?;
+        let (mut lp, mut ep) = replay_both(scene, &self.hook, x, origins)?;
         light_partials(&mut lp, &c);
         eye_partials(&mut ep, &c);
         let k = x.len();
@@ -261,7 +287,18 @@ impl BdptIntegrator {
     /// count checks: `bdpt` has no extra technique).
     #[doc(hidden)]
     pub fn check_path(&self, scene: &Scene, x: &[Interaction]) -> Option<PathCheck> {
-        let (lp, ep) = replay_both(scene, &NoExtra, x)?;
+        self.check_path_with(scene, x, Origins::Rendering)
+    }
+
+    /// [`Self::check_path`] with the replayed rays starting at `origins`.
+    #[doc(hidden)]
+    pub fn check_path_with(
+        &self,
+        scene: &Scene,
+        x: &[Interaction],
+        origins: Origins,
+    ) -> Option<PathCheck> {
+        let (lp, ep) = replay_both(scene, &NoExtra, x, origins)?;
         let k = x.len();
         let n_l = scene.camera.pixel_count() as f32;
         let (mut mis, mut counts) = (Vec::new(), Vec::new());

@@ -338,7 +338,13 @@ fn record_direction<H: ExtraCount>(
 /// gives the endpoint's solid-angle density of the first direction. Non-delta densities are
 /// evaluated; at a delta vertex the lobe whose direction matches is found by sampling both ends
 /// of the lobe-selection range. Throughputs are left at 1. None if a segment is degenerate or a
-/// direction cannot be sampled.
+/// direction cannot be sampled; an empty `points` leaves the endpoint alone (a path of one
+/// segment: the camera sees the emitter).
+///
+/// `exact_origins` starts every ray at the vertex itself instead (no self-intersection offset):
+/// the records are then those of the path's exact geometry, which is what every connection
+/// evaluates, so the records of different techniques agree up to f32 round-off. The tests use it
+/// to separate the MIS formulas from the offset-origin inconsistency (see `tests/bdpt_mis_real.rs`).
 #[doc(hidden)]
 pub fn replay_walk<H: ExtraCount>(
     scene: &Scene,
@@ -346,13 +352,18 @@ pub fn replay_walk<H: ExtraCount>(
     pdf0: impl Fn(Vec3) -> f32,
     points: &[Interaction],
     ws: &WalkSettings<H>,
+    exact_origins: bool,
 ) -> Option<()> {
     let origin = |v: &Vertex, target: Vec3| match v.kind {
+        _ if exact_origins => v.p(),
         VertexKind::Camera => v.p(),
         _ => bslc_accel::offset_ray_origin(v.p(), v.its.ng, target - v.p()),
     };
     let first = path.last()?;
-    let mut d = (points.first()?.p - origin(first, points[0].p)).normalize();
+    let Some(p0) = points.first() else {
+        return Some(());
+    };
+    let mut d = (p0.p - origin(first, p0.p)).normalize();
     let mut pdf_dir = pdf0(d);
     let mut dir_delta = false;
     for (i, its) in points.iter().enumerate() {
