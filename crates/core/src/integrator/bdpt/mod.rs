@@ -604,6 +604,13 @@ pub(crate) struct ToCamera {
 }
 
 pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
+    // A delta-position emitter (point, spot) has no surface: no camera ray can see it (Mitsuba's
+    // point and spot `eval` are zero, and `path` never hits them), so the one-segment path
+    // light → camera does not exist in the image being estimated. Its only technique would be
+    // this (s = 1, t = 1) splat, so skipping it changes no other path's MIS weights.
+    if y.kind == VertexKind::Light && y.flags & POINT_LIGHT != 0 {
+        return None;
+    }
     let cam = &scene.camera;
     let CameraProjection {
         raster,
@@ -654,8 +661,9 @@ pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
 }
 
 /// Le(y_0 → w)·cos relative to the value stored in y_0's throughput (which holds Le along the
-/// sampled emission direction): area lights emit uniformly over the front hemisphere, point lights
-/// isotropically, spot lights with their falloff.
+/// sampled emission direction): area lights emit uniformly over the front hemisphere. Only area
+/// lights reach here: delta-position emitters are invisible to the camera (see [`to_camera`])
+/// and infinite emitters start no light subpaths.
 fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
     use crate::light::LightKind;
     let light = &scene.lights[y0.light as usize];
@@ -668,9 +676,6 @@ fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
                 Rgb::ZERO
             }
         }
-        LightKind::Point { .. } => Rgb::ONE,
-        // Spot lights are points: no camera ray can see them, so (s = 1, t = 1) paths of spot
-        // lights do not exist (the stored Le holds the falloff of the sampled direction only).
         _ => Rgb::ZERO,
     }
 }
