@@ -5,7 +5,7 @@
 //! O(k) form [`super::mis::weight_explicit`] on a path record assembled in scratch memory.
 
 use super::mis::{weight_explicit, MisVertex};
-use super::vertex::{random_walk, Vertex, VertexKind, WalkSettings, PREV_DELTA, UNHITTABLE};
+use super::vertex::{delta_within, random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
 use super::*;
 use crate::camera::CameraRay;
 use crate::integrator::{Integrator, SampleContext};
@@ -78,21 +78,13 @@ impl BdptIntegrator {
             rev: z.fwd,
             delta: z.delta(),
         }));
-        // An interior surface vertex whose own subpath left it through a delta lobe of a mixed
-        // BSDF (smooth plastic's coating) is delta for this path: no technique can connect
-        // there, since a connection evaluates only the BSDF's non-delta part (a different path).
-        // The successor's PREV_DELTA records that lobe; subpath endpoints connect with the
-        // non-delta part and keep their own flag. (The camera ray also sets PREV_DELTA on z_1:
-        // the camera is not a surface and stays connectable.)
+        // Interior vertices left through a delta lobe of a mixed BSDF are delta for this path
+        // (see `delta_within`); the connection endpoints keep their own flag.
         for i in 0..s.saturating_sub(1) {
-            if light[i].kind == VertexKind::Surface && light[i + 1].flags & PREV_DELTA != 0 {
-                mis[i].delta = true;
-            }
+            mis[i].delta = delta_within(light, i);
         }
         for i in 0..t.saturating_sub(1) {
-            if eye[i].kind == VertexKind::Surface && eye[i + 1].flags & PREV_DELTA != 0 {
-                mis[s + t - 1 - i].delta = true;
-            }
+            mis[s + t - 1 - i].delta = delta_within(eye, i);
         }
         if s >= 1 {
             mis[s - 1].rev = ov.rev_s1;

@@ -26,8 +26,8 @@
 
 use super::mis::{eye_sum, light_sum, weight_from_sums};
 use super::vertex::{
-    eye_partials, light_partials, random_walk, Counts, Vertex, VertexKind, WalkSettings, DELTA,
-    PREV_DELTA, UNHITTABLE,
+    delta_within, eye_partials, light_partials, random_walk, Counts, Vertex, VertexKind,
+    WalkSettings, DELTA, PREV_DELTA, UNHITTABLE,
 };
 use super::*;
 use crate::camera::CameraRay;
@@ -200,7 +200,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         if j == 0 {
             return c.h.apply(c.n_l);
         }
-        if z.delta() {
+        // z's lobe toward y in the weighted path is the one its eye subpath sampled.
+        if delta_within(eye, j) {
             return 0.0;
         }
         let extra =
@@ -258,7 +259,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             u0 * h.apply(c.n_l)
         } else {
             let zp = &eye[i - 1];
-            let c1 = if zp.delta() {
+            // zp and zpp are interior: their sampled lobes are the path's (delta_within).
+            let zp_delta = delta_within(eye, i - 1);
+            let c1 = if zp_delta {
                 0.0
             } else {
                 h.apply(hit.nee_ratio)
@@ -266,11 +269,11 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
             // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
             let zpp = &eye[i - 2];
-            let c2 = if zp.delta() {
+            let c2 = if zp_delta {
                 0.0
             } else if i - 2 == 0 {
                 h.apply(c.n_l)
-            } else if zpp.delta() {
+            } else if delta_within(eye, i - 2) {
                 0.0
             } else {
                 let extra = self.hook.extra_count(

@@ -306,6 +306,19 @@ pub fn nee_ratio(scene: &Scene, y0: &Vertex, x: Vec3) -> f32 {
     ratio(p_nee, y0.fwd)
 }
 
+/// Whether `path[i]` is delta for the MIS of a path that continues along its own subpath to
+/// `path[i + 1]`: a delta-only BSDF, or a surface vertex that the subpath left through a delta
+/// lobe of a mixed BSDF (smooth plastic's coating; recorded as PREV_DELTA on the successor). No
+/// technique can connect there: a connection evaluates only the non-delta part, a different
+/// path. (The camera ray sets PREV_DELTA on z_1 too; the camera is not a surface.) A subpath
+/// endpoint without a successor keeps its own flag.
+#[inline]
+pub fn delta_within(path: &[Vertex], i: usize) -> bool {
+    path[i].delta()
+        || (path[i].kind == VertexKind::Surface
+            && path.get(i + 1).is_some_and(|n| n.flags & PREV_DELTA != 0))
+}
+
 /// Count factors of the regular techniques: n_VC for connections, N_L for light tracing.
 #[derive(Clone, Copy, Debug)]
 pub struct Counts {
@@ -327,14 +340,14 @@ pub fn light_count(path: &[Vertex], m: usize, c: &Counts) -> f32 {
             }
         }
         1 => {
-            if path[1].delta() {
+            if delta_within(path, 1) {
                 0.0
             } else {
                 c.h.apply(path[1].nee_ratio)
             }
         }
         _ => {
-            if path[m].delta() || path[m - 1].delta() {
+            if delta_within(path, m) || delta_within(path, m - 1) {
                 0.0
             } else {
                 c.h.apply(c.n_vc + path[m].extra)
@@ -364,12 +377,12 @@ pub fn light_partials(path: &mut [Vertex], c: &Counts) {
 /// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
 #[inline]
 pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
-    if path[j + 1].delta() {
+    if delta_within(path, j + 1) {
         // The light endpoint cannot be delta (also for light tracing, j = 0).
         0.0
     } else if j == 0 {
         c.h.apply(c.n_l)
-    } else if path[j].delta() {
+    } else if delta_within(path, j) {
         0.0
     } else {
         c.h.apply(c.n_vc + path[j].extra)
