@@ -1080,11 +1080,11 @@ mod tests {
         let sel = LightSelection::from_weights(&powers);
         let total: f64 = powers.iter().sum();
         let mut disagree = 0;
-        for i in 0..powers.len() {
+        for (i, &power) in powers.iter().enumerate() {
             let lo = if i == 0 { 0.0 } else { sel.cdf[i - 1] };
             let step = sel.cdf[i] - lo;
             assert_eq!(sel.pmf(i as u32), step, "light {i}");
-            if (powers[i] / total) as f32 != step {
+            if (power / total) as f32 != step {
                 disagree += 1;
             }
             if step > 0.0 {

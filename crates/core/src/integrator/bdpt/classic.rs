@@ -80,8 +80,8 @@ impl BdptIntegrator {
         }));
         // Interior vertices left through a delta lobe of a mixed BSDF are delta for this path
         // (see `delta_within`); the connection endpoints keep their own flag.
-        for i in 0..s.saturating_sub(1) {
-            mis[i].delta = delta_within(light, i);
+        for (i, m) in mis.iter_mut().enumerate().take(s.saturating_sub(1)) {
+            m.delta = delta_within(light, i);
         }
         for i in 0..t.saturating_sub(1) {
             mis[s + t - 1 - i].delta = delta_within(eye, i);
