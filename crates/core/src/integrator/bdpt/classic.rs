@@ -5,7 +5,7 @@
 //! O(k) form [`super::mis::weight_explicit`] on a path record assembled in scratch memory.
 
 use super::mis::{weight_explicit, MisVertex};
-use super::vertex::{random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
+use super::vertex::{delta_within, random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
 use super::*;
 use crate::camera::CameraRay;
 use crate::integrator::{Integrator, NonFinite, SampleContext, Technique};
@@ -78,6 +78,14 @@ impl BdptIntegrator {
             rev: z.fwd,
             delta: z.delta(),
         }));
+        // Interior vertices left through a delta lobe of a mixed BSDF are delta for this path
+        // (see `delta_within`); the connection endpoints keep their own flag.
+        for (i, m) in mis.iter_mut().enumerate().take(s.saturating_sub(1)) {
+            m.delta = delta_within(light, i);
+        }
+        for i in 0..t.saturating_sub(1) {
+            mis[s + t - 1 - i].delta = delta_within(eye, i);
+        }
         if s >= 1 {
             mis[s - 1].rev = ov.rev_s1;
             // The light endpoint y_0 of NEE / light tracing is always connectable.
