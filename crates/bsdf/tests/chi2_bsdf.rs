@@ -3,11 +3,12 @@
 //! roughness, VNDF and classic sampling, reflection and transmission from both sides, both
 //! transport modes for the transmissive models. Tiny lobes are tested on zoomed tangent-plane
 //! grids. Each group is held to a family-wise 1 % level with the Šidák correction.
-//! Fast tier: 40k samples per test; `--ignored` tier: 1M samples.
+//! Fast tier: 40k samples per test (and the one configuration whose density jumps inside a grid
+//! row, at 1M); `--ignored` tier: 1M samples everywhere.
 
 mod common;
 use bslc_bsdf::*;
-use bslc_testkit::chi2::{assert_all_pass, Chi2Report};
+use bslc_testkit::chi2::{assert_all_pass, integrate_cells, Chi2Report, Polar, SphereDomain};
 use common::*;
 
 /// The (θ, φ) sphere grid with Simpson sub-quadrature resolves lobes of α ≥ 0.1, except at
@@ -195,5 +196,47 @@ fn chi2_heavy_all() {
     let mut r = conductor_reports(1_000_000);
     r.extend(dielectric_reports(1_000_000, &ALPHAS));
     r.extend(layered_reports(1_000_000));
+    assert_all_pass(&r, 0.01);
+}
+
+/// GGX rough dielectric, α = 1, θo = 85° from outside: the transmission density jumps from ≈5 to
+/// 0 on the circle where the refracting microfacet is horizontal (θ = 93.3°, inside a row of the
+/// 48-row θ grid). Unsplit Gauss quadrature of that row oscillated with refinement (total mass
+/// 0.9802 / 0.9905 / 0.9873 / 0.9889 for quad_n 8 / 16 / 32 / 64) and rejected the sampler at
+/// p = 2e-13 with 1M samples; split at the circle the mass converges (0.98846954 ± 2e-9) and
+/// matches the sampler's rejection rate. This keeps the split, and the 1M-sample test, honest.
+#[test]
+fn chi2_roughdielectric_horizontal_microfacet_jump() {
+    let b = rough_dielectric(MicrofacetType::Ggx, 1.0, 1.0, true);
+    let wo = dir(85.0, PHI_O);
+    let mode = TransportMode::Radiance;
+    let breaks = density_z_breaks(&b, wo);
+    assert_eq!(breaks.len(), 1);
+    let zc = breaks[0];
+    // The jump is real: just above the circle (towards the horizon) nothing refracts there, just
+    // below it the density is large.
+    let phi = PHI_O + std::f32::consts::PI;
+    let theta_c = zc.acos().to_degrees() as f32;
+    assert!(b.pdf(wo, dir(theta_c - 0.05, phi), mode) == 0.0);
+    assert!(b.pdf(wo, dir(theta_c + 0.05, phi), mode) > 4.0);
+    // Split quadrature converges under refinement.
+    let pdf = |w: bslc_math::DVec3| b.pdf(wo, w.as_vec3(), mode) as f64;
+    let dom = SphereDomain::new(Polar::Theta, 48, 96).with_z_breaks(&breaks);
+    let total = |q| -> f64 { integrate_cells(&dom, &pdf, q).unwrap().iter().sum() };
+    let (m8, m32) = (total(8), total(32));
+    assert!(
+        (m8 - m32).abs() < 1e-7,
+        "split mass {m8} (quad 8) vs {m32} (quad 32)"
+    );
+    let r = chi2_case(
+        "rd-Ggx-a1-t85-infalse-Radiance",
+        &b,
+        wo,
+        mode,
+        &[],
+        true,
+        1_000_000,
+    );
+    assert_eq!(r.len(), 1);
     assert_all_pass(&r, 0.01);
 }

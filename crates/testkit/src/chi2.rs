@@ -9,9 +9,10 @@
 //!    Samples that fail (None) or fall outside the domain go to one extra "outside" cell, whose
 //!    expected count is N·(1 − ∫_domain pdf): so the test is a proper multinomial test that also
 //!    catches a pdf whose mass disagrees with the sampler's success rate.
-//! 3. The expected count of each cell is N·∫_cell pdf dω, integrated by composite Simpson's rule
-//!    with `quad_n × quad_n` sub-intervals per cell in the grid parameters (with the Jacobian of
-//!    the parametrisation).
+//! 3. The expected count of each cell is N·∫_cell pdf dω, integrated by composite 3-point
+//!    Gauss–Legendre quadrature with (`quad_n`/2)² panels per cell in the grid parameters (with
+//!    the Jacobian of the parametrisation). Densities that jump inside a row (not on a cell edge)
+//!    declare the jump through [`Domain::u_breaks`]; the panels are split there.
 //! 4. Cells with expected count < `min_expected` (5) are pooled (in increasing order of expected
 //!    count, until the pool reaches 5); samples in a cell of expected count exactly 0 are a hard
 //!    failure; fewer than 1 degree of freedom is a failure.
@@ -37,6 +38,14 @@ pub trait Domain {
     fn dir_to_params(&self, w: DVec3) -> Option<(f64, f64)>;
     /// Short description for reports.
     fn describe(&self) -> String;
+    /// Values of the first parameter (rows) at which the density may jump inside a row, such as
+    /// the θ at which a rough dielectric's half vector becomes horizontal (GGX keeps D > 0 there,
+    /// so its transmission density drops to 0 across that circle). The cell quadrature splits
+    /// each row there: a Gauss panel straddling a jump has an O(panel width) error that does not
+    /// shrink fast enough with `quad_n` for million-sample tests. Default: none.
+    fn u_breaks(&self) -> Vec<f64> {
+        Vec::new()
+    }
 
     /// Index of the cell holding `w` (row-major: `iu * nv + iv`).
     fn locate(&self, w: DVec3) -> Option<usize> {
@@ -62,11 +71,13 @@ pub enum Polar {
 }
 
 /// The whole sphere around +z, with `n_theta × n_phi` cells.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct SphereDomain {
     pub polar: Polar,
     pub n_theta: usize,
     pub n_phi: usize,
+    /// cos θ of circles on which the density may jump (see [`Domain::u_breaks`]).
+    pub z_breaks: Vec<f64>,
 }
 
 impl SphereDomain {
@@ -75,7 +86,16 @@ impl SphereDomain {
             polar,
             n_theta,
             n_phi,
+            z_breaks: Vec::new(),
         }
+    }
+
+    /// The same grid, with the quadrature split on the circles z = cos θ ∈ `zs` (values outside
+    /// (−1, 1) are ignored).
+    pub fn with_z_breaks(mut self, zs: &[f64]) -> SphereDomain {
+        self.z_breaks
+            .extend(zs.iter().copied().filter(|z| z.abs() < 1.0));
+        self
     }
 }
 
@@ -110,7 +130,20 @@ impl Domain for SphereDomain {
         Some((u, phi))
     }
     fn describe(&self) -> String {
-        format!("sphere {:?} {}x{}", self.polar, self.n_theta, self.n_phi)
+        let mut s = format!("sphere {:?} {}x{}", self.polar, self.n_theta, self.n_phi);
+        if !self.z_breaks.is_empty() {
+            let _ = write!(s, ", quadrature split at z = {:?}", self.z_breaks);
+        }
+        s
+    }
+    fn u_breaks(&self) -> Vec<f64> {
+        self.z_breaks
+            .iter()
+            .map(|&z| match self.polar {
+                Polar::CosTheta => -z,
+                Polar::Theta => z.acos(),
+            })
+            .collect()
     }
 }
 
@@ -303,40 +336,54 @@ fn simpson_weights(n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Nodes and weights (weights include the panel widths) of composite 3-point Gauss–Legendre
+/// quadrature over [a, b] with `m` equal panels, each panel that contains a break split in two.
+fn gauss_panels(a: f64, b: f64, m: usize, breaks: &[f64]) -> Vec<(f64, f64)> {
+    let g = (0.6f64).sqrt();
+    let nodes = [0.5 * (1.0 - g), 0.5, 0.5 * (1.0 + g)];
+    let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
+    let h = (b - a) / m as f64;
+    let mut edges: Vec<f64> = (0..=m).map(|k| a + k as f64 * h).collect();
+    edges.extend(breaks.iter().copied().filter(|&x| x > a && x < b));
+    edges.sort_by(f64::total_cmp);
+    edges
+        .windows(2)
+        .filter(|e| e[1] > e[0])
+        .flat_map(|e| {
+            let (lo, w) = (e[0], e[1] - e[0]);
+            nodes
+                .iter()
+                .zip(weights)
+                .map(move |(x, wt)| (lo + x * w, wt * w))
+        })
+        .collect()
+}
+
 /// Probability mass of each grid cell under `pdf` (per unit solid angle), by composite 3-point
-/// Gauss–Legendre quadrature (`quad_n`/2 sub-intervals per cell and axis, rounded up). It never
-/// evaluates the pdf on a cell edge, so a density that jumps exactly at a cell boundary (the horizon
-/// of a reflection-only BSDF lies on a row boundary of the θ grid) does not leak into the
-/// neighbouring cell.
+/// Gauss–Legendre quadrature (`quad_n`/2 panels per cell and axis, rounded up; panels are split
+/// at the domain's [`Domain::u_breaks`]). It never evaluates the pdf on a cell edge, so a density
+/// that jumps exactly at a cell boundary (the horizon of a reflection-only BSDF lies on a row
+/// boundary of the θ grid) does not leak into the neighbouring cell.
 pub fn integrate_cells(
     domain: &dyn Domain,
     pdf: &dyn Fn(DVec3) -> f64,
     quad_n: usize,
 ) -> Result<Vec<f64>, String> {
     let m = quad_n.max(2).div_ceil(2);
-    let g = (0.6f64).sqrt();
-    let nodes = [0.5 * (1.0 - g), 0.5, 0.5 * (1.0 + g)];
-    let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
     let (nu, nv) = domain.resolution();
     let ([u0, u1], [v0, v1]) = domain.bounds();
     let (du, dv) = ((u1 - u0) / nu as f64, (v1 - v0) / nv as f64);
-    let (hu, hv) = (du / m as f64, dv / m as f64);
-    let points: Vec<(f64, f64)> = (0..m)
-        .flat_map(|k| {
-            nodes
-                .iter()
-                .zip(weights)
-                .map(move |(x, w)| (k as f64 + x, w))
-        })
-        .collect();
+    let breaks = domain.u_breaks();
     let mut out = vec![0.0; nu * nv];
     for iu in 0..nu {
+        let ua = u0 + iu as f64 * du;
+        let us = gauss_panels(ua, ua + du, m, &breaks);
         for iv in 0..nv {
+            let va = v0 + iv as f64 * dv;
+            let vs = gauss_panels(va, va + dv, m, &[]);
             let mut acc = 0.0;
-            for &(a, wa) in &points {
-                let u = u0 + iu as f64 * du + a * hu;
-                for &(b, wb) in &points {
-                    let v = v0 + iv as f64 * dv + b * hv;
+            for &(u, wa) in &us {
+                for &(v, wb) in &vs {
                     if let Some((dir, jac)) = domain.params_to_dir(u, v) {
                         let p = pdf(dir);
                         if !(p >= 0.0 && p.is_finite()) {
@@ -346,7 +393,7 @@ pub fn integrate_cells(
                     }
                 }
             }
-            out[iu * nv + iv] = acc * hu * hv;
+            out[iu * nv + iv] = acc;
         }
     }
     Ok(out)
@@ -605,6 +652,45 @@ mod tests {
         // tolerance than 1 % is not needed because Simpson with 16 sub-intervals is accurate.
         assert!(ok.passed(1e-3), "{}", ok.summary());
         let bad = run("cone-bad", &dom, &cfg, sample, |w| pdf(w, 0.9));
+        assert!(bad.p_value < 1e-6, "{}", bad.summary());
+    }
+
+    #[test]
+    fn density_jump_inside_a_row_needs_a_break() {
+        // Uniform density on the cap θ < 37°, whose rim lies inside the third row (36°–54°) of a
+        // 10-row θ grid. Without the break the quadrature smears the jump over a panel and the
+        // test rejects a correct sampler; with it the cell masses are exact (to quadrature
+        // precision on smooth integrands) and the test passes.
+        let z0 = 37f64.to_radians().cos();
+        let sample = |u: [f32; 3]| {
+            let z = 1.0 - u[1] as f64 * (1.0 - z0);
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * PI * u[2] as f64;
+            Some(DVec3::new(r * phi.cos(), r * phi.sin(), z).as_vec3())
+        };
+        let pdf = |w: Vec3| {
+            if (w.as_dvec3().normalize().z) > z0 {
+                1.0 / (2.0 * PI * (1.0 - z0))
+            } else {
+                0.0
+            }
+        };
+        let plain = SphereDomain::new(Polar::Theta, 10, 8);
+        let split = plain.clone().with_z_breaks(&[z0]);
+        let pdf64 = |d: DVec3| pdf(d.as_vec3());
+        let mass =
+            |dom: &SphereDomain| integrate_cells(dom, &pdf64, 4).unwrap().iter().sum::<f64>();
+        let (m_plain, m_split) = (mass(&plain), mass(&split));
+        assert!((m_split - 1.0).abs() < 1e-9, "split mass {m_split}");
+        assert!((m_plain - 1.0).abs() > 1e-3, "plain mass {m_plain}");
+        let cfg = Chi2Config {
+            samples: 200_000,
+            quad_n: 4,
+            ..Default::default()
+        };
+        let ok = run("cap-split", &split, &cfg, sample, pdf);
+        assert!(ok.passed(0.01), "{}", ok.summary());
+        let bad = run("cap-plain", &plain, &cfg, sample, pdf);
         assert!(bad.p_value < 1e-6, "{}", bad.summary());
     }
 

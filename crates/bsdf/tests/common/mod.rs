@@ -117,6 +117,23 @@ pub fn zoom_domain(
     Some(dom)
 }
 
+/// cos θ of the circles inside a hemisphere on which `b`'s density given `wo` jumps. A rough
+/// dielectric's transmission density is p_m(h)·(1 − F)·|dh/dwi| with the generalised half
+/// vector h ∝ −(wo + η wi) (η = η_wi side / η_wo side); h is horizontal on the circle
+/// wi.z = −wo.z/η, and beyond it the refracting microfacet would face down. GGX keeps
+/// D(h) = α²/π > 0 for a horizontal h (Beckmann's D vanishes there), so the density drops from a
+/// finite value to 0 across that circle, e.g. from ≈5 to 0 at θ = 93.3° for α = 1, θo = 85°
+/// from outside. Reflection's circle wi.z = −wo.z lies in the other hemisphere (no jump).
+pub fn density_z_breaks(b: &Bsdf, wo: Vec3) -> Vec<f64> {
+    match &b.model {
+        BsdfModel::RoughDielectric(d) if wo.z != 0.0 => {
+            let eta = if wo.z > 0.0 { d.eta } else { 1.0 / d.eta } as f64;
+            vec![-(wo.z as f64) / eta]
+        }
+        _ => Vec::new(),
+    }
+}
+
 /// χ² tests of one (BSDF, wo, mode): a full-sphere test when `sphere`, and a zoomed test around
 /// each given lobe axis whose pilot finds a compact lobe.
 pub fn chi2_case(
@@ -131,7 +148,8 @@ pub fn chi2_case(
     let mut out = Vec::new();
     let pdf = |w: Vec3| b.pdf(wo, w, mode) as f64;
     if sphere {
-        let dom = SphereDomain::new(Polar::Theta, 48, 96);
+        // Row-aligned jumps of the density are integrated exactly by splitting the rows there.
+        let dom = SphereDomain::new(Polar::Theta, 48, 96).with_z_breaks(&density_z_breaks(b, wo));
         let cfg = Chi2Config {
             samples,
             seed: 11,
