@@ -300,7 +300,35 @@ fn good_render_writes_exr_png_and_pfm_with_metadata() {
     assert!(img.rgb_at(0, 0).unwrap().iter().all(|&v| v < 0.05));
     let pfm = bslc_imageio::read_image(dir.join("a.pfm")).unwrap();
     assert_eq!(pfm.to_rgb_interleaved().unwrap(), rgb);
-    assert!(std::fs::metadata(dir.join("a.png")).unwrap().len() > 0);
+    // The EXR carries the render's metadata.
+    let (_, meta) = bslc_imageio::read_exr_with_metadata(dir.join("a.exr")).unwrap();
+    let get = |k: &str| {
+        meta.iter()
+            .find(|(key, _)| key == k)
+            .map(|(_, v)| v.as_str())
+            .unwrap_or_else(|| panic!("metadata '{k}' missing in {meta:?}"))
+    };
+    assert_eq!(get("integrator"), "ao");
+    assert_eq!(get("spp"), "2");
+    assert_eq!(get("seed"), "5");
+    assert_eq!(get("scene"), "scene.xml");
+    assert!(get("renderer").starts_with("bslc "), "{meta:?}");
+    let t: f64 = get("render_time").parse().unwrap();
+    assert!(t >= 0.0 && t.is_finite(), "render_time {t}");
+    // The PNG is the same image through the sRGB curve (exposure 0), 8 bits per channel: decoded
+    // back to linear it matches the EXR within half a code step times the steepest slope of the
+    // sRGB EOTF (2.4 / 1.055, at code 255).
+    let png = bslc_imageio::read_image(dir.join("a.png")).unwrap();
+    assert_eq!((png.width, png.height), (8, 8));
+    let png_rgb = png.to_rgb_interleaved().unwrap();
+    for (i, (&p, &e)) in png_rgb.iter().zip(&rgb).enumerate() {
+        assert!(
+            (p - e).abs() <= 0.5 * (2.4 / 1.055) / 255.0 + 1e-6,
+            "value {i}: png {p} vs exr {e}"
+        );
+    }
+    let raw = bslc_imageio::read_image_with(dir.join("a.png"), bslc_imageio::Decode::Raw).unwrap();
+    assert_eq!(raw.rgb_at(4, 4).unwrap(), [1.0, 1.0, 1.0]);
 }
 
 #[test]

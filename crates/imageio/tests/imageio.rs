@@ -254,10 +254,10 @@ fn png_values_follow_exposure_and_srgb() {
         let r = raw.channel("R").unwrap().data[i] * 255.0;
         assert!((r - code).abs() < 1e-3, "value {v}: code {r} vs {code}");
         // Decoding gives back the exposed linear value up to 8-bit quantisation: half a code step
-        // times the slope of the EOTF (at most 2.4 * 1.055^-2.4 * ... < 1.2 / 255 per code).
+        // times the slope of the EOTF, which is at most 2.4 / 1.055 (at code 255).
         let l = lin.channel("R").unwrap().data[i];
         assert!(
-            (l - x).abs() <= 0.5 * 1.2 / 255.0 + 1e-6,
+            (l - x).abs() <= 0.5 * (2.4 / 1.055) / 255.0 + 1e-6,
             "value {v}: {l} vs {x}"
         );
     }
