@@ -6,11 +6,24 @@ use bslc_core::film::Filter;
 use bslc_core::integrator::{render, Budget, Integrator};
 use bslc_core::{BuildOptions, LoadedScene};
 
-/// Loads `scenes/<rel>` with `-D` parameters at w×h, with a box filter: with a wider filter,
-/// light-tracing splats within the filter radius of the image border lose the filter mass outside
-/// the image while camera samples are renormalised (a film property, see the report), which biases
-/// border pixels of t = 1 against `path`.
+/// Loads `scenes/<rel>` with `-D` parameters at w×h, with a box filter (the scenes' tent and
+/// gaussian filters are covered by tests/filters.rs; a box filter keeps pixels independent, so the
+/// per-pixel Z-tests of the other tests need not think about filter correlations).
+#[allow(dead_code)]
 pub fn scene(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene {
+    scene_with_filter(rel, params, w, h, Some(Filter::Box))
+}
+
+/// Loads `scenes/<rel>` with `-D` parameters at w×h, with `filter` or (None) the scene's own
+/// reconstruction filter.
+#[allow(dead_code)]
+pub fn scene_with_filter(
+    rel: &str,
+    params: &[(&str, &str)],
+    w: u32,
+    h: u32,
+    filter: Option<Filter>,
+) -> LoadedScene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenes")
         .join(rel);
@@ -26,7 +39,9 @@ pub fn scene(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene 
         Ok(s) => s,
         Err(e) => panic!("{e}"),
     };
-    s.scene.filter = Filter::Box;
+    if let Some(f) = filter {
+        s.scene.filter = f;
+    }
     s
 }
 
