@@ -103,7 +103,7 @@ fn tent_and_gaussian_filters_sdg_bslc_matches_lvcbpt() {
         Filter::Tent { radius: 1.0 },
         Filter::Gaussian { stddev: 0.5 },
     ] {
-        let s = scene_with_filter(SDG, &[("mirror_alpha", "0.01")], 16, 12, Some(f));
+        let s = scene_with_filter(SDG, &[("mirror_alpha", "0.01")], 24, 18, Some(f));
         assert_eq!(s.scene.filter, f);
         let mut lv = LvcBptIntegrator::new(settings(8), 0, 0, NoExtra);
         let reference = run(&s, &mut lv, 2048, 1);
@@ -114,7 +114,7 @@ fn tent_and_gaussian_filters_sdg_bslc_matches_lvcbpt() {
             b.cull_totals().cull.accepted > 0,
             "{name}: culling accepted nothing"
         );
-        // The caustic's heavy tail leaves the mean's s.e. near 1 % at 16×12: means within
+        // The caustic's heavy tail leaves the mean's s.e. at 0.5-0.7 % at 24×18: means within
         // 1 % + 3 s.e. of the mean difference, as `sdg_check` in bdpt_render.rs.
         let rep = compare(&img.0, &img.1, &reference.0, Some(&reference.1), 0.01);
         let sum_b: f64 = reference.0.iter().map(|&v| v as f64).sum();
