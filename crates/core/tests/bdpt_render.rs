@@ -278,7 +278,7 @@ fn lvcbpt_single_techniques_unweighted_match_analytic_inside_sphere() {
 }
 
 #[test]
-#[ignore]
+#[ignore = "long: every technique to depth 5, 32768 spp (~2-3 min)"]
 fn single_techniques_unweighted_match_analytic_inside_sphere_deep() {
     check_sphere_techniques(single_technique, |_, t| t >= 2, 5, 64, 32768, 2000);
 }
@@ -324,7 +324,7 @@ fn bdpt_matches_path_sdg_mirror_caustic() {
 
 /// Heavy tier: 16×12 with 16× the samples per pixel of the fast tier (s.e. ≈ 0.6 %), same criterion.
 #[test]
-#[ignore]
+#[ignore = "long: sdg caustic, 262144 path + 65536 bdpt/lvcbpt spp (~4 min)"]
 fn bdpt_matches_path_sdg_mirror_caustic_heavy() {
     sdg_check((16, 12), 262144, 65536, 21);
 }

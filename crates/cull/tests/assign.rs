@@ -196,7 +196,7 @@ fn correlation(all: &[Vec<f32>], i: usize, j: usize) -> f64 {
 
 /// Heavy tier: larger random trees, per-vertex KS with 4e4 draws (run with `--ignored`).
 #[test]
-#[ignore]
+#[ignore = "long: larger trees, per-vertex KS with 4e4 draws (a few s)"]
 fn heavy_semi_stratified_marginals() {
     for (k, &n) in [64usize, 200].iter().enumerate() {
         let bvh = random_bvh(n, 500 + k as u64, 4, None);

@@ -180,7 +180,7 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
 
 /// Heavy tier: 1e5 vertices, many more cases (run with `--ignored`).
 #[test]
-#[ignore]
+#[ignore = "long: culled = brute force on a 1e5-vertex cache (~30 s)"]
 fn heavy_equivalence_large_cache() {
     let n = 100_000;
     let mut rng = Pcg32::new(77, 2);

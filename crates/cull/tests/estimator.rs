@@ -191,7 +191,7 @@ fn infinite_c_gives_the_exact_sum() {
 
 /// Heavy tier: ten times the trials on more caches (run with `--ignored`).
 #[test]
-#[ignore]
+#[ignore = "long: estimator expectation, ten times the trials (< 1 min)"]
 fn heavy_estimator_many_trials() {
     for seed in 10..14 {
         for kind in 0..2 {

@@ -428,7 +428,7 @@ fn fuzzed_files_never_panic() {
 /// The extra tier: many more mutations of the EXR seeds (the `exr` crate has the most complex
 /// parser of the ones we use). Also writes `bslc-imageio-aov.exr` for a manual Mitsuba check.
 #[test]
-#[ignore]
+#[ignore = "long: many more EXR mutations (~10 s)"]
 fn fuzzed_exr_heavy() {
     let dir = scratch("fuzz-heavy");
     let mut img = test_image(40, 30);
