@@ -193,19 +193,19 @@ fn chi2_diffuse_plastic_roughplastic_twosided() {
 // Long tier: 1M samples per test, one test per family so that each stays within a few minutes
 // (each family is held to 1 % family-wise with its own Šidák correction).
 #[test]
-#[ignore = "long: 1M-sample chi2 of roughconductor, all alphas and angles (~1-2 min)"]
+#[ignore = "long: 1M-sample chi2 of roughconductor, all alphas and angles (~1 min)"]
 fn chi2_heavy_roughconductor() {
     assert_all_pass(&conductor_reports(1_000_000), 0.01);
 }
 
 #[test]
-#[ignore = "long: 1M-sample chi2 of roughdielectric, all alphas, angles, sides, modes (~2-3 min)"]
+#[ignore = "long: 1M-sample chi2 of roughdielectric, all alphas, angles, sides, modes (~1-2 min)"]
 fn chi2_heavy_roughdielectric() {
     assert_all_pass(&dielectric_reports(1_000_000, &ALPHAS), 0.01);
 }
 
 #[test]
-#[ignore = "long: 1M-sample chi2 of diffuse, twosided, plastic, roughplastic (~1 min)"]
+#[ignore = "long: 1M-sample chi2 of diffuse, twosided, plastic, roughplastic (< 30 s)"]
 fn chi2_heavy_diffuse_plastic_roughplastic_twosided() {
     assert_all_pass(&layered_reports(1_000_000), 0.01);
 }

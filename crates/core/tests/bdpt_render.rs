@@ -278,7 +278,7 @@ fn lvcbpt_single_techniques_unweighted_match_analytic_inside_sphere() {
 }
 
 #[test]
-#[ignore = "long: every technique to depth 5, 32768 spp (~2-3 min)"]
+#[ignore = "long: every technique to depth 5, 32768 spp (~2 min)"]
 fn single_techniques_unweighted_match_analytic_inside_sphere_deep() {
     check_sphere_techniques(single_technique, |_, t| t >= 2, 5, 64, 32768, 2000);
 }

@@ -208,7 +208,7 @@ fn mutated_scenes_never_panic() {
 
 /// Extra tier: a longer run with another seed (`cargo test -- --ignored`).
 #[test]
-#[ignore = "long: more XML mutations with another seed (~1 min)"]
+#[ignore = "long: more XML mutations with another seed (< 1 min)"]
 fn mutated_scenes_never_panic_long() {
     let (ok, failed) = run(300_000, 0xD1B5_4A32_D192_ED03);
     assert!(ok > 1000 && failed > 1000, "ok {ok}, failed {failed}");
