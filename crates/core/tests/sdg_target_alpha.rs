@@ -180,7 +180,7 @@ fn combine(rs: &[(Vec<f32>, Vec<f32>)]) -> Combined {
 /// Two-sided Šidák-corrected threshold |z| for `m` tests at family-wise `alpha`.
 fn sidak_z(m: usize, alpha: f64) -> f64 {
     let a = 1.0 - (1.0 - alpha).powf(1.0 / m as f64);
-    bslc_math::special::inv_norm_cdf(1.0 - a / 2.0)
+    bslc_math::special::inverse_normal_cdf(1.0 - a / 2.0)
 }
 
 struct Verdict {
