@@ -211,6 +211,7 @@ fn verdict(a: &Combined, b: &Img) -> Verdict {
     let zt = sidak_z(NB, 0.01);
     let mut pass = 0;
     let mut worst: f64 = 0.0;
+    let mut fails = Vec::new();
     for j in 0..NB {
         let s = (a.block_var[j] + ref_block_var[j]).sqrt();
         let d = a.block_mean[j] - ref_blocks[j];
@@ -223,8 +224,23 @@ fn verdict(a: &Combined, b: &Img) -> Verdict {
         };
         if z.abs() <= zt {
             pass += 1;
+        } else {
+            fails.push((j, z));
         }
         worst = worst.max(z.abs());
+    }
+    fails.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    for &(j, z) in fails.iter().take(8) {
+        let (blk, c) = (j / 3, j % 3);
+        eprintln!(
+            "  failing block x {} y {} channel {c}: ours {:.5} ± {:.5}, reference {:.5} ± {:.5}, z {z:+.2}",
+            BLOCK * (blk % (W / BLOCK)),
+            BLOCK * (blk / (W / BLOCK)),
+            a.block_mean[j],
+            a.block_var[j].sqrt(),
+            ref_blocks[j],
+            ref_block_var[j].sqrt()
+        );
     }
     debug_assert_eq!(a.mean.len(), b.mean.len());
     Verdict {
@@ -241,6 +257,12 @@ fn verdict(a: &Combined, b: &Img) -> Verdict {
 fn check(reference: &str, alpha: &str, integrator: &str, k: u32, spp: u32, max_detectable: f64) {
     let b = read_ref(reference);
     let t0 = std::time::Instant::now();
+    // BSLC_SDG_SPP_SCALE multiplies the sample count (calibration runs only).
+    let scale: u32 = std::env::var("BSLC_SDG_SPP_SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
+    let spp = spp * scale;
     let rs = runs(alpha, integrator, CullOverrides::default(), k, spp, 0x5eed);
     let a = combine(&rs);
     let v = verdict(&a, &b);
@@ -388,4 +410,16 @@ fn cull_only_matches_regular_class_alpha_1e4() {
     assert!(v.detectable <= 0.15, "tolerance {:.2} %", 100.0 * v.detectable);
     assert!((v.ratio - 1.0).abs() <= v.detectable, "ratio {:.4}", v.ratio);
     assert!(v.block_pass >= 0.99, "blocks {:.1} %", 100.0 * v.block_pass);
+}
+
+#[test]
+#[ignore = "long: about 2-3 minutes"]
+fn path_alpha_1e3() {
+    check("sdg_a1e3", "0.001", "path", 12, 768, 0.06);
+}
+
+#[test]
+#[ignore = "long: about 2-3 minutes"]
+fn path_alpha_1e4() {
+    check("sdg_a1e4", "0.0001", "path", 12, 768, 0.08);
 }
