@@ -24,7 +24,17 @@
 //! variance adds both sides: ours is the larger of the run-spread estimate and the pooled
 //! per-pass film estimate (the first is unbiased but noisy with K runs, the second misses unseen
 //! rare events), the reference's from its variance channels. Šidák-corrected at a family-wise
-//! α = 0.01; ≥ 99 % of the block values must pass.
+//! α = 0.01; ≥ 99 % of the tested block values must pass.
+//!
+//! Some blocks cannot be decided at any affordable budget: at α = 1e-3 one pixel of the ball's
+//! image (x 22, y 12) holds 0.88 of radiance in events of ≈ 7.5e3 that occur ≈ 1.2e-4 times per
+//! sample, for `path` and the bidirectional integrators alike (they agree there on a camera
+//! zoomed onto that pixel: `tools/zoom_pixel.py`); 12 runs × 1536 spp see about two such events,
+//! so such a block reads calm and low. A block is therefore tested only when the budget resolves
+//! it: its effective number of samples in the reference, m²/v, scaled by our samples over the
+//! reference's, must predict at least 25 events (relative error ≤ 20 %). The share of the image
+//! in the blocks left out is printed and bounded, so the test cannot pass by leaving everything
+//! out; the image-mean test above covers every pixel.
 //!
 //! These are long-tier tests (`cargo test -p bslc-core --test sdg_target_alpha -- --ignored`),
 //! gated in CI. The culling technique alone against the regular connections of its class at
@@ -38,43 +48,63 @@ use std::path::{Path, PathBuf};
 
 const W: usize = 48;
 const H: usize = 36;
-const BLOCK: usize = 4;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Mean and variance of the mean, RGB interleaved.
-struct Img {
+/// One side of a comparison: per-pixel mean and variance of the mean (RGB interleaved), and the
+/// image mean with its standard error.
+struct Side {
     mean: Vec<f64>,
+    /// Per-value variance of the mean from the films (per-pass moments) or the reference runs.
     var: Vec<f64>,
+    /// Independent runs' images (empty for the reference, whose `var` comes from its runs).
+    runs: Vec<Vec<f64>>,
+    image_mean: f64,
+    image_se: f64,
 }
 
-fn read_ref(name: &str) -> Img {
+fn read_ref(name: &str) -> Side {
     let p = repo().join("refs").join(format!("{name}.exr"));
     let r = bslc_imageio::read_exr(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     assert_eq!((r.width, r.height), (W, H), "{name}: reference size");
-    let m = r.to_rgb_interleaved().expect("R, G, B");
-    let ch = |n: &str| r.channel(n).unwrap_or_else(|| panic!("{name}: no {n}")).data.clone();
+    let m: Vec<f64> = r
+        .to_rgb_interleaved()
+        .expect("R, G, B")
+        .iter()
+        .map(|&v| v as f64)
+        .collect();
+    let ch = |n: &str| {
+        r.channel(n)
+            .unwrap_or_else(|| panic!("{name}: no {n}"))
+            .data
+            .clone()
+    };
     let (vr, vg, vb) = (ch("variance.R"), ch("variance.G"), ch("variance.B"));
-    Img {
-        mean: m.iter().map(|&v| v as f64).collect(),
-        var: (0..vr.len())
-            .flat_map(|i| [vr[i] as f64, vg[i] as f64, vb[i] as f64])
-            .collect(),
+    let var: Vec<f64> = (0..vr.len())
+        .flat_map(|i| [vr[i] as f64, vg[i] as f64, vb[i] as f64])
+        .collect();
+    let n = m.len() as f64;
+    Side {
+        image_mean: m.iter().sum::<f64>() / n,
+        image_se: var.iter().sum::<f64>().sqrt() / n,
+        mean: m,
+        var,
+        runs: Vec::new(),
     }
 }
 
 /// K independent renders through the integrator factory exactly as `--integrator NAME` builds
-/// it (the scene's max_depth 12 carries over). Returns per-run (image, film variance of mean).
-fn runs(
+/// it (the scene's max_depth 12 carries over), combined.
+fn render_runs(
     alpha: &str,
     integrator: &str,
     cull: CullOverrides,
     k: u32,
     spp: u32,
     seed0: u64,
-) -> Vec<(Vec<f32>, Vec<f32>)> {
+) -> Side {
     let params = vec![("mirror_alpha".to_string(), alpha.to_string())];
     let loaded = build_scene(
         &repo().join("scenes/sdg-mirror-caustic/scene.xml"),
@@ -90,91 +120,96 @@ fn runs(
         cull,
         ..Default::default()
     };
-    (0..k)
-        .map(|i| {
-            let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
-                .unwrap_or_else(|e| panic!("{}", e.message));
-            let out = integ.render(
-                &loaded.scene,
-                Budget::Samples(spp),
-                seed0 + 7919 * i as u64,
-                |_| {},
-            );
-            (out.film.image(), out.film.variance_of_mean())
+    let mut runs = Vec::new();
+    let mut film_var: Vec<f64> = Vec::new();
+    for i in 0..k {
+        let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
+            .unwrap_or_else(|e| panic!("{}", e.message));
+        let out = integ.render(
+            &loaded.scene,
+            Budget::Samples(spp),
+            seed0 + 7919 * i as u64,
+            |_| {},
+        );
+        let v = out.film.variance_of_mean();
+        if film_var.is_empty() {
+            film_var = vec![0.0; v.len()];
+        }
+        let kk = k as f64;
+        for (a, &b) in film_var.iter_mut().zip(&v) {
+            *a += b as f64 / (kk * kk);
+        }
+        runs.push(
+            out.film
+                .image()
+                .iter()
+                .map(|&v| v as f64)
+                .collect::<Vec<_>>(),
+        );
+    }
+    let kf = k as f64;
+    let n = runs[0].len();
+    let mut mean = vec![0.0; n];
+    for r in &runs {
+        for (m, &v) in mean.iter_mut().zip(r) {
+            *m += v / kf;
+        }
+    }
+    let run_means: Vec<f64> = runs
+        .iter()
+        .map(|r| r.iter().sum::<f64>() / n as f64)
+        .collect();
+    let image_mean = run_means.iter().sum::<f64>() / kf;
+    let image_se = (run_means
+        .iter()
+        .map(|x| (x - image_mean).powi(2))
+        .sum::<f64>()
+        / (kf - 1.0)
+        / kf)
+        .sqrt();
+    Side {
+        mean,
+        var: film_var,
+        runs,
+        image_mean,
+        image_se,
+    }
+}
+
+/// Block means (size b×b pixels) of per-pixel values, per channel; and the variance of those
+/// block means from per-pixel variances (pixels independent under the box filter).
+fn blocks(v: &[f64], b: usize, squared_weights: bool) -> Vec<f64> {
+    let (bw, bh) = (W / b, H / b);
+    let mut out = vec![0.0; bw * bh * 3];
+    let w = if squared_weights {
+        1.0 / ((b * b) as f64).powi(2)
+    } else {
+        1.0 / (b * b) as f64
+    };
+    for (i, &x) in v.iter().enumerate() {
+        let px = i / 3;
+        let (x0, y0) = (px % W, px / W);
+        out[((y0 / b) * bw + x0 / b) * 3 + i % 3] += x * w;
+    }
+    out
+}
+
+/// Variance of a side's block means: the larger of the run-spread estimate (unbiased, noisy
+/// with K runs) and the film/reference estimate (misses rare events a run has not seen).
+fn block_var(s: &Side, b: usize) -> Vec<f64> {
+    let film = blocks(&s.var, b, true);
+    if s.runs.is_empty() {
+        return film;
+    }
+    let k = s.runs.len() as f64;
+    let m = blocks(&s.mean, b, false);
+    let rb: Vec<Vec<f64>> = s.runs.iter().map(|r| blocks(r, b, false)).collect();
+    (0..m.len())
+        .map(|j| {
+            let spread = rb.iter().map(|r| (r[j] - m[j]).powi(2)).sum::<f64>() / (k - 1.0) / k;
+            spread.max(film[j])
         })
         .collect()
-}
-
-/// Combines K runs: per-pixel mean; per-block variance of the mean from the run spread and from
-/// the films; per-run image means.
-struct Combined {
-    mean: Vec<f64>,
-    run_means: Vec<f64>,
-    block_mean: Vec<f64>,
-    block_var: Vec<f64>,
-}
-
-fn block_index(i: usize) -> usize {
-    let px = i / 3;
-    let (x, y) = (px % W, px / W);
-    ((y / BLOCK) * (W / BLOCK) + x / BLOCK) * 3 + i % 3
-}
-
-const NB: usize = (W / BLOCK) * (H / BLOCK) * 3;
-
-fn blocks(v: &[f64]) -> Vec<f64> {
-    let mut b = vec![0.0; NB];
-    for (i, &x) in v.iter().enumerate() {
-        b[block_index(i)] += x / (BLOCK * BLOCK) as f64;
-    }
-    b
-}
-
-fn combine(rs: &[(Vec<f32>, Vec<f32>)]) -> Combined {
-    let k = rs.len() as f64;
-    let n = rs[0].0.len();
-    let mut mean = vec![0.0; n];
-    let mut film_var = vec![0.0; n];
-    for (img, var) in rs {
-        for i in 0..n {
-            mean[i] += img[i] as f64 / k;
-            film_var[i] += var[i] as f64 / (k * k);
-        }
-    }
-    let run_blocks: Vec<Vec<f64>> = rs
-        .iter()
-        .map(|(img, _)| blocks(&img.iter().map(|&v| v as f64).collect::<Vec<_>>()))
-        .collect();
-    let block_mean = blocks(&mean);
-    // Film estimate of a block mean's variance: pixels are independent under the box filter.
-    let film_block_var: Vec<f64> = {
-        let mut b = vec![0.0; NB];
-        for (i, &v) in film_var.iter().enumerate() {
-            b[block_index(i)] += v / ((BLOCK * BLOCK) as f64).powi(2);
-        }
-        b
-    };
-    let block_var = (0..NB)
-        .map(|j| {
-            let spread = run_blocks
-                .iter()
-                .map(|rb| (rb[j] - block_mean[j]).powi(2))
-                .sum::<f64>()
-                / (k - 1.0)
-                / k;
-            spread.max(film_block_var[j])
-        })
-        .collect();
-    let run_means = rs
-        .iter()
-        .map(|(img, _)| img.iter().map(|&v| v as f64).sum::<f64>() / n as f64)
-        .collect();
-    Combined {
-        mean,
-        run_means,
-        block_mean,
-        block_var,
-    }
 }
 
 /// Two-sided Šidák-corrected threshold |z| for `m` tests at family-wise `alpha`.
@@ -183,38 +218,54 @@ fn sidak_z(m: usize, alpha: f64) -> f64 {
     bslc_math::special::inverse_normal_cdf(1.0 - a / 2.0)
 }
 
-struct Verdict {
-    ratio: f64,
-    z: f64,
-    detectable: f64,
-    block_pass: f64,
-    worst_block_z: f64,
+struct Blocks {
+    pass: f64,
+    worst: f64,
+    /// Block values tested, of `total`.
+    tested: usize,
+    total: usize,
+    /// Share of the image (reference side) in the blocks left out as unresolvable.
+    excluded_share: f64,
 }
 
-/// Compares combined runs `a` with (mean, variance of mean) `b`.
-fn verdict(a: &Combined, b: &Img) -> Verdict {
-    let k = a.run_means.len() as f64;
-    let m = a.run_means.iter().sum::<f64>() / k;
-    let se_a = (a.run_means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt();
-    let n = b.mean.len() as f64;
-    let m_b = b.mean.iter().sum::<f64>() / n;
-    let se_b = b.var.iter().sum::<f64>().sqrt() / n;
-    let se = (se_a * se_a + se_b * se_b).sqrt();
-    let ref_blocks = blocks(&b.mean);
-    let ref_block_var: Vec<f64> = {
-        let mut v = vec![0.0; NB];
-        for (i, &x) in b.var.iter().enumerate() {
-            v[block_index(i)] += x / ((BLOCK * BLOCK) as f64).powi(2);
+/// Smallest predicted number of effective samples ("events") of a block at the test's budget
+/// for its Z-test to be valid (predicted relative standard error ≤ 20 %).
+const MIN_EVENTS: f64 = 25.0;
+
+/// Block Z-test of `a` against `b` at block size `size`; prints the worst failing blocks.
+///
+/// Only blocks that the test's budget can resolve are tested. A block's effective number of
+/// samples in `b` is m²/v (mean², variance of the mean): for a rare-event estimator it counts the
+/// events seen. Scaled by `budget_ratio` (a's samples per pixel over b's) it predicts how many
+/// events `a` sees, assuming `a` is as efficient per sample as `b` (the references are path traced,
+/// and the bidirectional estimators reach these classes at the same rates: the heavy classes
+/// here are sampled by emitter hits and NEE alike). Below `MIN_EVENTS` neither a's mean nor its
+/// variance estimate is near-Gaussian (a run that saw no event looks calm and low), so such a block
+/// is left out of the Z-test; how many were left out, and the share of the image they hold, is
+/// returned and bounded by the caller.
+fn block_test(a: &Side, b: &Side, size: usize, budget_ratio: f64, label: &str) -> Blocks {
+    let (ma, mb) = (blocks(&a.mean, size, false), blocks(&b.mean, size, false));
+    let (va, vb) = (block_var(a, size), block_var(b, size));
+    let mut tested = Vec::new();
+    let mut excluded_mass = 0.0;
+    for j in 0..ma.len() {
+        let events = if vb[j] > 0.0 {
+            mb[j] * mb[j] / vb[j] * budget_ratio
+        } else {
+            f64::INFINITY
+        };
+        if events >= MIN_EVENTS {
+            tested.push(j);
+        } else {
+            excluded_mass += mb[j];
         }
-        v
-    };
-    let zt = sidak_z(NB, 0.01);
-    let mut pass = 0;
-    let mut worst: f64 = 0.0;
+    }
+    let zt = sidak_z(tested.len().max(1), 0.01);
     let mut fails = Vec::new();
-    for j in 0..NB {
-        let s = (a.block_var[j] + ref_block_var[j]).sqrt();
-        let d = a.block_mean[j] - ref_blocks[j];
+    let mut worst: f64 = 0.0;
+    for &j in &tested {
+        let s = (va[j] + vb[j]).sqrt();
+        let d = ma[j] - mb[j];
         let z = if s > 0.0 {
             d / s
         } else if d == 0.0 {
@@ -222,127 +273,165 @@ fn verdict(a: &Combined, b: &Img) -> Verdict {
         } else {
             f64::INFINITY
         };
-        if z.abs() <= zt {
-            pass += 1;
-        } else {
+        worst = worst.max(z.abs());
+        if z.abs() > zt {
             fails.push((j, z));
         }
-        worst = worst.max(z.abs());
     }
-    fails.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    for &(j, z) in fails.iter().take(8) {
+    fails.sort_by(|x, y| y.1.abs().total_cmp(&x.1.abs()));
+    let bw = W / size;
+    for &(j, z) in fails.iter().take(6) {
         let (blk, c) = (j / 3, j % 3);
         eprintln!(
-            "  failing block x {} y {} channel {c}: ours {:.5} ± {:.5}, reference {:.5} ± {:.5}, z {z:+.2}",
-            BLOCK * (blk % (W / BLOCK)),
-            BLOCK * (blk / (W / BLOCK)),
-            a.block_mean[j],
-            a.block_var[j].sqrt(),
-            ref_blocks[j],
-            ref_block_var[j].sqrt()
+            "  {label}: failing {size}x{size} block at x {} y {} channel {c}: {:.5} ± {:.5} vs {:.5} ± {:.5}, z {z:+.2}",
+            size * (blk % bw),
+            size * (blk / bw),
+            ma[j],
+            va[j].sqrt(),
+            mb[j],
+            vb[j].sqrt()
         );
     }
-    debug_assert_eq!(a.mean.len(), b.mean.len());
-    Verdict {
-        ratio: m / m_b,
-        z: (m - m_b) / se,
-        detectable: 0.01 + 3.0 * se / m_b,
-        block_pass: pass as f64 / NB as f64,
-        worst_block_z: worst,
+    Blocks {
+        pass: 1.0 - fails.len() as f64 / tested.len().max(1) as f64,
+        worst,
+        tested: tested.len(),
+        total: ma.len(),
+        excluded_share: excluded_mass / mb.iter().sum::<f64>(),
     }
 }
 
-/// Runs `integrator` at `alpha` and asserts agreement with the Mitsuba reference. `max_detectable`
-/// bounds the test's own tolerance (1 % + 3 SE, relative) so that a vague test fails.
-fn check(reference: &str, alpha: &str, integrator: &str, k: u32, spp: u32, max_detectable: f64) {
-    let b = read_ref(reference);
-    let t0 = std::time::Instant::now();
+/// Asserts that `a` and `b` estimate the same image: the image mean within 1 % + 3 standard
+/// errors (both sides), that tolerance itself at most `max_tol` (a vague test fails), and the 4×4
+/// block Z-test over the blocks the budget resolves passing ≥ 99 %, with at most `max_excluded`
+/// of the image left out as unresolvable. `budget_ratio`: a's samples per pixel over b's.
+fn assert_agree(label: &str, a: &Side, b: &Side, budget_ratio: f64, max_tol: f64, max_excluded: f64) {
+    let se = (a.image_se.powi(2) + b.image_se.powi(2)).sqrt();
+    let ratio = a.image_mean / b.image_mean;
+    let tol = 0.01 + 3.0 * se / b.image_mean;
+    let z = (a.image_mean - b.image_mean) / se;
+    let bl = block_test(a, b, BLOCK, budget_ratio, label);
+    eprintln!(
+        "{label}: mean {:.5} vs {:.5}, ratio {ratio:.4}, z {z:+.2}, tolerance (1 % + 3 SE) {:.2} %; \
+         4x4 blocks passing {:.1} % of {} resolvable values (of {}; worst |z| {:.2}; left out: {:.1} % of the image)",
+        a.image_mean,
+        b.image_mean,
+        100.0 * tol,
+        100.0 * bl.pass,
+        bl.tested,
+        bl.total,
+        bl.worst,
+        100.0 * bl.excluded_share
+    );
+    assert!(
+        tol <= max_tol,
+        "{label}: tolerance {:.2} % is above {:.2} %: too few samples for the test to mean anything",
+        100.0 * tol,
+        100.0 * max_tol
+    );
+    assert!(
+        (ratio - 1.0).abs() <= tol,
+        "{label}: image mean ratio {ratio:.4} outside 1 ± {tol:.4} (z {z:+.2})"
+    );
+    assert!(
+        bl.excluded_share <= max_excluded,
+        "{label}: {:.1} % of the image is in blocks this budget cannot resolve (at most {:.1} %)",
+        100.0 * bl.excluded_share,
+        100.0 * max_excluded
+    );
+    assert!(
+        bl.pass >= 0.99,
+        "{label}: {:.1} % of the resolvable 4x4 blocks pass (worst |z| {:.2})",
+        100.0 * bl.pass,
+        bl.worst
+    );
+}
+
+/// Block size of the block test (pixels).
+const BLOCK: usize = 4;
+
+/// Samples per pixel of the references (16 runs × 65536).
+const REF_SPP: f64 = 16.0 * 65536.0;
+
+/// Largest share of the image that may sit in blocks left out of the block test as unresolvable
+/// at the test's budget.
+const MAX_EXCLUDED: f64 = 0.25;
+
+/// Runs `integrator` at `alpha` against the Mitsuba reference.
+fn check(reference: &str, alpha: &str, integrator: &str, k: u32, spp: u32, max_tol: f64) {
     // BSLC_SDG_SPP_SCALE multiplies the sample count (calibration runs only).
     let scale: u32 = std::env::var("BSLC_SDG_SPP_SCALE")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1);
     let spp = spp * scale;
-    let rs = runs(alpha, integrator, CullOverrides::default(), k, spp, 0x5eed);
-    let a = combine(&rs);
-    let v = verdict(&a, &b);
-    eprintln!(
-        "{integrator} at alpha {alpha} ({k} runs x {spp} spp, {:.0} s): mean ratio {:.4}, z {:+.2}, \
-         tolerance (1 % + 3 SE) {:.2} %, blocks passing {:.1} % (worst |z| {:.2})",
-        t0.elapsed().as_secs_f64(),
-        v.ratio,
-        v.z,
-        100.0 * v.detectable,
-        100.0 * v.block_pass,
-        v.worst_block_z
+    let b = read_ref(reference);
+    let t0 = std::time::Instant::now();
+    let a = render_runs(alpha, integrator, CullOverrides::default(), k, spp, 0x5eed);
+    let label = format!(
+        "{integrator} at alpha {alpha} ({k} runs x {spp} spp, {:.0} s)",
+        t0.elapsed().as_secs_f64()
     );
-    assert!(
-        v.detectable <= max_detectable,
-        "{integrator} at alpha {alpha}: tolerance {:.2} % is above {:.2} %: too few samples to \
-         mean anything",
-        100.0 * v.detectable,
-        100.0 * max_detectable
-    );
-    assert!(
-        (v.ratio - 1.0).abs() <= v.detectable,
-        "{integrator} at alpha {alpha}: image mean ratio {:.4} outside 1 ± {:.4} (z {:+.2})",
-        v.ratio,
-        v.detectable,
-        v.z
-    );
-    assert!(
-        v.block_pass >= 0.99,
-        "{integrator} at alpha {alpha}: {:.1} % of 4x4 blocks pass (worst |z| {:.2})",
-        100.0 * v.block_pass,
-        v.worst_block_z
-    );
+    let budget_ratio = (k * spp) as f64 / REF_SPP;
+    assert_agree(&label, &a, &b, budget_ratio, max_tol, MAX_EXCLUDED);
 }
 
-// Budgets: K = 12 runs each; spp chosen so each case takes about 2-3 minutes on 2 cores in the
-// dev profile (bdpt costs more per sample). The bounds on the tolerance are the measured
-// tolerances with headroom (see the closing note of the issue for the measured figures).
+// Budgets: K = 12 runs each, spp chosen so that each case takes about 2 minutes on 2 cores in
+// the dev profile. The bounds on the tolerance are the measured tolerances with headroom.
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
+fn path_alpha_1e3() {
+    check("sdg_a1e3", "0.001", "path", 12, 3072, 0.06);
+}
+
+#[test]
+#[ignore = "long: about 2 minutes"]
 fn bslc_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "bslc", 12, 192, 0.06);
+    check("sdg_a1e3", "0.001", "bslc", 12, 1536, 0.06);
 }
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
 fn lvcbpt_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "lvcbpt", 12, 256, 0.06);
+    check("sdg_a1e3", "0.001", "lvcbpt", 12, 1536, 0.06);
 }
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
 fn bdpt_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "bdpt", 12, 192, 0.06);
+    check("sdg_a1e3", "0.001", "bdpt", 12, 1536, 0.06);
 }
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
+fn path_alpha_1e4() {
+    check("sdg_a1e4", "0.0001", "path", 12, 3072, 0.08);
+}
+
+#[test]
+#[ignore = "long: about 2 minutes"]
 fn bslc_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "bslc", 12, 192, 0.08);
+    check("sdg_a1e4", "0.0001", "bslc", 12, 1536, 0.08);
 }
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
 fn lvcbpt_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "lvcbpt", 12, 256, 0.08);
+    check("sdg_a1e4", "0.0001", "lvcbpt", 12, 1536, 0.08);
 }
 
 #[test]
-#[ignore = "long: about 2-3 minutes"]
+#[ignore = "long: about 2 minutes"]
 fn bdpt_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "bdpt", 12, 192, 0.08);
+    check("sdg_a1e4", "0.0001", "bdpt", 12, 1536, 0.08);
 }
 
 /// The culling technique alone (weight 1) against the regular cache connections restricted to
 /// the pairs culling can select (weight 1) at α = 1e-4: two independent estimators of the same
-/// image part. C = 4096 so that the culling accepts ≈ 0.3 vertices per glossy eye vertex here
-/// (at the default C the lobe of width α·d holds almost no cache vertex at 48×36, and both
-/// images would be nearly empty). Same statistics as above, both sides from run spreads.
+/// image part, both sides from run spreads. C = 4096 so that the culling accepts ≈ 0.3 vertices
+/// per glossy eye vertex here (at the default C the lobe of width α·d holds almost no cache
+/// vertex at 48×36, and both images would be nearly empty).
 #[test]
 #[ignore = "long: about 2 minutes"]
 fn cull_only_matches_regular_class_alpha_1e4() {
@@ -351,75 +440,17 @@ fn cull_only_matches_regular_class_alpha_1e4() {
         technique: Some(t.to_string()),
         ..Default::default()
     };
-    let a = combine(&runs("0.0001", "bslc", cull("cull_only"), 12, 64, 101));
-    let b = combine(&runs(
-        "0.0001",
-        "bslc",
-        cull("regular_cull_class"),
-        12,
-        64,
-        202,
-    ));
-    // b as a reference: its variance of the mean from its run spread, per pixel.
-    let kb = 12.0;
-    let bm = &b.mean;
-    let bvar: Vec<f64> = {
-        // Per-pixel run spread is not kept; the block test below uses b's block variances, so
-        // spread b's block variance evenly over its pixels (exact for the block sums used).
-        let mut v = vec![0.0; bm.len()];
-        for (i, x) in v.iter_mut().enumerate() {
-            *x = b.block_var[block_index(i)] * (BLOCK * BLOCK) as f64;
-        }
-        v
-    };
-    let se_b = (b.run_means.iter().map(|x| {
-        let m = b.run_means.iter().sum::<f64>() / kb;
-        (x - m).powi(2)
-    }))
-    .sum::<f64>()
-        / (kb - 1.0)
-        / kb;
-    let reference = Img {
-        mean: bm.clone(),
-        var: bvar,
-    };
-    let mut v = verdict(&a, &reference);
-    // The image-mean SE of b is its run spread (the block-variance spread above over-counts it).
-    let m_b = bm.iter().sum::<f64>() / bm.len() as f64;
-    let m_a = a.run_means.iter().sum::<f64>() / 12.0;
-    let se_a = a
-        .run_means
-        .iter()
-        .map(|x| (x - m_a).powi(2))
-        .sum::<f64>()
-        / 11.0
-        / 12.0;
-    let se = (se_a + se_b).sqrt();
-    v.z = (m_a - m_b) / se;
-    v.detectable = 0.01 + 3.0 * se / m_b;
-    eprintln!(
-        "cull_only vs regular_cull_class at alpha 1e-4: means {m_a:.5} / {m_b:.5} (ratio {:.4}, z {:+.2}), \
-         tolerance {:.2} %, blocks passing {:.1} % (worst |z| {:.2})",
-        v.ratio,
-        v.z,
-        100.0 * v.detectable,
-        100.0 * v.block_pass,
-        v.worst_block_z
+    let a = render_runs("0.0001", "bslc", cull("cull_only"), 12, 256, 101);
+    let b = render_runs("0.0001", "bslc", cull("regular_cull_class"), 12, 256, 202);
+    assert!(b.image_mean > 1e-4, "the class is empty: {}", b.image_mean);
+    // Both sides are ours: b's own effective counts (from its run-spread variance) decide which
+    // blocks are resolvable (budget ratio 1).
+    assert_agree(
+        "cull_only vs regular_cull_class at alpha 1e-4",
+        &a,
+        &b,
+        1.0,
+        0.15,
+        MAX_EXCLUDED,
     );
-    assert!(m_b > 1e-4, "the class is empty: {m_b}");
-    assert!(v.detectable <= 0.15, "tolerance {:.2} %", 100.0 * v.detectable);
-    assert!((v.ratio - 1.0).abs() <= v.detectable, "ratio {:.4}", v.ratio);
-    assert!(v.block_pass >= 0.99, "blocks {:.1} %", 100.0 * v.block_pass);
-}
-
-#[test]
-#[ignore = "long: about 2-3 minutes"]
-fn path_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "path", 12, 768, 0.06);
-}
-
-#[test]
-#[ignore = "long: about 2-3 minutes"]
-fn path_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "path", 12, 768, 0.08);
 }
