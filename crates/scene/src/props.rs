@@ -387,65 +387,60 @@ impl<'a> Props<'a> {
         out
     }
 
-    /// Names of the properties and named children never queried through this view (unnamed
-    /// children as their description), in document order.
-    pub fn unused_names(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        for (p, q) in self
+    /// The properties and the children (with their index) never queried through this view, in
+    /// document order.
+    fn unqueried(&self) -> (Vec<&'a Property>, Vec<usize>) {
+        let props = self
             .obj
             .props
             .iter()
             .zip(self.queried_props.borrow().iter())
-        {
-            if !q {
-                out.push(p.name.clone());
-            }
-        }
-        for (i, (c, q)) in self
-            .obj
-            .children
+            .filter(|(_, q)| !**q)
+            .map(|(p, _)| p)
+            .collect();
+        let children = self
+            .queried_children
+            .borrow()
             .iter()
-            .zip(self.queried_children.borrow().iter())
             .enumerate()
-        {
-            if !q {
-                out.push(c.name.clone().unwrap_or_else(|| self.child_desc(i)));
-            }
+            .filter(|(_, q)| !**q)
+            .map(|(i, _)| i)
+            .collect();
+        (props, children)
+    }
+
+    /// Names of the properties and named children never queried through this view (unnamed
+    /// children as their description), in document order.
+    pub fn unused_names(&self) -> Vec<String> {
+        let (props, children) = self.unqueried();
+        let mut out: Vec<String> = props.iter().map(|p| p.name.clone()).collect();
+        for i in children {
+            let c = &self.obj.children[i];
+            out.push(c.name.clone().unwrap_or_else(|| self.child_desc(i)));
         }
         out
     }
 
     /// Warnings for every property and child never queried through this view.
     pub fn unused(&self) -> Vec<Diagnostic> {
-        let mut out = Vec::new();
         let ty = &self.obj.type_name;
-        for (p, q) in self
-            .obj
-            .props
+        let (props, children) = self.unqueried();
+        let mut out: Vec<Diagnostic> = props
             .iter()
-            .zip(self.queried_props.borrow().iter())
-        {
-            if !q {
-                out.push(Diagnostic::warning(
+            .map(|p| {
+                Diagnostic::warning(
                     format!("unused property '{}' of {ty}", p.name),
                     Some(p.span),
-                ));
-            }
-        }
-        for (i, (c, q)) in self
-            .obj
-            .children
-            .iter()
-            .zip(self.queried_children.borrow().iter())
-            .enumerate()
-        {
-            if !q {
-                let msg = match &c.name {
-                    Some(n) => format!("unused property '{n}' ({}) of {ty}", self.child_desc(i)),
-                    None => format!("unused nested {} in {ty}", self.child_desc(i)),
-                };
-                out.push(Diagnostic::warning(msg, Some(c.span)));
-            }
+                )
+            })
+            .collect();
+        for i in children {
+            let c = &self.obj.children[i];
+            let msg = match &c.name {
+                Some(n) => format!("unused property '{n}' ({}) of {ty}", self.child_desc(i)),
+                None => format!("unused nested {} in {ty}", self.child_desc(i)),
+            };
+            out.push(Diagnostic::warning(msg, Some(c.span)));
         }
         out
     }

@@ -177,24 +177,22 @@ impl Integrator for BdptIntegrator {
             let t = i + 1;
             stats.eye_vertices += 1;
             // s = 0: emitter hit.
-            if !(i == 1 && set.hide_emitters) {
-                if let Some(pol) = set.policy(0, t) {
-                    if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
-                        let w = if pol {
-                            let ov = Overrides {
-                                fwd_s: hit.fwd0,
-                                fwd_s1: hit.fwd1,
-                                ..Default::default()
-                            };
-                            self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
-                        } else {
-                            1.0
+            if let Some(pol) = set.policy(0, t) {
+                if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
+                    let w = if pol {
+                        let ov = Overrides {
+                            fwd_s: hit.fwd0,
+                            fwd_s1: hit.fwd1,
+                            ..Default::default()
                         };
-                        if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
-                            l += v;
-                            stats.add(Class::Hit, v);
-                            record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
-                        }
+                        self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
+                    } else {
+                        1.0
+                    };
+                    if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
+                        l += v;
+                        stats.add(Class::Hit, v);
+                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
                     }
                 }
             }
@@ -281,10 +279,6 @@ impl Integrator for BdptIntegrator {
             if y.kind == VertexKind::Surface && y.delta() {
                 continue;
             }
-            // s = 1, t = 1 is the emitter seen directly: hidden like its s = 0 twin.
-            if m == 0 && set.hide_emitters {
-                continue;
-            }
             let Some(pol) = set.policy(m + 1, 1) else {
                 continue;
             };
@@ -360,9 +354,6 @@ pub(crate) fn env_hit(
     stats: &mut LocalStats,
     nf: &mut NonFinite,
 ) -> Rgb {
-    if esc.depth == 1 && set.hide_emitters {
-        return Rgb::ZERO;
-    }
     let Some(pol) = set.policy(0, esc.depth as usize + 1) else {
         return Rgb::ZERO;
     };

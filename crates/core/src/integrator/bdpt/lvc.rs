@@ -430,10 +430,6 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     if y.kind == VertexKind::Surface && y.delta() {
                         continue;
                     }
-                    // s = 1, t = 1 is the emitter seen directly: hidden like its s = 0 twin.
-                    if y.index == 0 && this.set.hide_emitters {
-                        continue;
-                    }
                     if this.set.policy(y.index as usize + 1, 1).is_none()
                         || this.techniques != Techniques::All
                     {
@@ -518,7 +514,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             let z = eye[i];
             let t = i + 1;
             stats.eye_vertices += 1;
-            if all && !(i == 1 && set.hide_emitters) {
+            if all {
                 if let Some(pol) = set.policy(0, t) {
                     if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
                         let w = if pol {

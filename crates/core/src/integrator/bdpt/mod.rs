@@ -193,9 +193,14 @@ impl BdptSettings {
         self.max_depth < 0 || k <= self.max_depth as usize
     }
     /// Weight multiplier policy for technique (s, t): None = skip, Some(true) = use the MIS
-    /// weight, Some(false) = weight 1.
+    /// weight, Some(false) = weight 1. With `hide_emitters`, every technique of the one-segment
+    /// path (s + t = 2: the emitter seen directly, by an emitter hit or by light tracing its
+    /// endpoint) is skipped, so all of that path's techniques are hidden together.
     #[inline]
     pub fn policy(&self, s: usize, t: usize) -> Option<bool> {
+        if self.hide_emitters && s + t == 2 {
+            return None;
+        }
         match self.strategy {
             Some((ss, tt)) if (ss as usize, tt as usize) != (s, t) => None,
             Some(_) => Some(!self.unweighted),
