@@ -13,7 +13,18 @@
 //! same filter normalised to unit integral so their expectation matches.
 //!
 //! Determinism: tiles are rendered in parallel into private buffers and merged in tile order, and
-//! splat lists are merged in a fixed order, so sums are bit-identical for any thread count.
+//! splat lists are merged in a fixed order, so every pass is bit-identical for any thread count.
+//!
+//! Exact accumulation over passes: the film's totals are sums of integers. Each finished pass's
+//! per-pixel values are rounded once to a fixed-point grid ([`FIX1`] for the weights, the sums and
+//! the first moment, [`FIX2`] for the second moment) and added as `i128`, so addition is exact and
+//! associative: films of disjoint pass ranges merge ([`Film::merge`]) into exactly the film of one
+//! render of all those passes, in any grouping and order. That is what makes resumed renders
+//! (checkpoints) and distributed renders (pass ranges on several workers) bit-identical to one
+//! uninterrupted render. The grid is finer than f64's own rounding of a per-pass value near 1
+//! (2⁻⁶⁴ vs 2⁻⁵³); its range holds per-pass values up to ~10¹² (first moments) and ~10⁸ (second
+//! moment) over 2²⁰ passes before saturating, far beyond any finite radiance a test or render
+//! produces (non-finite values never reach the film).
 
 use bslc_math::Rgb;
 
@@ -212,26 +223,79 @@ pub struct Splat {
     pub value: Rgb,
 }
 
-/// The film of a whole render: totals over passes.
-#[derive(Clone, Debug)]
+/// Fixed-point scale of the weights, weighted sums, splat totals and first moments (2⁶⁴).
+pub const FIX1: f64 = 18_446_744_073_709_551_616.0;
+/// Fixed-point scale of the second moments (2⁴⁸).
+pub const FIX2: f64 = 281_474_976_710_656.0;
+
+/// One value on the fixed-point grid `scale` (rounded to nearest; `as` saturates at the range).
+#[inline]
+fn fix(v: f64, scale: f64) -> i128 {
+    (v * scale).round() as i128
+}
+
+/// Adds `src` into `dst` element-wise (saturating: see the module docs on the range).
+fn add_exact(dst: &mut [i128], src: &[i128]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = d.saturating_add(*s);
+    }
+}
+
+/// The film of a whole render: exact totals over passes (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Film {
     pub width: u32,
     pub height: u32,
     pub filter: Filter,
     pub aov_names: Vec<String>,
-    /// Σ over all passes of the weighted camera sums (`stride` values per pixel).
-    totals: SampleBuffer,
-    /// Σ over passes of splat sums / N_L, RGB per pixel.
-    splat_total: Vec<f64>,
-    /// Σ over passes of the pass value and its square, RGB per pixel (for variance).
-    moment1: Vec<f64>,
-    moment2: Vec<f64>,
+    /// Values per pixel of `totals`: (Σ w, Σ w·r, Σ w·g, Σ w·b, Σ w·aov…).
+    stride: usize,
+    /// Σ over all passes of the weighted camera sums, `stride` values per pixel, scale [`FIX1`].
+    totals: Vec<i128>,
+    /// Σ over passes of splat sums / N_L, RGB per pixel, scale [`FIX1`].
+    splat_total: Vec<i128>,
+    /// Σ over passes of the pass value (scale [`FIX1`]) and its square (scale [`FIX2`]), RGB per
+    /// pixel (for variance).
+    moment1: Vec<i128>,
+    moment2: Vec<i128>,
     pub passes: u32,
     /// Per column / row: 1 / ∫ (over the image) of the filter centred on that pixel, so that a
     /// splat estimates the same filter-normalised pixel value as the camera samples, also at the
     /// image border where part of the filter falls outside.
     splat_norm_x: Vec<f32>,
     splat_norm_y: Vec<f32>,
+}
+
+/// Header of [`Film::to_bytes`].
+const FILM_MAGIC: &[u8; 8] = b"BSLCFILM";
+/// Layout version of [`Film::to_bytes`] (bump on any change).
+const FILM_VERSION: u32 = 1;
+
+/// Bounds-checked little-endian reads for [`Film::from_bytes`].
+struct ByteReader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> ByteReader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let end = end.ok_or_else(|| "film state is truncated".to_string())?;
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+
+    fn array<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        let s = self.take(N)?;
+        let mut a = [0u8; N];
+        a.copy_from_slice(s);
+        Ok(a)
+    }
+
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.array()?))
+    }
 }
 
 /// 1 / ∫_{[0, n)} filter(t − (i + 0.5)) dt for every pixel i (midpoint quadrature, 64 steps per
@@ -259,15 +323,17 @@ fn clipped_filter_norms(filter: &Filter, n: u32) -> Vec<f32> {
 impl Film {
     pub fn new(width: u32, height: u32, filter: Filter, aov_names: Vec<String>) -> Film {
         let n = width as usize * height as usize;
+        let stride = 4 + aov_names.len();
         Film {
             width,
             height,
             filter,
-            totals: SampleBuffer::new(0, 0, width as i32, height as i32, aov_names.len()),
+            stride,
+            totals: vec![0; stride * n],
             aov_names,
-            splat_total: vec![0.0; 3 * n],
-            moment1: vec![0.0; 3 * n],
-            moment2: vec![0.0; 3 * n],
+            splat_total: vec![0; 3 * n],
+            moment1: vec![0; 3 * n],
+            moment2: vec![0; 3 * n],
             passes: 0,
             splat_norm_x: clipped_filter_norms(&filter, width),
             splat_norm_y: clipped_filter_norms(&filter, height),
@@ -305,7 +371,8 @@ impl Film {
     /// pixel, already filtered) and `light_paths` the number N_L of light paths that produced them.
     pub fn add_pass(&mut self, pass: &SampleBuffer, splat_sum: Option<&[f64]>, light_paths: f64) {
         let n = self.width as usize * self.height as usize;
-        let stride = self.totals.stride;
+        let stride = self.stride;
+        debug_assert_eq!(pass.stride, stride);
         for p in 0..n {
             let src = &pass.data[p * stride..(p + 1) * stride];
             let w = src[0];
@@ -314,31 +381,161 @@ impl Film {
                 if let Some(s) = splat_sum {
                     let sv = s[3 * p + c] / light_paths;
                     v += sv;
-                    self.splat_total[3 * p + c] += sv;
+                    let t = &mut self.splat_total[3 * p + c];
+                    *t = t.saturating_add(fix(sv, FIX1));
                 }
-                self.moment1[3 * p + c] += v;
-                self.moment2[3 * p + c] += v * v;
+                let m1 = &mut self.moment1[3 * p + c];
+                *m1 = m1.saturating_add(fix(v, FIX1));
+                let m2 = &mut self.moment2[3 * p + c];
+                *m2 = m2.saturating_add(fix(v * v, FIX2));
             }
-            let dst = &mut self.totals.data[p * stride..(p + 1) * stride];
+            let dst = &mut self.totals[p * stride..(p + 1) * stride];
             for k in 0..stride {
-                dst[k] += src[k];
+                dst[k] = dst[k].saturating_add(fix(src[k], FIX1));
             }
         }
         self.passes += 1;
+    }
+
+    /// Adds the passes of `other` (a film of a disjoint pass range of the same render) to this
+    /// one. Exact: the result does not depend on how the passes were split or in which order the
+    /// parts are merged.
+    pub fn merge(&mut self, other: &Film) -> Result<(), String> {
+        if (self.width, self.height) != (other.width, other.height)
+            || self.filter != other.filter
+            || self.aov_names != other.aov_names
+        {
+            return Err(format!(
+                "films differ: {}x{} {:?} aovs {:?} vs {}x{} {:?} aovs {:?}",
+                self.width,
+                self.height,
+                self.filter,
+                self.aov_names,
+                other.width,
+                other.height,
+                other.filter,
+                other.aov_names
+            ));
+        }
+        add_exact(&mut self.totals, &other.totals);
+        add_exact(&mut self.splat_total, &other.splat_total);
+        add_exact(&mut self.moment1, &other.moment1);
+        add_exact(&mut self.moment2, &other.moment2);
+        self.passes += other.passes;
+        Ok(())
+    }
+
+    /// The film's complete state as bytes (little-endian; for checkpoints and for sending pass
+    /// ranges between processes). [`Film::from_bytes`] restores it exactly.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(
+            64 + 16 * (self.totals.len() + 9 * (self.width * self.height) as usize),
+        );
+        b.extend_from_slice(FILM_MAGIC);
+        b.extend_from_slice(&FILM_VERSION.to_le_bytes());
+        b.extend_from_slice(&self.width.to_le_bytes());
+        b.extend_from_slice(&self.height.to_le_bytes());
+        let (tag, param) = match self.filter {
+            Filter::Box => (0u32, 0.0f32),
+            Filter::Tent { radius } => (1, radius),
+            Filter::Gaussian { stddev } => (2, stddev),
+        };
+        b.extend_from_slice(&tag.to_le_bytes());
+        b.extend_from_slice(&param.to_le_bytes());
+        b.extend_from_slice(&(self.aov_names.len() as u32).to_le_bytes());
+        for name in &self.aov_names {
+            b.extend_from_slice(&(name.len() as u32).to_le_bytes());
+            b.extend_from_slice(name.as_bytes());
+        }
+        b.extend_from_slice(&self.passes.to_le_bytes());
+        for v in [
+            &self.totals,
+            &self.splat_total,
+            &self.moment1,
+            &self.moment2,
+        ] {
+            for x in v.iter() {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        b
+    }
+
+    /// Restores a film written by [`Film::to_bytes`]; a truncated or foreign buffer is an error.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Film, String> {
+        let mut r = ByteReader { bytes, at: 0 };
+        if r.take(FILM_MAGIC.len())? != FILM_MAGIC {
+            return Err("not a bslc film state (bad magic)".into());
+        }
+        let version = r.u32()?;
+        if version != FILM_VERSION {
+            return Err(format!(
+                "film state version {version}, this build reads version {FILM_VERSION}"
+            ));
+        }
+        let (width, height) = (r.u32()?, r.u32()?);
+        let n = (width as usize)
+            .checked_mul(height as usize)
+            .filter(|&n| n > 0 && n <= (1 << 30))
+            .ok_or_else(|| format!("film state: bad size {width}x{height}"))?;
+        let (tag, param) = (r.u32()?, f32::from_le_bytes(r.array()?));
+        let filter = match tag {
+            0 => Filter::Box,
+            1 if param > 0.0 => Filter::Tent { radius: param },
+            2 if param > 0.0 => Filter::Gaussian { stddev: param },
+            _ => return Err(format!("film state: bad filter {tag} ({param})")),
+        };
+        let aovs = r.u32()? as usize;
+        if aovs > 1024 {
+            return Err(format!("film state: {aovs} AOV channels"));
+        }
+        let mut aov_names = Vec::with_capacity(aovs);
+        for _ in 0..aovs {
+            let len = r.u32()? as usize;
+            let name = std::str::from_utf8(r.take(len)?)
+                .map_err(|_| "film state: AOV name is not UTF-8".to_string())?;
+            aov_names.push(name.to_string());
+        }
+        let mut film = Film::new(width, height, filter, aov_names);
+        film.passes = r.u32()?;
+        let expected = 16 * (film.totals.len() + 9 * n);
+        if bytes.len() - r.at != expected {
+            return Err(format!(
+                "film state: {} bytes of sums, expected {expected}",
+                bytes.len() - r.at
+            ));
+        }
+        for v in [
+            &mut film.totals,
+            &mut film.splat_total,
+            &mut film.moment1,
+            &mut film.moment2,
+        ] {
+            for x in v.iter_mut() {
+                *x = i128::from_le_bytes(r.array()?);
+            }
+        }
+        Ok(film)
     }
 
     /// The current image estimate, interleaved RGB (Mitsuba-style Σ w·L / Σ w of camera samples
     /// plus the mean splat contribution).
     pub fn image(&self) -> Vec<f32> {
         let n = self.width as usize * self.height as usize;
-        let stride = self.totals.stride;
+        let stride = self.stride;
         let passes = self.passes.max(1) as f64;
         let mut out = vec![0.0f32; 3 * n];
         for p in 0..n {
-            let t = &self.totals.data[p * stride..];
+            let t = &self.totals[p * stride..];
             for c in 0..3 {
-                let cam = if t[0] > 0.0 { t[1 + c] / t[0] } else { 0.0 };
-                out[3 * p + c] = (cam + self.splat_total[3 * p + c] / passes) as f32;
+                // Both sums are on the FIX1 grid: the scale cancels in the ratio.
+                let cam = if t[0] > 0 {
+                    t[1 + c] as f64 / t[0] as f64
+                } else {
+                    0.0
+                };
+                let splat = self.splat_total[3 * p + c] as f64 / FIX1;
+                out[3 * p + c] = (cam + splat / passes) as f32;
             }
         }
         out
@@ -347,13 +544,13 @@ impl Film {
     /// AOV channel `k`, `count` components interleaved, as a weighted mean.
     pub fn aov(&self, first: usize, count: usize) -> Vec<f32> {
         let n = self.width as usize * self.height as usize;
-        let stride = self.totals.stride;
+        let stride = self.stride;
         let mut out = vec![0.0f32; count * n];
         for p in 0..n {
-            let t = &self.totals.data[p * stride..];
+            let t = &self.totals[p * stride..];
             for c in 0..count {
-                out[count * p + c] = if t[0] > 0.0 {
-                    (t[4 + first + c] / t[0]) as f32
+                out[count * p + c] = if t[0] > 0 {
+                    (t[4 + first + c] as f64 / t[0] as f64) as f32
                 } else {
                     0.0
                 };
@@ -372,6 +569,7 @@ impl Film {
                 if n < 2.0 {
                     return 0.0;
                 }
+                let (m1, m2) = (m1 as f64 / FIX1, m2 as f64 / FIX2);
                 let mean = m1 / n;
                 let var = ((m2 / n - mean * mean) * n / (n - 1.0)).max(0.0);
                 (var / n) as f32

@@ -6,7 +6,7 @@ use super::bdpt::bslc::{parse_rng, BslcOptions, CullHook};
 use super::bdpt::lvc::Techniques;
 use super::bdpt::{BdptIntegrator, BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use super::path::PathIntegrator;
-use super::{render, Budget, Progress, RenderOutput};
+use super::{render_with, Budget, Progress, RenderControl, RenderOutput};
 use crate::scene::Scene;
 use bslc_scene::{Diagnostic, ObjectId, Props, SceneDesc};
 
@@ -260,12 +260,26 @@ impl AnyIntegrator {
         seed: u64,
         progress: impl FnMut(&Progress),
     ) -> RenderOutput {
+        self.render_with(scene, budget, seed, RenderControl::default(), progress)
+    }
+
+    /// [`render_with`] for whichever integrator this is (resume, pass ranges, interrupts).
+    pub fn render_with(
+        &mut self,
+        scene: &Scene,
+        budget: Budget,
+        seed: u64,
+        control: RenderControl,
+        progress: impl FnMut(&Progress),
+    ) -> RenderOutput {
         match self {
-            AnyIntegrator::Ao(i) => render(scene, i, budget, seed, progress),
-            AnyIntegrator::Path(i) => render(scene, i, budget, seed, progress),
-            AnyIntegrator::Bdpt(i) => render(scene, i, budget, seed, progress),
-            AnyIntegrator::Lvc(i) => render(scene, i, budget, seed, progress),
-            AnyIntegrator::Bslc(i) => render(scene, i.as_mut(), budget, seed, progress),
+            AnyIntegrator::Ao(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Path(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Bdpt(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Lvc(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Bslc(i) => {
+                render_with(scene, i.as_mut(), budget, seed, control, progress)
+            }
         }
     }
 }

@@ -23,6 +23,7 @@ pub mod ao;
 pub mod bdpt;
 pub mod factory;
 pub mod path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Per-sample context handed to an integrator.
@@ -180,11 +181,31 @@ pub struct Progress {
     pub camera_samples: u64,
 }
 
+/// Where a render starts and what may stop it early: resuming a checkpoint, rendering one range
+/// of a frame's passes (distributed rendering), interrupts. Passes are seeded by their index, so
+/// passes `[a, b)` rendered by any call are exactly the passes `[a, b)` of one whole render, and
+/// [`Film::merge`] of the parts is bit-identical to the whole.
+#[derive(Default)]
+pub struct RenderControl<'a> {
+    /// Index of the first pass to render.
+    pub first_pass: u32,
+    /// A film to continue (e.g. from a checkpoint: its passes count as done); `None`: empty.
+    pub film: Option<Film>,
+    /// Polled between tiles: once set, the pass in flight is abandoned (its partial sums are
+    /// dropped, so the film holds whole passes only) and the render returns with `interrupted`.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
 /// Result of a render.
 pub struct RenderOutput {
     pub film: Film,
     pub elapsed: Duration,
+    /// Passes rendered by this call (the film may hold more when it was continued).
     pub passes: u32,
+    /// Index of the pass after the last one rendered (first_pass + passes).
+    pub next_pass: u32,
+    /// True when [`RenderControl::cancel`] stopped the render before its budget was used.
+    pub interrupted: bool,
     /// Integrator statistics, then the [`NON_FINITE_KEY`] line.
     pub statistics: Vec<(String, String)>,
     /// Non-finite values discarded per technique.
@@ -215,12 +236,34 @@ pub fn rays_traced() -> u64 {
     RAYS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
-/// Renders `scene` with `integrator`.
+/// Renders `scene` with `integrator`: passes `0..` until the budget is used.
 pub fn render<I: Integrator>(
     scene: &Scene,
     integrator: &mut I,
     budget: Budget,
     seed: u64,
+    progress: impl FnMut(&Progress),
+) -> RenderOutput {
+    render_with(
+        scene,
+        integrator,
+        budget,
+        seed,
+        RenderControl::default(),
+        progress,
+    )
+}
+
+/// Renders passes `control.first_pass..` of `scene` with `integrator` into `control.film` (or a
+/// new film) until the budget (counted for this call) is used or `control.cancel` is set.
+/// A continued film must have been made for the same scene and integrator (its size, filter and
+/// AOVs are checked: a mismatch panics, since callers validate resumed state before).
+pub fn render_with<I: Integrator>(
+    scene: &Scene,
+    integrator: &mut I,
+    budget: Budget,
+    seed: u64,
+    control: RenderControl,
     mut progress: impl FnMut(&Progress),
 ) -> RenderOutput {
     let start = Instant::now();
@@ -229,7 +272,22 @@ pub fn render<I: Integrator>(
     let filter = scene.filter;
     let aov_names = integrator.aov_names();
     let aov_count = aov_names.len();
-    let mut film = Film::new(cam.width, cam.height, filter, aov_names);
+    let mut film = match control.film {
+        Some(f) => {
+            assert!(
+                f.width == cam.width
+                    && f.height == cam.height
+                    && f.filter == filter
+                    && f.aov_names == aov_names,
+                "continued film does not match the scene and integrator"
+            );
+            f
+        }
+        None => Film::new(cam.width, cam.height, filter, aov_names),
+    };
+    let passes_before = film.passes;
+    let cancelled = || control.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let mut interrupted = false;
     let border = (filter.radius() - 0.5).ceil().max(0.0) as i32;
     let tiles: Vec<(i32, i32)> = (0..h)
         .step_by(TILE as usize)
@@ -239,27 +297,40 @@ pub fn render<I: Integrator>(
         Budget::Samples(n) => (Some(n), None),
         Budget::Time(t, cap) => (cap, Some(t)),
     };
-    let mut pass = 0u32;
+    let mut done = 0u32;
     let mut pass_buf = film.new_pass_buffer();
     let mut splat_buf = vec![0.0f64; 3 * cam.pixel_count()];
     let mut non_finite = NonFinite::default();
     loop {
         if let Some(m) = max_passes {
-            if pass >= m {
+            if done >= m {
                 break;
             }
         }
         if let Some(d) = deadline {
-            if start.elapsed() >= d && pass > 0 {
+            if start.elapsed() >= d && done > 0 {
                 break;
             }
         }
+        if cancelled() {
+            interrupted = true;
+            break;
+        }
+        let pass = control.first_pass + done;
         let mut light_splats = integrator.begin_pass(scene, seed, pass);
         drop_non_finite_splats(&mut light_splats, &mut non_finite);
         let integ: &I = integrator;
         let results: Vec<(SampleBuffer, Vec<Splat>, NonFinite)> = tiles
             .par_iter()
             .map(|&(tx, ty)| {
+                if cancelled() {
+                    // The pass is dropped below: skip the work.
+                    return (
+                        SampleBuffer::new(0, 0, 0, 0, aov_count),
+                        Vec::new(),
+                        NonFinite::default(),
+                    );
+                }
                 let tw = TILE.min(w - tx);
                 let th = TILE.min(h - ty);
                 let mut buf = SampleBuffer::new(
@@ -304,6 +375,11 @@ pub fn render<I: Integrator>(
                 (buf, splats, nf)
             })
             .collect();
+        if cancelled() {
+            // Some tiles may have been skipped: the pass is incomplete and is not added.
+            interrupted = true;
+            break;
+        }
         pass_buf.clear();
         splat_buf.iter_mut().for_each(|v| *v = 0.0);
         film.splat_into(&light_splats, &mut splat_buf);
@@ -316,13 +392,13 @@ pub fn render<I: Integrator>(
         }
         let n_l = integrator.light_paths_per_pass(scene);
         film.add_pass(&pass_buf, any_splat.then_some(&splat_buf[..]), n_l);
-        pass += 1;
+        done += 1;
         progress(&Progress {
-            passes_done: pass,
-            passes_total: max_passes,
+            passes_done: film.passes,
+            passes_total: max_passes.map(|m| passes_before + m),
             elapsed: start.elapsed(),
             time_budget: deadline,
-            camera_samples: pass as u64 * cam.pixel_count() as u64,
+            camera_samples: film.passes as u64 * cam.pixel_count() as u64,
         });
     }
     let mut statistics = integrator.statistics();
@@ -330,7 +406,9 @@ pub fn render<I: Integrator>(
     RenderOutput {
         film,
         elapsed: start.elapsed(),
-        passes: pass,
+        passes: done,
+        next_pass: control.first_pass + done,
+        interrupted,
         statistics,
         non_finite,
     }
