@@ -107,8 +107,8 @@ struct RenderArgs {
     /// `culling` = false).
     #[arg(long, help_heading = "Culling (bslc)")]
     no_culling: bool,
-    /// bslc: techniques in the image: mis (default), cull_only, regular_cull_class (the last two
-    /// estimate the same image by two estimators; XML `technique`).
+    /// bslc: techniques in the image: mis (default), cull_only, regular_cull_class,
+    /// regular_cull_class_all (the last three estimate the same image; XML `technique`).
     #[arg(long, value_name = "T", help_heading = "Culling (bslc)")]
     technique: Option<String>,
 }

@@ -45,8 +45,8 @@
 //!
 //! These are long-tier tests (`cargo test -p bslc-core --test sdg_target_alpha -- --ignored`),
 //! gated in CI. The culling technique alone against the regular connections of its class at
-//! α = 1e-4 (`cull_only` vs `regular_cull_class`) is here too, as an exploratory run (see its
-//! docs for why no CI budget decides it).
+//! α = 1e-4 (`cull_only` vs `regular_cull_class_all`) is here too, as a paired test (see its docs
+//! for why only a paired comparison decides it).
 
 use bslc_core::build::build_scene;
 use bslc_core::integrator::factory::{
@@ -115,19 +115,6 @@ fn render_runs(
     spp: u32,
     seed0: u64,
 ) -> Side {
-    render_runs_nc(alpha, integrator, cull, None, k, spp, seed0)
-}
-
-/// As [`render_runs`], with the cache connections per eye vertex n_C set (`bslc` only).
-fn render_runs_nc(
-    alpha: &str,
-    integrator: &str,
-    cull: CullOverrides,
-    connections: Option<u32>,
-    k: u32,
-    spp: u32,
-    seed0: u64,
-) -> Side {
     let params = vec![("mirror_alpha".to_string(), alpha.to_string())];
     let loaded = build_scene(
         &repo().join("scenes/sdg-mirror-caustic/scene.xml"),
@@ -148,9 +135,6 @@ fn render_runs_nc(
     for i in 0..k {
         let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
             .unwrap_or_else(|e| panic!("{}", e.message));
-        if let (Some(nc), AnyIntegrator::Bslc(b)) = (connections, &mut integ) {
-            b.inner.connections = nc;
-        }
         let out = integ.render(
             &loaded.scene,
             Budget::Samples(spp),
@@ -467,54 +451,218 @@ fn bdpt_alpha_1e4() {
     check("sdg_a1e4", "0.0001", "bdpt", 12, 1536, 0.08);
 }
 
-/// The culling technique alone (weight 1) against the regular cache connections restricted to
-/// the pairs culling can select (weight 1) at α = 1e-4: two independent estimators of the same
-/// image part, both sides from run spreads (budget ratio 1: b's own effective counts decide which
-/// blocks are resolvable). C = 4096 so that the culling accepts ≈ 0.3 vertices per glossy eye
-/// vertex here (at the default C the lobe of width α·d holds almost no cache vertex at 48×36, and
-/// both images would be nearly empty). With the default n_C ≈ 1 the regular side picks a vertex
-/// inside a lobe of width α·d so rarely that it cannot be estimated at any test budget (12 × 256
-/// spp: mean 0.00086 against culling's 0.029, tolerance 2200 %); with n_C = 8192 picks per eye
-/// vertex (≈ 2 per cached vertex; the class test rejects the ineligible ones before any ray) it
-/// connects nearly every eligible vertex, a brute-force estimator of the class.
-///
-/// Exploratory (`BSLC_EXPLORE=1`), not a gate: measured at 12 × 256 spp (culling) against
-/// 12 × 32 spp (brute force), 7.4 minutes: means 0.0295 vs 0.0079, z +3.3, but the brute-force
-/// side's own tolerance is 250 %: its variance comes from which light vertices exist near the
-/// lobe, not from the picking, so no CI budget decides the comparison at α = 1e-4. The gated
-/// check of the same property is `cull_only_matches_regular_connections_in_its_class` at α = 0.1
-/// (tests/bslc_integrator.rs).
-#[test]
-fn cull_only_matches_regular_class_alpha_1e4() {
-    if std::env::var_os("BSLC_EXPLORE").is_none() {
-        eprintln!("exploratory: set BSLC_EXPLORE=1 to run");
-        return;
-    }
-    let cull = |t: &str| CullOverrides {
-        c: Some(4096.0),
-        technique: Some(t.to_string()),
+/// Per-run images of `technique` (K runs, seeds `seed0 + 7919·k`) of `bslc` at `alpha` with C and
+/// N_L (light paths per pass) given.
+fn technique_runs(
+    alpha: &str,
+    technique: &str,
+    c: f64,
+    light_paths: u32,
+    k: u32,
+    spp: u32,
+    seed0: u64,
+) -> Vec<Vec<f64>> {
+    let params = vec![("mirror_alpha".to_string(), alpha.to_string())];
+    let loaded = build_scene(
+        &repo().join("scenes/sdg-mirror-caustic/scene.xml"),
+        &params,
+        &BuildOptions {
+            strict: false,
+            resolution: Some((W as u32, H as u32)),
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}", e.message));
+    let ov = IntegratorOverrides {
+        type_name: Some("bslc".to_string()),
+        cull: CullOverrides {
+            c: Some(c),
+            technique: Some(technique.to_string()),
+            ..Default::default()
+        },
         ..Default::default()
     };
-    let a = render_runs("0.0001", "bslc", cull("cull_only"), 12, 256, 101);
-    let b = render_runs_nc(
-        "0.0001",
-        "bslc",
-        cull("regular_cull_class"),
-        Some(8192),
-        12,
-        BRUTE_SPP,
-        202,
+    (0..k)
+        .map(|i| {
+            let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
+                .unwrap_or_else(|e| panic!("{}", e.message));
+            let AnyIntegrator::Bslc(b) = &mut integ else {
+                panic!("not bslc");
+            };
+            b.inner.light_paths = light_paths;
+            let out = integ.render(
+                &loaded.scene,
+                Budget::Samples(spp),
+                seed0 + 7919 * i as u64,
+                |_| {},
+            );
+            out.film.image().iter().map(|&v| v as f64).collect()
+        })
+        .collect()
+}
+
+/// Mean and standard error of the mean of `x`.
+fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (v / n).sqrt())
+}
+
+/// The culling technique alone (`cull_only`, weight 1, contribution / (N_L·P) per accepted
+/// vertex) against the regular connections of its class (`regular_cull_class_all`: every eye
+/// vertex connected to every cached vertex that culling could select, contribution / N_L each) at
+/// α = 1e-4 with the default C, as a **paired** test.
+///
+/// Why paired: an unpaired comparison cannot be decided here. The class's image comes from the
+/// few cached light vertices that happen to land inside a lobe of width ≈ α·d; which ones exist
+/// is the light paths' variance, and it is the same heavy tail for every estimator of the class
+/// (an unpaired run at 12 × 256 against 12 × 32 spp left a tolerance of 250 %). Given the pass
+/// — its light cache and its eye paths — `regular_cull_class_all` is the exact sum over the
+/// class, and `cull_only` is a Russian roulette over the same terms whose conditional mean is
+/// that sum iff the culling is unbiased (the traversal may skip no vertex with P > 0, and each
+/// accepted one is divided by its own P). Both modes draw the same random numbers for everything
+/// but the roulette, so with the same seed they see the same caches and eye paths; the
+/// per-run difference of their images then carries only the roulette's variance, which is
+/// bounded (contribution / P ≤ a constant / C), and its mean must be zero.
+///
+/// Criterion: the ratio of the two image means within 1 ± (0.5 % + 3 standard errors of the
+/// paired ratio), with that tolerance itself at most 2 % (so the test is decisive; a wrong P in the
+/// division shows as a ratio ≠ 1, a skipped node as a ratio < 1), and the paired 4×4 block differences passing a Šidák-corrected
+/// Z-test (family-wise α = 0.01) in ≥ 99 % of the blocks where the class is not empty. N_L = 512
+/// light paths per pass keeps the exhaustive side's cost (∝ cache size) affordable.
+#[test]
+#[ignore = "long: about 1 minute"]
+fn cull_only_matches_regular_class_alpha_1e4_paired() {
+    paired_cull_check(1.0 / 256.0, PAIRED_SPP, false);
+}
+
+/// As [`cull_only_matches_regular_class_alpha_1e4_paired`] at C = 16: P = 1 over most of the lobe,
+/// so acceptances are dense enough for the paired 4×4 block test to resolve most of the class
+/// (at the default C the roulette accepts so rarely per run that only the image mean is decided).
+/// It checks the traversal per block: a node culled while it held a vertex with P ≥ ξ would lose
+/// that vertex's term in the blocks it lights.
+#[test]
+#[ignore = "long: about 1-2 minutes"]
+fn cull_only_matches_regular_class_alpha_1e4_paired_blocks() {
+    paired_cull_check(16.0, PAIRED_SPP, true);
+}
+
+fn paired_cull_check(c: f64, spp: u32, check_blocks: bool) {
+    let scale: u32 = std::env::var("BSLC_SDG_SPP_SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
+    let (k, spp, n_l) = (PAIRED_RUNS, spp * scale, 512);
+    // BSLC_PAIRED_C overrides C (calibration runs only).
+    let c = std::env::var("BSLC_PAIRED_C")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(c);
+    let t0 = std::time::Instant::now();
+    let a = technique_runs("0.0001", "cull_only", c, n_l, k, spp, 0xc011);
+    let b = technique_runs("0.0001", "regular_cull_class_all", c, n_l, k, spp, 0xc011);
+    let n = (W * H * 3) as f64;
+    let means =
+        |r: &[Vec<f64>]| -> Vec<f64> { r.iter().map(|x| x.iter().sum::<f64>() / n).collect() };
+    let (ma, mb) = (means(&a), means(&b));
+    let d: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| x - y).collect();
+    let (class_mean, class_se) = mean_se(&mb);
+    let (cull_mean, _) = mean_se(&ma);
+    let (dm, dse) = mean_se(&d);
+    // The ratio of the two image means, with the paired residuals' standard error (delta
+    // method): a multiplicative error of the roulette (a wrong P in the division) moves the ratio
+    // by itself, while the class's own run-to-run spread (≈ 70 %) cancels in the residuals.
+    let ratio = ma.iter().sum::<f64>() / mb.iter().sum::<f64>();
+    let resid: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| x - ratio * y).collect();
+    let ratio_se = mean_se(&resid).1 / class_mean;
+    let tol = 0.005 + 3.0 * ratio_se;
+    // Blocks: paired differences per 4x4 block and channel.
+    let blocks_of = |r: &Vec<f64>| blocks(r, BLOCK, false);
+    let (ba, bb): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (
+        a.iter().map(blocks_of).collect(),
+        b.iter().map(blocks_of).collect(),
     );
-    assert!(b.image_mean > 1e-4, "the class is empty: {}", b.image_mean);
-    assert_agree(
-        "cull_only vs regular_cull_class at alpha 1e-4",
-        &a,
-        &b,
-        1.0,
-        0.15,
-        MAX_EXCLUDED,
+    let nb = ba[0].len();
+    let mut tested = 0;
+    let mut fails = Vec::new();
+    let mut zs = Vec::new();
+    let (mut excluded, mut total) = (0.0, 0.0);
+    for j in 0..nb {
+        let dj: Vec<f64> = (0..k as usize).map(|r| ba[r][j] - bb[r][j]).collect();
+        let class_j = bb.iter().map(|r| r[j]).sum::<f64>() / k as f64;
+        total += class_j;
+        // Resolvable: the roulette accepted something in this block in at least half the runs.
+        // Elsewhere the class is the lobe's far fringe (GGX tails at P ≪ 1/(K·spp)), which no
+        // budget resolves by acceptances; its share of the class is bounded below.
+        let seen = ba.iter().filter(|r| r[j] != 0.0).count();
+        if 2 * seen < k as usize {
+            excluded += class_j;
+            continue;
+        }
+        let (m, se) = mean_se(&dj);
+        zs.push((j, m, se));
+    }
+    let excluded_share = excluded / total.max(f64::MIN_POSITIVE);
+    let zt = sidak_z(zs.len().max(1), 0.01);
+    for &(j, m, se) in &zs {
+        tested += 1;
+        let z = if se > 0.0 {
+            m / se
+        } else if m == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        };
+        if z.abs() > zt {
+            fails.push((j, z));
+        }
+    }
+    let pass = 1.0 - fails.len() as f64 / tested.max(1) as f64;
+    eprintln!(
+        "cull_only vs regular_cull_class_all at alpha 1e-4 (paired, {k} runs x {spp} spp, N_L {n_l}, C {c}, {:.0} s): \
+         class mean {class_mean:.6} ± {class_se:.6} (spread of the class itself {:.1} %), cull_only {cull_mean:.6}, \
+         paired difference {dm:+.3e} ± {dse:.3e}, ratio {ratio:.5} ± {ratio_se:.5} (tolerance 0.5 % + 3 SE = {:.3} %); \
+         4x4 blocks passing {:.1} % of {tested} resolvable (left out: {:.4} % of the class)",
+        t0.elapsed().as_secs_f64(),
+        100.0 * class_se / class_mean,
+        100.0 * tol,
+        100.0 * pass,
+        100.0 * excluded_share
+    );
+    let bw = W / BLOCK;
+    for &(j, z) in fails.iter().take(8) {
+        let (blk, ch) = (j / 3, j % 3);
+        let am = ba.iter().map(|r| r[j]).sum::<f64>() / k as f64;
+        let bm = bb.iter().map(|r| r[j]).sum::<f64>() / k as f64;
+        eprintln!(
+            "  failing 4x4 block x {} y {} channel {ch}: cull_only {am:.4e}, exact class sum {bm:.4e}, z {z:+.2}",
+            BLOCK * (blk % bw),
+            BLOCK * (blk / bw)
+        );
+    }
+    assert!(class_mean > 1e-4, "the class is empty: {class_mean}");
+    assert!(tol <= 0.02, "tolerance {:.2} %: not decisive", 100.0 * tol);
+    assert!(
+        (ratio - 1.0).abs() <= tol,
+        "cull_only / exact class sum = {ratio:.5} (tolerance {:.3} %)",
+        100.0 * tol
+    );
+    if !check_blocks {
+        return;
+    }
+    assert!(
+        excluded_share <= 0.05,
+        "{:.2} % of the class is in blocks the roulette does not resolve",
+        100.0 * excluded_share
+    );
+    assert!(tested >= 100, "only {tested} block values resolvable");
+    assert!(
+        pass >= 0.99,
+        "{:.1} % of the paired blocks pass",
+        100.0 * pass
     );
 }
 
-/// Samples per pixel of each brute-force regular-class run.
-const BRUTE_SPP: u32 = 32;
+/// Paired runs of the culling check and their samples per pixel.
+const PAIRED_RUNS: u32 = 16;
+const PAIRED_SPP: u32 = 16;

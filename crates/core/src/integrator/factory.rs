@@ -348,8 +348,9 @@ fn bslc_options(
 
 /// Reads `bslc`'s `technique` option: "mis" (default, the renderer), "cull_only" (the culling
 /// technique alone, weight 1) or "regular_cull_class" (regular cache connections restricted to the
-/// pairs culling could select, weight 1); the last two estimate the same image (verification,
-/// algorithm.md §d.9; see [`Techniques`]).
+/// pairs culling could select, weight 1) or "regular_cull_class_all" (the same class connected to
+/// every cached vertex: its exact sum given the pass); the last three estimate the same image
+/// (verification, algorithm.md §d.9; see [`Techniques`]).
 fn bslc_techniques(
     props: Option<&Props>,
     ov: &IntegratorOverrides,
@@ -361,8 +362,12 @@ fn bslc_techniques(
         None | Some(("mis", _)) => Ok(Techniques::All),
         Some(("cull_only", _)) => Ok(Techniques::ExtraOnly),
         Some(("regular_cull_class", _)) => Ok(Techniques::RegularInExtraClass),
+        Some(("regular_cull_class_all", _)) => Ok(Techniques::RegularInExtraClassAll),
         Some((other, span)) => Err(Diagnostic::error(
-            format!("bslc: technique must be mis, cull_only or regular_cull_class, not '{other}'"),
+            format!(
+                "bslc: technique must be mis, cull_only, regular_cull_class or \
+                 regular_cull_class_all, not '{other}'"
+            ),
             span,
         )),
     }

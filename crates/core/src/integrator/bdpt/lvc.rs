@@ -73,6 +73,12 @@ pub enum Techniques {
     /// Only regular cache connections whose (z, y) the extra technique could have selected
     /// (n_extra > 0), weight 1: contrib · |V|/(n_C·N_L).
     RegularInExtraClass,
+    /// As `RegularInExtraClass`, but connecting every eye vertex to *every* cached vertex of the
+    /// class (contrib / N_L each): the exact sum that both estimators above estimate, given the
+    /// pass's light cache and eye paths. It draws (and ignores) the same n_C random indices as
+    /// `ExtraOnly`, so that with the same seed both see identical light caches and eye paths and
+    /// their per-pixel difference isolates the culling roulette (a paired test; cost ∝ |V|).
+    RegularInExtraClassAll,
 }
 
 /// LVC-BPT integrator with an extra-technique hook `H`.
@@ -559,6 +565,29 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             if n_cache == 0 || !set.depth_ok(i + 2) {
                 continue;
             }
+            if self.techniques == Techniques::RegularInExtraClassAll {
+                for _ in 0..self.state.n_c {
+                    sampler.next_index(n_cache as u32);
+                }
+                for y in cache {
+                    let s = y.index as usize + 1;
+                    if !set.depth_ok(s + i)
+                        || set.policy(s, t).is_none()
+                        || !(self.conn_extra_count(scene, y, &z) > 0.0)
+                    {
+                        continue;
+                    }
+                    stats.connections += 1;
+                    if let Some(cn) = connect(scene, y, &z) {
+                        let v = cn.contrib * (1.0 / c.n_l);
+                        if let Some(v) = nf.check(Technique::Connection, v) {
+                            l += v;
+                            stats.add(Class::Connect, v);
+                        }
+                    }
+                }
+                continue;
+            }
             for _ in 0..self.state.n_c {
                 let y = &cache[sampler.next_index(n_cache as u32) as usize];
                 let s = y.index as usize + 1;
@@ -601,7 +630,12 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 }
             }
             // Extra technique (backward culling): light endpoints have index ≥ 2, so s ≥ 3.
-            if set.depth_ok(i + 3) && self.techniques != Techniques::RegularInExtraClass {
+            if set.depth_ok(i + 3)
+                && !matches!(
+                    self.techniques,
+                    Techniques::RegularInExtraClass | Techniques::RegularInExtraClassAll
+                )
+            {
                 let id = ((ctx.pixel as u64) << 16) | i as u64;
                 let aovs = &mut *ctx.aovs;
                 let eye_ref: &[Vertex] = eye;
