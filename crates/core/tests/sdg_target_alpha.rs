@@ -21,9 +21,9 @@
 //! (1 % + 3 SE); it is asserted to stay below a bound so that the test cannot pass by being vague.
 //!
 //! Blocks: 4×4-pixel block means (108 blocks × 3 channels) with a two-sided Z-test whose
-//! variance adds both sides: ours is the larger of the run-spread estimate and the pooled
-//! per-pass film estimate (the first is unbiased but noisy with K runs, the second misses unseen
-//! rare events), the reference's from its variance channels. Šidák-corrected at a family-wise
+//! variance adds both sides: ours is the largest of the run-spread estimate, the pooled per-pass
+//! film estimate (the first is unbiased but noisy with K runs, the second misses unseen rare
+//! events) and the floor below, the reference's from its variance channels. Šidák-corrected at a family-wise
 //! α = 0.01; ≥ 99 % of the tested block values must pass.
 //!
 //! Some blocks cannot be decided at any affordable budget: at α = 1e-3 one pixel of the ball's
@@ -36,12 +36,19 @@
 //! in the blocks left out is printed and bounded, so the test cannot pass by leaving everything
 //! out; the image-mean test above covers every pixel.
 //!
-//! **Status.** The image-mean criterion is the gate. The block criterion is printed but asserted
-//! only with `BSLC_SDG_BLOCKS=1`: at the CI budget several floor blocks lit by the light's
-//! reflection in the mirror read 5-30 % below the reference with small standard errors, for
-//! `path` as for the bidirectional integrators, so it is either a difference shared by all our
-//! estimators or events the budget does not see; which one is an open question (zoom the camera
-//! onto those blocks with `tools/zoom_pixel.py` to decide).
+//! Our side's block variance has a floor: the reference's per-sample variance at our sample
+//! count. Without it the test was invalid exactly where the trap is: at α = 1e-4, floor blocks of
+//! the mirror read 5-30 % below the reference in all 12 runs of `lvcbpt` with a tiny run spread,
+//! yet a camera zoomed onto one of them (x 36..39, y 32..35, reference 0.2013; Mitsuba zoomed
+//! 0.198 ± 0.002) reads 0.139 at 1024 spp and 0.247 at 4096 spp with `lvcbpt` (`bdpt` 0.241,
+//! `bslc` 0.230; `path` 0.188 at 1024 spp, 0.2040 ± 0.0017 at high spp): rare events that 12 × 1536
+//! spp over the whole frame do not see. The reference is path traced, and the path tracer's
+//! per-sample variance counts those events. For `path` the floor is its own variance. For a
+//! bidirectional estimator it is right where the estimator is as efficient per sample as path
+//! tracing, lowers the test's power where it is more efficient, and where it is less efficient a
+//! correct block can still fail (a false alarm, never a false pass). The printed `median
+//! detectable block bias` is the resulting power: ≈ 50 % at this budget, so the block test
+//! catches gross block errors and the image mean the fine ones.
 //!
 //! These are long-tier tests (`cargo test -p bslc-core --test sdg_target_alpha -- --ignored`),
 //! gated in CI. The culling technique alone against the regular connections of its class at
@@ -236,6 +243,9 @@ struct Blocks {
     total: usize,
     /// Share of the image (reference side) in the blocks left out as unresolvable.
     excluded_share: f64,
+    /// Median over the tested block values of the threshold |z|·σ / reference: the relative
+    /// block bias the test would flag (its power).
+    median_detectable: f64,
 }
 
 /// Smallest predicted number of effective samples ("events") of a block at the test's budget
@@ -256,6 +266,16 @@ const MIN_EVENTS: f64 = 25.0;
 fn block_test(a: &Side, b: &Side, size: usize, budget_ratio: f64, label: &str) -> Blocks {
     let (ma, mb) = (blocks(&a.mean, size, false), blocks(&b.mean, size, false));
     let (va, vb) = (block_var(a, size), block_var(b, size));
+    // Our variance is at least the reference's per-sample variance at our sample count: the
+    // reference is the path tracer, whose per-sample variance includes the rare events that K
+    // runs may not have seen (a run that misses them looks calm). For `path` this is its own
+    // variance; an estimator that is more efficient than path tracing in a block is only made
+    // less sensitive there, never falsely flagged.
+    let va: Vec<f64> = va
+        .iter()
+        .zip(&vb)
+        .map(|(&x, &r)| x.max(r / budget_ratio))
+        .collect();
     let mut tested = Vec::new();
     let mut excluded_mass = 0.0;
     for j in 0..ma.len() {
@@ -273,6 +293,13 @@ fn block_test(a: &Side, b: &Side, size: usize, budget_ratio: f64, label: &str) -
     let zt = sidak_z(tested.len().max(1), 0.01);
     let mut fails = Vec::new();
     let mut worst: f64 = 0.0;
+    let mut detectable: Vec<f64> = tested
+        .iter()
+        .filter(|&&j| mb[j] > 0.0)
+        .map(|&j| zt * (va[j] + vb[j]).sqrt() / mb[j])
+        .collect();
+    detectable.sort_by(f64::total_cmp);
+    let median_detectable = detectable.get(detectable.len() / 2).copied().unwrap_or(0.0);
     for &j in &tested {
         let s = (va[j] + vb[j]).sqrt();
         let d = ma[j] - mb[j];
@@ -308,6 +335,7 @@ fn block_test(a: &Side, b: &Side, size: usize, budget_ratio: f64, label: &str) -
         tested: tested.len(),
         total: ma.len(),
         excluded_share: excluded_mass / mb.iter().sum::<f64>(),
+        median_detectable,
     }
 }
 
@@ -330,7 +358,7 @@ fn assert_agree(
     let bl = block_test(a, b, BLOCK, budget_ratio, label);
     eprintln!(
         "{label}: mean {:.5} vs {:.5}, ratio {ratio:.4}, z {z:+.2}, tolerance (1 % + 3 SE) {:.2} %; \
-         4x4 blocks passing {:.1} % of {} resolvable values (of {}; worst |z| {:.2}; left out: {:.1} % of the image)",
+         4x4 blocks passing {:.1} % of {} resolvable values (of {}; worst |z| {:.2}; median detectable block bias {:.1} %; left out: {:.1} % of the image)",
         a.image_mean,
         b.image_mean,
         100.0 * tol,
@@ -338,6 +366,7 @@ fn assert_agree(
         bl.tested,
         bl.total,
         bl.worst,
+        100.0 * bl.median_detectable,
         100.0 * bl.excluded_share
     );
     assert!(
@@ -350,13 +379,6 @@ fn assert_agree(
         (ratio - 1.0).abs() <= tol,
         "{label}: image mean ratio {ratio:.4} outside 1 ± {tol:.4} (z {z:+.2})"
     );
-    // The block test is a measurement, not yet a gate: floor blocks lit by the light's reflection
-    // in the mirror (L-G-D-G-E) read 5-30 % below the reference with small standard errors for
-    // `path` and the bidirectional integrators alike, which this budget cannot tell apart from
-    // rare events it has not seen (open finding; BSLC_SDG_BLOCKS=1 asserts it).
-    if std::env::var_os("BSLC_SDG_BLOCKS").is_none() {
-        return;
-    }
     assert!(
         bl.excluded_share <= max_excluded,
         "{label}: {:.1} % of the image is in blocks this budget cannot resolve (at most {:.1} %)",
