@@ -29,13 +29,13 @@
 //! Exit codes follow the CLI: 2 for bad input (unreadable file, size mismatch, bad arguments).
 
 use crate::{bad_input, Failure};
+pub use bslc_imageio::metrics::REL_EPS;
+use bslc_imageio::metrics::{metrics, pixel_errors, ztest, Metrics, Rgb, ZTest, ZTEST_BLOCK};
 use bslc_imageio::Image;
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// ε of relMSE.
-pub const REL_EPS: f64 = 0.01;
 /// Lower end of the error map's log10 scale (RMS relative error 0.001 = black).
 pub const ERR_LOG10_MIN: f64 = -3.0;
 /// Upper end of the error map's log10 scale (RMS relative error 10 = light yellow).
@@ -71,159 +71,6 @@ pub struct CompareArgs {
     ztest: bool,
 }
 
-/// Side of the blocks of the block Z-test.
-pub const ZTEST_BLOCK: usize = 8;
-
-/// Result of the agreement test (see the module doc).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ZTest {
-    pub tested: usize,
-    pub pass_fraction: f64,
-    pub worst_z: f64,
-    pub block_tested: usize,
-    pub block_pass_fraction: f64,
-    /// (mean x − mean r) / mean r.
-    pub mean_rel_diff: f64,
-    /// z of the difference of the image means.
-    pub mean_z: f64,
-}
-
-/// Two-sided Šidák-corrected Z-test over value pairs (x, r, var_x + var_r).
-fn ztest_values(vals: &[(f64, f64, f64)]) -> (usize, f64, f64) {
-    use bslc_testkit::special::{normal_cdf, sidak};
-    let level = sidak(0.01, vals.len().max(1));
-    let mut passed = 0;
-    let mut worst = 0.0f64;
-    for &(x, r, v) in vals {
-        let ok = if v > 0.0 {
-            let z = (x - r) / v.sqrt();
-            worst = worst.max(z.abs());
-            2.0 * (1.0 - normal_cdf(z.abs())) > level
-        } else {
-            (x - r).abs() <= 1e-5 * x.abs().max(r.abs()).max(1e-6)
-        };
-        passed += ok as usize;
-    }
-    (vals.len(), passed as f64 / vals.len().max(1) as f64, worst)
-}
-
-fn ztest(img: &Rgb, var: &[Vec<f64>; 3], reference: &Rgb, ref_var: &[Vec<f64>; 3]) -> ZTest {
-    let (w, h) = (img.width, img.height);
-    let mut vals = Vec::with_capacity(3 * w * h);
-    let (bw, bh) = (w.div_ceil(ZTEST_BLOCK), h.div_ceil(ZTEST_BLOCK));
-    let mut blocks = vec![(0.0, 0.0, 0.0); 3 * bw * bh];
-    let (mut sx, mut sr, mut sv) = (0.0, 0.0, 0.0);
-    for y in 0..h {
-        for x in 0..w {
-            let p = y * w + x;
-            let b = (y / ZTEST_BLOCK) * bw + x / ZTEST_BLOCK;
-            for c in 0..3 {
-                let (a, r) = (img.planes[c][p], reference.planes[c][p]);
-                let v = var[c][p] + ref_var[c][p];
-                vals.push((a, r, v));
-                let e = &mut blocks[3 * b + c];
-                e.0 += a;
-                e.1 += r;
-                e.2 += v;
-                sx += a;
-                sr += r;
-                sv += v;
-            }
-        }
-    }
-    let (tested, pass_fraction, worst_z) = ztest_values(&vals);
-    let (block_tested, block_pass_fraction, _) = ztest_values(&blocks);
-    ZTest {
-        tested,
-        pass_fraction,
-        worst_z,
-        block_tested,
-        block_pass_fraction,
-        mean_rel_diff: if sr != 0.0 { sx / sr - 1.0 } else { 0.0 },
-        mean_z: if sv > 0.0 { (sx - sr) / sv.sqrt() } else { 0.0 },
-    }
-}
-
-/// The `variance.R/G/B` planes of an image (non-finite values count as 0).
-fn variance_planes(path: &Path, img: &Image) -> Result<[Vec<f64>; 3], Failure> {
-    let mut out: [Vec<f64>; 3] = Default::default();
-    for (k, name) in ["variance.R", "variance.G", "variance.B"]
-        .iter()
-        .enumerate()
-    {
-        let ch = img.channel(name).ok_or_else(|| {
-            bad_input(format!(
-                "error: --ztest: '{}' has no {name} channel (render with --variance)",
-                path.display()
-            ))
-        })?;
-        out[k] = ch
-            .data
-            .iter()
-            .map(|&v| if v.is_finite() { v as f64 } else { 0.0 })
-            .collect();
-    }
-    Ok(out)
-}
-
-/// Metrics of one image against the reference (see the module doc).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Metrics {
-    pub mse: f64,
-    pub rel_mse: f64,
-    pub rel_mse_robust: f64,
-    pub mean: [f64; 3],
-    pub mean_ratio: [Option<f64>; 3],
-}
-
-/// Colour planes of an image as three slices, with the non-finite count.
-struct Rgb {
-    width: usize,
-    height: usize,
-    planes: [Vec<f64>; 3],
-    non_finite: usize,
-}
-
-fn to_rgb(path: &Path, img: &Image) -> Result<Rgb, Failure> {
-    let idx = img.color_channels().ok_or_else(|| {
-        bad_input(format!(
-            "error: '{}' has no colour channels (R,G,B or Y)",
-            path.display()
-        ))
-    })?;
-    let n = img.pixel_count();
-    let mut non_finite = 0;
-    let mut planes: [Vec<f64>; 3] = Default::default();
-    for (k, &ci) in idx.iter().enumerate() {
-        let data = &img.channels[ci].data;
-        if data.len() != n {
-            return Err(bad_input(format!(
-                "error: '{}': channel '{}' has {} samples, expected {n}",
-                path.display(),
-                img.channels[ci].name,
-                data.len()
-            )));
-        }
-        planes[k] = data
-            .iter()
-            .map(|&v| {
-                if v.is_finite() {
-                    v as f64
-                } else {
-                    non_finite += 1;
-                    0.0
-                }
-            })
-            .collect();
-    }
-    Ok(Rgb {
-        width: img.width,
-        height: img.height,
-        planes,
-        non_finite,
-    })
-}
-
 /// Variance-of-the-mean planes (R, G, B).
 type VariancePlanes = [Vec<f64>; 3];
 /// A read image: colour planes, EXR metadata, variance planes if asked for.
@@ -245,65 +92,16 @@ fn read(path: &Path, variance: bool) -> Result<ReadImage, Failure> {
         return Err(bad_input(format!("error: '{}' is empty", path.display())));
     }
     let var = if variance {
-        Some(variance_planes(path, &img)?)
+        Some(
+            bslc_imageio::metrics::variance_planes(&path.display().to_string(), &img)
+                .map_err(bad_input)?,
+        )
     } else {
         None
     };
-    Ok((to_rgb(path, &img)?, meta, var))
-}
-
-/// Per-pixel relative error e_p = mean_c (x − r)² / (r² + ε), over the pixels in `pixels`.
-fn pixel_errors(img: &Rgb, reference: &Rgb, pixels: &[usize]) -> Vec<f64> {
-    pixels
-        .iter()
-        .map(|&p| {
-            (0..3)
-                .map(|c| {
-                    let (x, r) = (img.planes[c][p], reference.planes[c][p]);
-                    (x - r) * (x - r) / (r * r + REL_EPS)
-                })
-                .sum::<f64>()
-                / 3.0
-        })
-        .collect()
-}
-
-/// Metrics over the given pixel indices (non-empty).
-fn metrics(img: &Rgb, reference: &Rgb, pixels: &[usize], trim: f64) -> Metrics {
-    let n = pixels.len().max(1) as f64;
-    let mut se = 0.0;
-    let mut mean = [0.0; 3];
-    let mut ref_mean = [0.0; 3];
-    for &p in pixels {
-        for c in 0..3 {
-            let (x, r) = (img.planes[c][p], reference.planes[c][p]);
-            se += (x - r) * (x - r);
-            mean[c] += x;
-            ref_mean[c] += r;
-        }
-    }
-    let mut errs = pixel_errors(img, reference, pixels);
-    let rel_mse = errs.iter().sum::<f64>() / n;
-    // Trim the largest floor(trim * n) pixel errors (sorting is fine at image sizes).
-    let drop = ((trim * pixels.len() as f64).floor() as usize).min(pixels.len().saturating_sub(1));
-    errs.sort_unstable_by(|a, b| a.total_cmp(b));
-    let kept = &errs[..errs.len() - drop];
-    let rel_mse_robust = kept.iter().sum::<f64>() / kept.len().max(1) as f64;
-    let mean = mean.map(|m| m / n);
-    let ref_mean = ref_mean.map(|m| m / n);
-    let mut mean_ratio = [None; 3];
-    for c in 0..3 {
-        if ref_mean[c] != 0.0 {
-            mean_ratio[c] = Some(mean[c] / ref_mean[c]);
-        }
-    }
-    Metrics {
-        mse: se / (3.0 * n),
-        rel_mse,
-        rel_mse_robust,
-        mean,
-        mean_ratio,
-    }
+    let rgb =
+        bslc_imageio::metrics::to_rgb(&path.display().to_string(), &img).map_err(bad_input)?;
+    Ok((rgb, meta, var))
 }
 
 /// The error map's colour ramp, sRGB-encoded stops at t = 0, 0.25, 0.5, 0.75, 1. Luminance rises
@@ -359,27 +157,6 @@ fn rgb_image(img: &Rgb) -> Image {
     Image::rgb(img.width, img.height, data)
 }
 
-fn parse_region(s: &str, w: usize, h: usize) -> Result<Vec<usize>, Failure> {
-    let v: Vec<usize> = s
-        .split(',')
-        .map(|t| t.trim().parse::<usize>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| bad_input(format!("error: --region expects X,Y,W,H, got '{s}'")))?;
-    let [x, y, rw, rh] = v[..] else {
-        return Err(bad_input(format!(
-            "error: --region expects X,Y,W,H, got '{s}'"
-        )));
-    };
-    if rw == 0 || rh == 0 || x.saturating_add(rw) > w || y.saturating_add(rh) > h {
-        return Err(bad_input(format!(
-            "error: --region {s} is empty or outside the {w}x{h} image"
-        )));
-    }
-    Ok((y..y + rh)
-        .flat_map(|yy| (x..x + rw).map(move |xx| yy * w + xx))
-        .collect())
-}
-
 fn ensure_dir(dir: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(|e| {
         bad_input(format!(
@@ -426,7 +203,7 @@ pub fn compare(a: CompareArgs) -> Result<(), Failure> {
     let (reference, ref_meta, ref_var) = read(&a.reference, a.ztest)?;
     let (w, h) = (reference.width, reference.height);
     let region = match &a.region {
-        Some(s) => Some(parse_region(s, w, h)?),
+        Some(s) => Some(bslc_imageio::metrics::parse_region(s, w, h).map_err(bad_input)?),
         None => None,
     };
     // Read every image first, so a bad one fails before any output is written.

@@ -314,43 +314,14 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
         bar.set_message(msg);
     });
     bar.finish_and_clear();
-    let film = &out.film;
-    let mut image =
-        bslc_imageio::Image::rgb(film.width as usize, film.height as usize, film.image());
-    if a.variance {
-        image.add_channels("variance", &film.variance_of_mean());
-    }
-    let aov_names = integrator.aov_names();
-    let mut k = 0;
-    while k < aov_names.len() {
-        // Group consecutive channels sharing a prefix ("albedo.R", "albedo.G", ...).
-        let prefix = aov_names[k].split('.').next().unwrap_or("aov").to_string();
-        let count = aov_names[k..]
-            .iter()
-            .take_while(|n| n.starts_with(&format!("{prefix}.")))
-            .count()
-            .max(1);
-        let data = film.aov(k, count);
-        for c in 0..count {
-            let ch: Vec<f32> = data.iter().skip(c).step_by(count).copied().collect();
-            image.add_channel(aov_names[k + c].clone(), ch);
-        }
-        k += count;
-    }
-    let meta = vec![
-        ("integrator".to_string(), integrator.name().to_string()),
-        ("spp".to_string(), out.passes.to_string()),
-        (
-            "render_time".to_string(),
-            format!("{:.3}", out.elapsed.as_secs_f64()),
-        ),
-        ("seed".to_string(), a.seed.to_string()),
-        ("scene".to_string(), a.scene.scene.display().to_string()),
-        (
-            "renderer".to_string(),
-            format!("bslc {}", env!("CARGO_PKG_VERSION")),
-        ),
-    ];
+    let image = bslc_core::output::film_image(&out.film, a.variance);
+    let meta = bslc_core::output::render_metadata(
+        integrator.name(),
+        out.passes,
+        out.elapsed,
+        a.seed,
+        &a.scene.scene.display().to_string(),
+    );
     bslc_imageio::write_image(&a.output, &image, &meta, a.exposure)
         .map_err(|e| bad_input(format!("error: cannot write '{}': {e}", a.output.display())))?;
     if !a.quiet {

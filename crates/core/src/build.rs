@@ -44,6 +44,24 @@ pub struct LoadedScene {
 #[derive(Debug)]
 pub struct BuildError {
     pub message: String,
+    /// The scene is valid but uses a feature bslc does not have (an `unsupported: ...`
+    /// diagnostic), as opposed to a malformed or inconsistent scene. APIs map the two to
+    /// different error classes (Python: `bslc.Unsupported` vs `bslc.SceneError`).
+    pub unsupported: bool,
+}
+
+impl BuildError {
+    /// The error of a list of diagnostics (unsupported when the first error is).
+    fn from_diagnostics(diags: &[Diagnostic], message: String) -> BuildError {
+        let first = diags
+            .iter()
+            .find(|d| d.severity == bslc_scene::Severity::Error)
+            .or(diags.first());
+        BuildError {
+            message,
+            unsupported: first.is_some_and(|d| d.message.starts_with("unsupported")),
+        }
+    }
 }
 
 impl std::fmt::Display for BuildError {
@@ -91,9 +109,8 @@ pub fn build_scene(
     params: &[(String, String)],
     opts: &BuildOptions,
 ) -> Result<LoadedScene, BuildError> {
-    let (desc, diags) = bslc_scene::load_file(path, params).map_err(|e| BuildError {
-        message: e.render(),
-    })?;
+    let (desc, diags) = bslc_scene::load_file(path, params)
+        .map_err(|e| BuildError::from_diagnostics(&e.diagnostics, e.render()))?;
     build_desc(desc, diags, opts)
 }
 
@@ -113,6 +130,7 @@ pub fn build_desc(
         if w == 0 || h == 0 {
             return Err(BuildError {
                 message: format!("error: resolution must be positive, got {w}x{h}"),
+                unsupported: false,
             });
         }
         scene.camera = scene.camera.with_resolution(w, h);
@@ -121,9 +139,8 @@ pub fn build_desc(
         Ok((scene, integrator, warnings)) => {
             diags.extend(warnings);
             if opts.strict && !diags.is_empty() {
-                return Err(BuildError {
-                    message: bslc_scene::render_all(&diags, &desc.sources),
-                });
+                let message = bslc_scene::render_all(&diags, &desc.sources);
+                return Err(BuildError::from_diagnostics(&diags, message));
             }
             let warnings = diags.iter().map(|d| d.render(&desc.sources)).collect();
             Ok(LoadedScene {
@@ -133,9 +150,13 @@ pub fn build_desc(
                 warnings,
             })
         }
-        Err(e) => Err(BuildError {
-            message: e.render(&desc.sources),
-        }),
+        Err(e) => {
+            let message = e.render(&desc.sources);
+            Err(BuildError::from_diagnostics(
+                std::slice::from_ref(&e),
+                message,
+            ))
+        }
     }
 }
 

@@ -20,6 +20,7 @@ pub mod film;
 pub mod integrator;
 pub mod light;
 pub mod material;
+pub mod output;
 pub mod sampler;
 pub mod scene;
 pub mod texture;

@@ -17,6 +17,7 @@ mod color;
 mod error;
 mod exr_io;
 mod ldr;
+pub mod metrics;
 mod pfm;
 
 pub use color::{linear_to_srgb, srgb_to_linear};
