@@ -53,16 +53,17 @@ fn build_error(e: bslc_core::BuildError) -> PyErr {
     }
 }
 
-/// An integrator-building error: located in the scene file (a span) is a scene error, without
-/// location it is about the arguments the caller passed.
+/// An integrator-building error: without a location in the scene file it is about the
+/// arguments the caller passed (an unknown integrator name, culling options for another
+/// integrator: `ValueError`); located, it is the scene's (`Unsupported` or `SceneError`).
 fn integrator_error(d: &Diagnostic, scene: &LoadedScene) -> PyErr {
     let message = d.render(&scene.desc.sources);
-    if d.message.starts_with("unsupported") {
-        Unsupported::new_err(message)
-    } else if d.span.is_some() {
-        SceneError::new_err(message)
-    } else {
+    if d.span.is_none() {
         PyValueError::new_err(message)
+    } else if d.message.starts_with("unsupported") {
+        Unsupported::new_err(message)
+    } else {
+        SceneError::new_err(message)
     }
 }
 
