@@ -4,7 +4,10 @@
 Methods (a config's "methods" list; strings "kind:name" or objects with id/kind/integrator/...):
   bslc:<integrator>     `bslc render SCENE --integrator NAME --time T --res WxH -D k=v --seed S`
                         (names that the binary does not know are skipped with a note, so configs
-                        can list integrators that are still being written: path, bdpt, lvcbpt, bslc)
+                        can list integrators that are still being written: path, bdpt, lvcbpt, bslc);
+                        run in-process through the Python package when `import bslc` works
+                        (crates/python; same images, no subprocess or EXR metadata round-trip),
+                        else with the binary (`--backend cli` forces the binary)
   mitsuba:<integrator>  Mitsuba 3 (path, ptracer, ...) via peer_mitsuba.py, if `mitsuba` imports
   luxcore:<engine>      LuxCore (PATHCPU, BIDIRCPU, ...) via peer_luxcore.py + the mi2lux converter,
                         if `pyluxcore` imports
@@ -149,6 +152,101 @@ class Bslc:
         return self.run(self.cmd(s, m["integrator"], out, seed, time_s=t,
                                  max_depth=m.get("max_depth"), args=m.get("args", ()),
                                  variance=variance), out)
+
+
+class BslcPy(Bslc):
+    """bslc runs through the Python package (`import bslc`, crates/python) instead of the binary:
+    the scene is loaded once per scene and parameter set (its load time is the run's setup,
+    as the binary's probe measures it), every run renders in this process and writes its EXR
+    with `bslc.write`, and spp and render time come back as numbers, with no EXR metadata
+    round-trip through `bslc compare`. Same images as the binary (bit-identical for the same
+    spp and seed). Methods whose extra arguments are not culling options run with the binary."""
+
+    OPTIONS = {"--cull-c": ("c", float), "--alpha-max": ("alpha_max", float),
+               "--cull-rng": ("rng", str), "--technique": ("technique", str)}
+
+    def __init__(self, exe, threads):
+        super().__init__(exe, threads)
+        import bslc
+        self.bslc = bslc
+        self.scenes = {}
+
+    def options(self, args):
+        """The render() options of a method's extra CLI arguments, or None if any is unknown."""
+        out, args = {}, list(args)
+        while args:
+            a = args.pop(0)
+            if a == "--no-culling":
+                out["culling"] = False
+            elif a in self.OPTIONS and args:
+                name, conv = self.OPTIONS[a]
+                out[name] = conv(args.pop(0))
+            else:
+                return None
+        return out
+
+    def scene(self, s):
+        key = (s["id"], json.dumps(s.get("params", {}), sort_keys=True), tuple(s.get("res", ())))
+        if key not in self.scenes:
+            t0 = time.perf_counter()
+            sc = self.bslc.load(scene_path(s), params={k: str(v) for k, v in
+                                                       s.get("params", {}).items()},
+                                resolution=tuple(s["res"]) if "res" in s else None)
+            self.scenes[key] = (sc, time.perf_counter() - t0)
+        return self.scenes[key]
+
+    def run_py(self, s, m, out, seed, time_s=None, spp=None, variance=False):
+        opts = self.options(m.get("args", ()))
+        try:
+            sc, setup = self.scene(s)
+            md = m.get("max_depth") if m.get("max_depth") is not None else s.get("max_depth")
+            t0 = time.perf_counter()
+            r = sc.render(integrator=m["integrator"], spp=spp, time=time_s, seed=seed,
+                          threads=self.threads or None, max_depth=md, variance=True,
+                          progress=False, **opts)
+            if not variance:
+                r.variance = None
+            self.bslc.write(out, r)
+            wall = setup + time.perf_counter() - t0
+        except (self.bslc.Error, ValueError, TypeError, OSError) as e:
+            return {"ok": False, "error": str(e).strip()[-2000:]}
+        return {"ok": True, "wall": wall, "render_time": r.stats["time"], "setup": setup,
+                "spp": r.stats["spp"], "renderer": r.metadata.get("renderer", "bslc"),
+                "command": "bslc.load(%r).render(integrator=%r, time=%r, spp=%r, seed=%d%s)" % (
+                    scene_path(s), m["integrator"], time_s, spp, seed,
+                    "".join(", %s=%r" % kv for kv in sorted(opts.items())))}
+
+    def probe(self, s, m, tmp):
+        if self.options(m.get("args", ())) is None:
+            return super().probe(s, m, tmp)
+        key = (s["id"], m["integrator"], m.get("max_depth"), tuple(m.get("args", ())))
+        if key not in self.known:
+            out = os.path.join(tmp, "probe-%s-%s.exr" % (s["id"], m["id"]))
+            self.known[key] = self.run_py(s, m, out, 0, spp=1)
+        return self.known[key]
+
+    def render(self, s, m, budget, seed, out, tmp, variance=False):
+        if self.options(m.get("args", ())) is None:
+            return super().render(s, m, budget, seed, out, tmp, variance)
+        pr = self.probe(s, m, tmp)
+        if not pr["ok"]:
+            return pr
+        t = max(budget - max(pr["setup"], 0.0), 0.05)
+        return self.run_py(s, m, out, seed, time_s=t, variance=variance)
+
+
+def make_bslc(exe, threads, backend):
+    """The bslc runner: the Python package when it imports (backend "auto") or when asked
+    ("python"), else the binary ("cli")."""
+    if backend == "python" or (backend == "auto" and has_module("bslc")):
+        try:
+            runner = BslcPy(exe, threads)
+            log("bslc runs through the Python package (--backend cli: the binary)")
+            return runner
+        except ImportError as e:
+            if backend == "python":
+                raise SystemExit("--backend python: cannot import bslc (pip install ./crates/python): %s" % e)
+    return Bslc(exe, threads)
 
 
 def exr_meta(exe, path):
@@ -303,6 +401,9 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "eqtime"))
     ap.add_argument("--bslc", default=os.environ.get("BSLC"),
                     help="bslc binary (default: $BSLC, else target/release/bslc)")
+    ap.add_argument("--backend", choices=("auto", "python", "cli"), default="auto",
+                    help="bslc runs: the Python package if it imports (auto), or always the "
+                         "binary (cli); `bslc compare` always uses the binary")
     ap.add_argument("--budgets", help="comma-separated seconds, overrides the config")
     ap.add_argument("--seeds")
     ap.add_argument("--methods", help="comma-separated kind:name list, overrides the config")
@@ -330,7 +431,7 @@ def main():
     if not os.path.exists(exe):
         raise SystemExit("bslc binary not found at %s (cargo build --release, or --bslc PATH)" % exe)
     exe = os.path.abspath(exe)
-    bslc = Bslc(exe, cfg.get("threads", 0))
+    bslc = make_bslc(exe, cfg.get("threads", 0), a.backend)
     tmp = os.path.join(odir, "tmp")
     os.makedirs(tmp, exist_ok=True)
     methods = [method_spec(m) for m in cfg["methods"]]
