@@ -27,11 +27,13 @@ t1 = time.perf_counter()
 a = json.loads(sys.argv[1])
 s = bslc.load(a["scene"], resolution=tuple(a["res"]))
 t2 = time.perf_counter()
-img = s.render(integrator=a["integrator"], spp=a["spp"], seed=0, threads=a["threads"], progress=False)
+r = s.render(integrator=a["integrator"], spp=a["spp"], seed=0, threads=a["threads"], progress=False,
+             variance=True)  # a RenderResult: its stats carry the renderer's own render time
 t3 = time.perf_counter()
-bslc.write(a["out"], img)
+bslc.write(a["out"], r.image)
 t4 = time.perf_counter()
-print(json.dumps({"import": t1 - t0, "load": t2 - t1, "render": t3 - t2, "write": t4 - t3}))
+print(json.dumps({"import": t1 - t0, "load": t2 - t1, "render": t3 - t2, "write": t4 - t3,
+                  "render_time": r.stats["time"]}))
 """
 
 
@@ -53,17 +55,18 @@ def main():
                "--res", a.res, "--threads", str(a.threads), "--seed", "0", "--quiet", "-o", cli_out]
     args = json.dumps({"scene": a.scene, "res": [w, h], "integrator": a.integrator, "spp": a.spp,
                        "threads": a.threads, "out": py_out})
-    cli, py, steps = [], [], []
+    import numpy as np
+    import bslc
+    cli, cli_rt, py, steps = [], [], [], []
     for _ in range(a.reps):
         t0 = time.perf_counter()
         subprocess.run(cli_cmd, check=True)
         cli.append(time.perf_counter() - t0)
+        cli_rt.append(float(bslc.read(cli_out, all_channels=True).metadata["render_time"]))
         t0 = time.perf_counter()
         r = subprocess.run([a.python, "-c", PY, args], check=True, capture_output=True, text=True)
         py.append(time.perf_counter() - t0)
         steps.append(json.loads(r.stdout))
-    import numpy as np
-    import bslc
     same = np.array_equal(bslc.read(cli_out).view(np.uint32), bslc.read(py_out).view(np.uint32))
     mc, mp = statistics.median(cli), statistics.median(py)
     med = {k: statistics.median(s[k] for s in steps) for k in steps[0]}
@@ -72,6 +75,16 @@ def main():
     print(f"Python process wall: median {mp:.3f} s  (all: {', '.join(f'{v:.3f}' for v in py)})")
     print("Python steps (median): " + ", ".join(f"{k} {v:.3f} s" for k, v in med.items()))
     print(f"overhead of the Python process vs the CLI: {100 * (mp / mc - 1):+.2f} %")
+    # Fixed costs outside the render loop, per run (paired by repetition: less load noise).
+    cli_fixed = statistics.median(c - r for c, r in zip(cli, cli_rt))
+    py_fixed = statistics.median(p - s["render_time"] for p, s in zip(py, steps))
+    call = statistics.median(s["render"] - s["render_time"] for s in steps)
+    rt = statistics.median(s["render_time"] for s in steps)
+    print(f"CLI outside its render loop (process wall - EXR render_time): median {cli_fixed:.3f} s")
+    print(f"Python outside the render loop (process wall - render time): median {py_fixed:.3f} s")
+    print(f"Scene.render() call beyond the render loop: median {1e3 * call:.1f} ms "
+          f"= {100 * call / rt:.2f} % of the {rt:.3f} s render")
+    print(f"render loop, CLI vs Python (median): {statistics.median(cli_rt):.3f} s vs {rt:.3f} s")
     print(f"same pixels: {same}")
 
 

@@ -67,6 +67,17 @@ fn integrator_error(d: &Diagnostic, scene: &LoadedScene) -> PyErr {
     }
 }
 
+/// Marks the render as finished and unparks the waiting thread when dropped (also when the
+/// render thread unwinds).
+struct Wake<'a>(&'a AtomicBool, std::thread::Thread);
+
+impl Drop for Wake<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+        self.1.unpark();
+    }
+}
+
 /// A loaded scene, ready to render any number of times.
 #[pyclass(module = "bslc._native", frozen)]
 struct NativeScene {
@@ -225,6 +236,7 @@ impl NativeScene {
             None => None,
         };
         let cancel = AtomicBool::new(false);
+        let finished = AtomicBool::new(false);
         let passes_done = AtomicU32::new(0);
         let elapsed_us = AtomicU64::new(0);
         let total = match budget {
@@ -233,7 +245,11 @@ impl NativeScene {
         };
         let (result, stop) = py.detach(|| {
             std::thread::scope(|s| {
+                // The render thread wakes this one when it finishes, so the result is returned
+                // at once rather than at the next poll.
+                let waiter = std::thread::current();
                 let worker = s.spawn(|| {
+                    let _wake = Wake(&finished, waiter);
                     let mut run = || {
                         let control = RenderControl {
                             first_pass,
@@ -253,7 +269,7 @@ impl NativeScene {
                 let mut reported = u32::MAX;
                 let mut stop: Option<PyErr> = None;
                 loop {
-                    let finished = worker.is_finished();
+                    let finished = finished.load(Ordering::Acquire);
                     let polled = Python::attach(|py| -> PyResult<()> {
                         py.check_signals()?;
                         let done = passes_done.load(Ordering::Relaxed);
