@@ -1135,3 +1135,32 @@ fn load_bitmap(path: &Path, raw: bool) -> Result<Bitmap, String> {
         texels,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn build(xml: &str) -> Result<LoadedScene, BuildError> {
+        let path = Path::new("/virtual/scene.xml");
+        let (desc, diags) = bslc_scene::load_str(xml, path, &[])
+            .map_err(|e| BuildError::from_diagnostics(&e.diagnostics, e.render()))?;
+        build_desc(desc, diags, &BuildOptions::default())
+    }
+
+    #[test]
+    fn unsupported_features_are_told_apart_from_malformed_scenes() {
+        let head = r#"<scene version="3.0.0"><sensor type="perspective"/>"#;
+        let e = build(&format!("{head}<shape type=\"teapot\"/></scene>")).err();
+        let e = e.expect("teapot must fail");
+        assert!(e.unsupported, "{}", e.message);
+        assert!(e.message.contains("scene.xml:1:"), "{}", e.message);
+        let e = build(&format!(
+            "{head}<shape type=\"sphere\"><float name=\"radius\" value=\"x\"/></shape></scene>"
+        ))
+        .err();
+        let e = e.expect("ill-typed radius must fail");
+        assert!(!e.unsupported, "{}", e.message);
+        let e = build("<scene version=\"3.0.0\"><shape type=\"sphere\">").err();
+        assert!(!e.expect("malformed XML must fail").unsupported);
+    }
+}

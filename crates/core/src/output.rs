@@ -66,3 +66,45 @@ pub fn render_metadata(
         ),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::film::Filter;
+
+    #[test]
+    fn film_image_has_rgb_then_variance_then_aovs_in_film_order() {
+        let names: Vec<String> = ["albedo.R", "albedo.G", "albedo.B", "depth.Z", "mask"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let film = Film::new(3, 2, Filter::Box, names.clone());
+        let img = film_image(&film, true);
+        let got: Vec<&str> = img.channels.iter().map(|c| c.name.as_str()).collect();
+        let mut want = vec!["R", "G", "B", "variance.R", "variance.G", "variance.B"];
+        want.extend(names.iter().map(|s| s.as_str()));
+        assert_eq!(got, want);
+        assert!(img.channels.iter().all(|c| c.data.len() == 6));
+        let plain = film_image(&film, false);
+        assert_eq!(plain.channels.len(), 3 + names.len());
+    }
+
+    #[test]
+    fn metadata_keys_are_the_exr_attributes() {
+        let m = render_metadata("bslc", 7, Duration::from_millis(1234), 5, "s.xml");
+        let keys: Vec<&str> = m.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(
+            keys,
+            [
+                "integrator",
+                "spp",
+                "render_time",
+                "seed",
+                "scene",
+                "renderer"
+            ]
+        );
+        assert_eq!(m[1].1, "7");
+        assert_eq!(m[2].1, "1.234");
+    }
+}
