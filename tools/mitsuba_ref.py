@@ -5,7 +5,9 @@ make the small reference EXRs of refs/, and run the equal-time benchmark.
 Requirements: `pip install mitsuba==3.9.1` (scalar_rgb needs nothing else). The llvm_ad_rgb variant
 needs libLLVM 19 (`apt-get install libllvm19`); this script sets DRJIT_LIBLLVM_PATH to
 /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 when that file exists and the variable is unset.
-The bslc binary is taken from $BSLC, else target dirs ($CARGO_TARGET_DIR, target/) are searched.
+bslc runs in-process through the `bslc` Python package when it imports (pip install ./crates/python;
+$BSLC_BACKEND=cli forces the binary); the binary is taken from $BSLC, else target dirs
+($CARGO_TARGET_DIR, target/) are searched.
 
 Settings are matched as follows: the resolution is overridden on both sides (Mitsuba: the film's
 `size` parameter through `mi.traverse`; bslc: `--res WxH`), the sample count is passed to
@@ -188,9 +190,36 @@ def read_exr(path):
     return {n: arr[:, :, i] for i, n in enumerate(names)}
 
 
+def bslc_package():
+    """The `bslc` Python package (crates/python) if it imports and $BSLC_BACKEND is not `cli`."""
+    if os.environ.get("BSLC_BACKEND", "auto") == "cli":
+        return None
+    try:
+        import bslc
+    except ImportError:
+        return None
+    return bslc
+
+
 def bslc_render(scene, res, spp, defines, threads, seed=1, max_depth=None, time_s=None,
                 integrator=None):
-    """Runs bslc; returns (mean, variance of the mean or None, seconds)."""
+    """Runs bslc; returns (mean, variance of the mean or None, seconds). In-process through the
+    Python package when it imports (same image as the binary, no EXR round-trip or stderr
+    parsing), else with the binary ($BSLC_BACKEND=cli forces the binary)."""
+    pkg = bslc_package()
+    if pkg is not None:
+        t0 = time.time()
+        c0 = resource.getrusage(resource.RUSAGE_SELF)
+        s = pkg.load(os.path.join(ROOT, scene), params=dict(defines), resolution=res)
+        # integrator=None keeps the scene's own integrator settings, as for Mitsuba.
+        r = s.render(integrator=integrator, spp=None if time_s is not None else spp,
+                     time=time_s, seed=seed, threads=threads, max_depth=max_depth,
+                     variance=True, progress=False)
+        dt = time.time() - t0
+        c1 = resource.getrusage(resource.RUSAGE_SELF)
+        bslc_render.last_cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+        bslc_render.last_spp = r.stats["spp"]
+        return r.image.astype(np.float64), r.variance.astype(np.float64), dt
     exe = find_bslc()
     with tempfile.TemporaryDirectory() as td:
         out = os.path.join(td, "out.exr")
