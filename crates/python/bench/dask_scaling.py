@@ -55,6 +55,7 @@ def main():
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--chunks", default="1,4,16")
     ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--merge", default="tree", choices=("tree", "client"))
     a = ap.parse_args()
     from distributed import Client, LocalCluster
 
@@ -79,17 +80,20 @@ def main():
     for workers in (1, 2):
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                           dashboard_address=":0") as cluster, Client(cluster) as client:
-            nw, nwc, ncc = null_ranges(client, len(blob))
-            print(f"W={workers}: a null range (dispatch + {len(blob) / 1e6:.2f} MB result to the client): "
-                  f"wall {1e3 * nw:.1f} ms per task, CPU workers {1e3 * nwc:.1f} ms + client/scheduler "
-                  f"{1e3 * ncc:.1f} ms per task", flush=True)
+            for nbytes, what in ((len(blob), f"{len(blob) / 1e6:.2f} MB result to the client"),
+                                 (16, "16-byte result")):
+                nw, nwc, ncc = null_ranges(client, nbytes)
+                print(f"W={workers}: a null task (dispatch + {what}): wall {1e3 * nw:.1f} ms per "
+                      f"task, CPU workers {1e3 * nwc:.1f} ms + client/scheduler {1e3 * ncc:.1f} ms",
+                      flush=True)
             for p in (int(c) for c in a.chunks.split(",")):
                 times, cpus, ccpus = [], [], []
                 for _ in range(a.reps):
                     w0, cc0 = client.run(time.process_time), time.process_time()
                     t0 = time.perf_counter()
                     img = bslc.dask.render(a.scene, spp=a.spp, integrator=a.integrator, seed=0,
-                                           client=client, chunks=p, resolution=(w, h), progress=False)
+                                           client=client, chunks=p, resolution=(w, h), progress=False,
+                                           merge=a.merge)
                     times.append(time.perf_counter() - t0)
                     cc1, w1 = time.process_time(), client.run(time.process_time)
                     cpus.append(sum(w1[k] - w0[k] for k in w0))

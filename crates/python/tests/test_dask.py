@@ -46,12 +46,16 @@ def test_split_passes():
         bslc.dask.split_passes(10, 0, 2)
 
 
-@pytest.mark.parametrize("chunks", [None, 1, [5, 1, 2]], ids=["auto", "one-pass", "uneven"])
-def test_two_worker_cluster_is_bit_identical(client, sdg, single, chunks):
+@pytest.mark.parametrize(
+    "chunks,merge,fan_in",
+    [(None, "tree", 8), (1, "tree", 3), ([5, 1, 2], "tree", 2), (1, "client", 8)],
+    ids=["auto", "one-pass-tree3", "uneven-tree2", "one-pass-client"],
+)
+def test_two_worker_cluster_is_bit_identical(client, sdg, single, chunks, merge, fan_in):
     seen = []
     r = bslc.dask.render(sdg, spp=SPP, integrator="bslc", seed=11, client=client, chunks=chunks,
-                         variance=True, resolution=RES, mirror_alpha=0.001,
-                         progress=lambda d, t, s: seen.append((d, t)))
+                         variance=True, resolution=RES, mirror_alpha=0.001, merge=merge,
+                         fan_in=fan_in, progress=lambda d, t, s: seen.append((d, t)))
     assert np.array_equal(bits(r.image), bits(single.image))
     assert np.array_equal(bits(r.variance), bits(single.variance))
     ranges = r.stats["ranges"]
@@ -76,6 +80,8 @@ def test_errors_reach_the_client(client, sdg, tmp_path):
         bslc.dask.render(bad, spp=2, client=client)  # raised on the worker, re-raised here
     with pytest.raises(ValueError):
         bslc.dask.render(sdg, spp=2, client=client, assets="ftp")
+    with pytest.raises(ValueError):
+        bslc.dask.render(sdg, spp=2, client=client, merge="pairwise")
     with pytest.raises(TypeError):
         bslc.dask.render(sdg, spp=2, client=client, options={"light_paths": 3})
 

@@ -6,7 +6,8 @@
 
 How: the frame's passes ``0 .. spp`` are split into ranges (``chunks``); each range is one Dask
 task that renders passes ``[a, b)`` on a worker into an exact fixed-point film and returns the
-film's bytes; the client merges the films. Passes are seeded by their index and the film sums are
+film's bytes; merge tasks on the workers add the films up in a tree (``fan_in`` at a time) and the
+client receives one film (``merge="client"``: every range's film goes to the client). Passes are seeded by their index and the film sums are
 exact integers, so the merged image is bit-identical to ``bslc.load(...).render(spp=spp,
 seed=seed)`` and to ``bslc render`` with the same arguments, for any split, any order of
 completion and any number of workers. A lost worker loses only its ranges: Dask reruns them on
@@ -24,8 +25,9 @@ Scene files reach the workers in one of two ways (``assets``):
   shared or network filesystem mounted at the same path, or one machine).
 
 Every range loads the scene once per worker process (cached), so the overhead of a range is one
-task round trip plus the transfer of its film (16 bytes per pixel and value: (4 + AOVs + 9) x 16
-bytes per pixel); choose ranges of enough passes to amortise it (see docs/python.md).
+task round trip plus the transfer of its film to the worker that merges it (16 bytes per pixel
+and value: (4 + AOVs + 9) x 16 bytes per pixel, 25 MB at 400x300); choose ranges of enough
+passes to amortise it (see docs/python.md).
 """
 
 from __future__ import annotations
@@ -148,7 +150,15 @@ def _render_range(assets, scene_rel: str, asset_key: Optional[str], defs, resolu
     except (ImportError, ValueError):
         stats["worker"] = None
     stats["pid"] = os.getpid()
-    return film.to_bytes(), stats
+    return film.to_bytes(), [stats]
+
+
+def _merge_parts(*parts: Tuple[bytes, List[Dict[str, Any]]]) -> Tuple[bytes, List[Dict[str, Any]]]:
+    """A merge task: the films of several ranges (or of earlier merges) as one film, with all
+    their ranges' statistics. Exact, so the tree's shape does not change the bits."""
+    films = [_native.NativeFilm.from_bytes(b) for b, _ in parts]
+    stats = [s for _, st in parts for s in st]
+    return _native.merge_films(films).to_bytes(), stats
 
 
 def render(
@@ -168,6 +178,8 @@ def render(
     resolution: Optional[Tuple[int, int]] = None,
     strict: bool = False,
     retries: int = 3,
+    merge: str = "tree",
+    fan_in: int = 8,
     progress: bslc.ProgressArg = None,
     **params: Any,
 ) -> Union[np.ndarray, "bslc.RenderResult"]:
@@ -180,7 +192,10 @@ def render(
     runs n tasks at once, so 1 fills it). ``options``: integrator options (``c``,
     ``alpha_max``, ``rng``, ``culling``, ``technique``). ``assets``: ``"bytes"`` or
     ``"shared"`` (see the module docs). ``retries``: reruns of a range whose worker was lost or
-    failed. ``progress``: as in :meth:`bslc.Scene.render`, advanced as ranges complete.
+    failed. ``merge``: ``"tree"`` merges the ranges' films on the workers, ``fan_in`` at a time,
+    and sends the client one film; ``"client"`` sends every range's film to the client, which
+    merges them as they arrive (the same bits either way). ``progress``: as in
+    :meth:`bslc.Scene.render`, advanced as ranges complete.
     ``params``: the scene's ``-D`` parameters.
     """
     try:
@@ -189,6 +204,9 @@ def render(
         raise ImportError("bslc.dask needs dask.distributed: pip install 'dask[distributed]'") from e
     if assets not in ("bytes", "shared"):
         raise ValueError(f"assets must be 'bytes' or 'shared', got {assets!r}")
+    if merge not in ("tree", "client"):
+        raise ValueError(f"merge must be 'tree' or 'client', got {merge!r}")
+    fan_in = bslc._check_int("fan_in", fan_in, 2)
     scene_path = os.path.abspath(os.fspath(scene_path))
     if not os.path.isfile(scene_path):
         raise bslc.SceneError(f'error: cannot read scene file "{scene_path}": not a file')
@@ -236,18 +254,36 @@ def render(
             )
             for a, n in ranges
         ]
+        passes = {f.key: n for f, (_, n) in zip(futures, ranges)}
+        final = None
+        if merge == "tree":
+            level, depth = futures, 0
+            while len(level) > 1:
+                level = [
+                    client.submit(_merge_parts, *level[i:i + fan_in],
+                                  key=f"bslc-merge-{token}-{depth}-{i}", retries=retries, pure=False)
+                    for i in range(0, len(level), fan_in)
+                ]
+                depth += 1
+            final = level[0]
         bar = bslc._Progress(progress, desc="bslc.dask")
         films, range_stats, done = [], [], 0
         try:
+            # Completion of every range drives the progress bar; with a tree merge their films
+            # stay on the workers (as_completed does not fetch results).
             for fut in distributed.as_completed(futures):
-                blob_r, st = fut.result()
-                films.append(_native.NativeFilm.from_bytes(blob_r))
-                range_stats.append(st)
-                done += st["spp"]
+                if merge == "client" or fut.status == "error":
+                    blob_r, st = fut.result()  # raises the range's error, if any
+                    films.append(_native.NativeFilm.from_bytes(blob_r))
+                    range_stats += st
+                done += passes[fut.key]
                 if bar.active():
                     bar(done, spp, _time.perf_counter() - t0)
+            if final is not None:
+                blob_r, range_stats = final.result()
+                films = [_native.NativeFilm.from_bytes(blob_r)]
         except BaseException:
-            client.cancel(futures)
+            client.cancel(futures + ([final] if final is not None else []))
             raise
         finally:
             bar.close()
