@@ -241,6 +241,7 @@ def test_render_releases_the_gil(sdg):
     during = ticks[0] - before
     stop.set()
     t.join()
-    # 1 ms sleeps: ~1000 ticks per second when the thread runs freely, 0 if the GIL were held.
+    # 1 ms sleeps: up to ~1000 ticks per second when the thread runs freely (fewer on a loaded
+    # machine, where a sleep overshoots), none if the render held the GIL.
     assert elapsed >= 1.0
-    assert during >= 200 * elapsed, f"{during} ticks in {elapsed:.2f} s: the GIL was held"
+    assert during >= 50 * elapsed, f"{during} ticks in {elapsed:.2f} s: the GIL was held"

@@ -104,9 +104,10 @@ def test_killing_a_worker_mid_render_gives_the_same_image(sdg):
                     # running range and the results it holds are lost; the nanny starts a new
                     # worker and the scheduler reruns the lost ranges.
                     busy = {a: t for a, t in c.processing().items() if t and a in pids}
-                    addr = sorted(busy)[0]
-                    os.kill(pids[addr], signal.SIGKILL)
-                    killed.append((pids[addr], busy[addr]))
+                    if busy:  # else: try again when the next range completes
+                        addr = sorted(busy)[0]
+                        os.kill(pids[addr], signal.SIGKILL)
+                        killed.append((pids[addr], busy[addr]))
 
             r = bslc.dask.render(sdg, spp=spp, integrator="bslc", seed=4, client=c, chunks=1,
                                  variance=True, resolution=(64, 48), progress=kill_one)
