@@ -20,8 +20,11 @@ pub mod film;
 pub mod integrator;
 pub mod light;
 pub mod material;
+pub(crate) mod plugin;
 pub mod sampler;
 pub mod scene;
+pub mod sensor;
+pub mod shape;
 pub mod texture;
 
 pub use build::{build_scene, BuildError, BuildOptions, LoadedScene};

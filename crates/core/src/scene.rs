@@ -22,6 +22,19 @@ pub struct MeshShape {
     pub triangles: Vec<[u32; 3]>,
 }
 
+impl MeshShape {
+    /// Area of triangle `t` (vertex indices into `positions`).
+    #[inline]
+    pub fn triangle_area(&self, t: &[u32; 3]) -> f32 {
+        let (a, b, c) = (
+            self.positions[t[0] as usize],
+            self.positions[t[1] as usize],
+            self.positions[t[2] as usize],
+        );
+        0.5 * (b - a).cross(c - a).length()
+    }
+}
+
 /// Geometry of one shape.
 #[derive(Clone, Debug)]
 pub enum ShapeGeometry {
@@ -281,18 +294,7 @@ impl Scene {
     /// Surface area of a shape (world space).
     pub fn shape_area(&self, shape: u32) -> f32 {
         match &self.shapes[shape as usize].geometry {
-            ShapeGeometry::Mesh(m) => m
-                .triangles
-                .iter()
-                .map(|t| {
-                    let (a, b, c) = (
-                        m.positions[t[0] as usize],
-                        m.positions[t[1] as usize],
-                        m.positions[t[2] as usize],
-                    );
-                    0.5 * (b - a).cross(c - a).length()
-                })
-                .sum(),
+            ShapeGeometry::Mesh(m) => m.triangles.iter().map(|t| m.triangle_area(t)).sum(),
             ShapeGeometry::Sphere { radius, .. } => 4.0 * std::f32::consts::PI * radius * radius,
         }
     }

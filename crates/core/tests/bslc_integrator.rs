@@ -92,7 +92,7 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
     assert_agree("sdg bslc power vs lvcbpt", &imgp, &reference);
 }
 
-/// "Culling technique only" (algorithm.md §d.9): the culling connections alone with weight 1
+/// "Culling technique only" (docs/algorithm.md §d.9): the culling connections alone with weight 1
 /// (contrib/(N_L·P)) and the regular cache connections restricted to the (z, y) pairs culling can
 /// select (n_cull > 0), weight 1, are two independent estimators of the same image — every glossy
 /// eye vertex's unweighted connections to V_B — so they must agree within confidence intervals.

@@ -78,8 +78,8 @@ fn nan_emitter_is_counted_per_technique() {
     });
     let mut injected = 0;
     for l in &mut s.scene.lights {
-        if let LightKind::Area { radiance, .. } = &mut l.kind {
-            *radiance = Texture::Constant(Rgb::splat(f32::NAN));
+        if let LightKind::Area(area) = &mut l.kind {
+            area.radiance = Texture::Constant(Rgb::splat(f32::NAN));
             injected += 1;
         }
     }

@@ -6,11 +6,13 @@
 //! estimator is the plain visibility indicator, so an unoccluded plane renders exactly 1.
 //! `normals`: the world-space shading normal at the first hit (components in [−1, 1]), 0 on a miss.
 
+use super::factory::{AnyIntegrator, IntegratorArgs};
 use super::{Integrator, SampleContext};
 use crate::camera::CameraRay;
 use crate::scene::Scene;
 use bslc_accel::Ray;
 use bslc_math::{warp, Frame, Rgb};
+use bslc_scene::Diagnostic;
 
 /// Which quantity the integrator outputs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,4 +70,32 @@ impl Integrator for AoIntegrator {
         }
         Rgb::splat(visible as f32 / self.shading_samples as f32)
     }
+}
+
+/// Reads `ao` (`shading_samples`, default 1; `max_distance`, default unbounded) or `normals`.
+pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
+    let props = a.props;
+    let name = a.name;
+    let (samples, dist) = match props {
+        Some(p) => (
+            p.int_or("shading_samples", 1)?,
+            p.float_or("max_distance", f64::INFINITY)?,
+        ),
+        None => (1, f64::INFINITY),
+    };
+    if samples <= 0 {
+        return Err(Diagnostic::error(
+            "shading_samples must be positive",
+            props.and_then(|p| p.property("shading_samples").map(|x| x.value_span)),
+        ));
+    }
+    Ok(AnyIntegrator::Ao(AoIntegrator {
+        mode: if name == "ao" {
+            AoMode::AmbientOcclusion
+        } else {
+            AoMode::Normals
+        },
+        shading_samples: samples as u32,
+        max_distance: dist as f32,
+    }))
 }

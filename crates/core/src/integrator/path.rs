@@ -7,12 +7,14 @@
 //! AOVs (first hit): `albedo.R/G/B`, `normal.X/Y/Z` (shading normal, world space), `depth.Z`
 //! (distance along the camera ray).
 
+use super::factory::{AnyIntegrator, IntegratorArgs};
 use super::{Integrator, SampleContext, Technique};
 use crate::camera::CameraRay;
 use crate::scene::{Interaction, Scene};
 use bslc_accel::Ray;
 use bslc_bsdf::{SurfaceBsdf, TransportMode};
 use bslc_math::{max_component, Rgb, Vec3};
+use bslc_scene::Diagnostic;
 
 /// Settings of the path tracer.
 #[derive(Clone, Debug)]
@@ -225,4 +227,46 @@ impl Integrator for PathIntegrator {
         }
         l
     }
+}
+
+/// Reads `path`, and Mitsuba's `direct` and `ptracer`, which have the same expectation as `path`
+/// limited to the same depth (direct: max_depth 2) and are rendered by it.
+pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
+    let props = a.props;
+    let name = a.name;
+    let mut pt = PathIntegrator::default();
+    if name == "direct" {
+        pt.max_depth = 2;
+        if let Some(p) = props {
+            let _ = p.int("emitter_samples")?;
+            let _ = p.int("bsdf_samples")?;
+            let _ = p.int("shading_samples")?;
+            pt.hide_emitters = p.bool_or("hide_emitters", false)?;
+        }
+    } else if let Some(p) = props {
+        if name == "ptracer" {
+            let _ = p.int("samples_per_pass")?;
+        }
+        pt.max_depth = p.int_or("max_depth", -1)? as i32;
+        pt.rr_depth = p.int_or("rr_depth", 5)? as i32;
+        pt.hide_emitters = p.bool_or("hide_emitters", false)?;
+    }
+    if let Some(d) = a.overrides.max_depth {
+        pt.max_depth = d as i32;
+    }
+    let span = |n: &str| props.and_then(|p| p.property(n).map(|x| x.value_span));
+    if pt.max_depth < -1 {
+        return Err(Diagnostic::error(
+            "max_depth must be -1 (unbounded) or >= 0",
+            span("max_depth"),
+        ));
+    }
+    if pt.rr_depth <= 0 {
+        return Err(Diagnostic::error(
+            "rr_depth must be positive",
+            span("rr_depth"),
+        ));
+    }
+    pt.aovs = a.overrides.aovs;
+    Ok(AnyIntegrator::Path(pt))
 }

@@ -1,5 +1,5 @@
 //! `bslc`: light-vertex-cache BPT with backward stochastic light culling (Tokuyoshi & Harada 2018;
-//! algorithm.md §b.3, §b.7, §c, §e).
+//! docs/algorithm.md §b.3, §b.7, §c, §e).
 //!
 //! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
 //! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
@@ -45,15 +45,18 @@
 //! "f64" | "precomputed"), `culling` (bool, default true; false visits every node: same accepted
 //! set, for verification).
 
+use super::lvc::Techniques;
 use super::lvc::{LvcBptIntegrator, LvcScratch};
 use super::vertex::{Vertex, VertexKind};
 use super::{Class, ExtraCount};
 use crate::camera::CameraRay;
 use crate::film::Splat;
+use crate::integrator::factory::{AnyIntegrator, IntegratorArgs, IntegratorOverrides};
 use crate::integrator::{Integrator, SampleContext};
 use crate::scene::Scene;
 use bslc_cull::{accept_prob, cull_key, CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::{hash_u64, Rgb, Vec3};
+use bslc_scene::{Diagnostic, Props};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -64,7 +67,7 @@ use std::time::{Duration, Instant};
 /// near-mirror deterministically and samples only its fringe; larger C mostly buys costly fringe
 /// connections (at α = 1e-2, C = 2 accepts ≈ 50 vertices per glossy eye vertex at 400×300 and the
 /// sample rate falls 7×), smaller C (2⁻¹⁶) loses the core at α = 1e-2 (crop relMSE 20× worse).
-/// Scene-dependent (algorithm.md §e.8): the accepted count outside the core grows ∝ C·|V_B|.
+/// Scene-dependent (docs/algorithm.md §e.8): the accepted count outside the core grows ∝ C·|V_B|.
 pub const DEFAULT_C: f32 = 1.0 / 256.0;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
@@ -500,5 +503,102 @@ impl Integrator for BslcIntegrator {
             ),
         ));
         out
+    }
+}
+
+/// Reads `bslc`: the settings of `lvcbpt` and the culling options (XML, then command line).
+pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
+    let set = super::bdpt_settings(a.props, a.overrides)?;
+    let (lp, nc) = super::lvc::cache_counts(a.props)?;
+    let opts = bslc_options(a.props, a.overrides)?;
+    if opts.rng == bslc_cull::RandomVariant::NonStratifiedF32 {
+        a.warnings.push(Diagnostic::warning(F32_RNG_WARNING, None));
+    }
+    let mut lvc = LvcBptIntegrator::new(set, lp, nc, CullHook::new(opts));
+    lvc.techniques = bslc_techniques(a.props, a.overrides)?;
+    Ok(AnyIntegrator::Bslc(Box::new(BslcIntegrator::new(lvc))))
+}
+
+/// Where an option's value came from: the command line (no span: the message names the option)
+/// or an XML property (its value's span).
+type Sourced<T> = Option<(T, Option<bslc_scene::Span>)>;
+
+/// Option `name`: the command-line value if given, else the XML property read by `read`, else
+/// None. Returns the value with the span to report an invalid value at.
+fn cli_or_xml<'a, T>(
+    cli: Option<T>,
+    props: Option<&Props<'a>>,
+    name: &str,
+    read: impl FnOnce(&Props<'a>, &str) -> Result<Option<T>, Diagnostic>,
+) -> Result<Sourced<T>, Diagnostic> {
+    if let Some(v) = cli {
+        return Ok(Some((v, None)));
+    }
+    let Some(p) = props else {
+        return Ok(None);
+    };
+    let span = p.property(name).map(|x| x.value_span);
+    Ok(read(p, name)?.map(|v| (v, span)))
+}
+
+/// Reads the culling options of `bslc` (see `integrator::bdpt::bslc` docs): XML properties, then
+/// the command-line overrides. An error from an override has no span (it names the option).
+pub(crate) fn bslc_options(
+    props: Option<&Props>,
+    ov: &IntegratorOverrides,
+) -> Result<BslcOptions, Diagnostic> {
+    let mut o = BslcOptions::default();
+    let ov = &ov.cull;
+    if let Some((c, span)) = cli_or_xml(ov.c, props, "c", |p, n| p.float(n))? {
+        if !(c > 0.0 && c.is_finite() && c <= f32::MAX as f64) {
+            return Err(Diagnostic::error(
+                format!("bslc: c must be a positive finite number, not {c}"),
+                span,
+            ));
+        }
+        o.c = c as f32;
+    }
+    if let Some((a, span)) = cli_or_xml(ov.alpha_max, props, "alpha_max", |p, n| p.float(n))? {
+        if !(a > 0.0 && a <= 1.0) {
+            return Err(Diagnostic::error(
+                format!("bslc: alpha_max must be in (0, 1], not {a}"),
+                span,
+            ));
+        }
+        o.alpha_max = a as f32;
+    }
+    if let Some((r, span)) = cli_or_xml(ov.rng.as_deref(), props, "rng", |p, n| p.string(n))? {
+        o.rng = parse_rng(r).ok_or_else(|| {
+            Diagnostic::error(
+                format!("bslc: rng must be semi_stratified, f32, f64 or precomputed, not '{r}'"),
+                span,
+            )
+        })?;
+    }
+    if let Some((b, _)) = cli_or_xml(ov.culling, props, "culling", |p, n| p.bool(n))? {
+        o.culling = b;
+    }
+    Ok(o)
+}
+
+/// Reads `bslc`'s `technique` option: "mis" (default, the renderer), "cull_only" (the culling
+/// technique alone, weight 1) or "regular_cull_class" (regular cache connections restricted to the
+/// pairs culling could select, weight 1); the last two estimate the same image (verification,
+/// docs/algorithm.md §d.9; see [`Techniques`]).
+fn bslc_techniques(
+    props: Option<&Props>,
+    ov: &IntegratorOverrides,
+) -> Result<Techniques, Diagnostic> {
+    let t = cli_or_xml(ov.cull.technique.as_deref(), props, "technique", |p, n| {
+        p.string(n)
+    })?;
+    match t {
+        None | Some(("mis", _)) => Ok(Techniques::All),
+        Some(("cull_only", _)) => Ok(Techniques::ExtraOnly),
+        Some(("regular_cull_class", _)) => Ok(Techniques::RegularInExtraClass),
+        Some((other, span)) => Err(Diagnostic::error(
+            format!("bslc: technique must be mis, cull_only or regular_cull_class, not '{other}'"),
+            span,
+        )),
     }
 }

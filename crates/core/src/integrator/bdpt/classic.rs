@@ -374,3 +374,13 @@ pub(crate) fn env_hit(
     stats.add(Class::Hit, v);
     v
 }
+
+/// Reads `bdpt`: the settings of [`super::bdpt_settings`].
+pub(crate) fn from_props(
+    a: &mut crate::integrator::factory::IntegratorArgs,
+) -> Result<crate::integrator::factory::AnyIntegrator, bslc_scene::Diagnostic> {
+    let set = super::bdpt_settings(a.props, a.overrides)?;
+    Ok(crate::integrator::factory::AnyIntegrator::Bdpt(
+        BdptIntegrator::new(set),
+    ))
+}

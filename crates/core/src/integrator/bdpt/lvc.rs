@@ -1,5 +1,5 @@
 //! `lvcbpt`: bidirectional path tracing with a light vertex cache (Davidovič et al. 2014), MIS as
-//! algorithm.md §c with explicit count factors, evaluated with the recursive form of
+//! docs/algorithm.md §c with explicit count factors, evaluated with the recursive form of
 //! [`super::mis`] (Q at light vertices, W at eye vertices).
 //!
 //! Per pass ([`Integrator::begin_pass`]): N_L light subpaths are traced in parallel, each from its
@@ -58,7 +58,7 @@ struct PassState {
     light_vertices_total: u64,
 }
 
-/// Which techniques contribute to the image (verification of the extra technique; algorithm.md
+/// Which techniques contribute to the image (verification of the extra technique; docs/algorithm.md
 /// §d.9). Both restricted modes estimate the same quantity — the sum over every eye vertex z and
 /// every cached light vertex y with extra count n_extra(z, y) > 0 of the *unweighted* connection
 /// contribution — by two independent estimators, so their images must agree within confidence
@@ -711,4 +711,32 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         ));
         out
     }
+}
+
+/// Reads `light_paths` and `connections` (0 = automatic) of `lvcbpt` and `bslc`.
+pub(crate) fn cache_counts(
+    props: Option<&bslc_scene::Props>,
+) -> Result<(u32, u32), bslc_scene::Diagnostic> {
+    let (lp, nc) = match props {
+        Some(p) => (p.int_or("light_paths", 0)?, p.int_or("connections", 0)?),
+        None => (0, 0),
+    };
+    if !(0..=u32::MAX as i64).contains(&lp) || !(0..=1 << 20).contains(&nc) {
+        return Err(bslc_scene::Diagnostic::error(
+            "lvcbpt: light_paths and connections must be >= 0 (0 = automatic)",
+            props.and_then(|p| p.property("light_paths").map(|x| x.value_span)),
+        ));
+    }
+    Ok((lp as u32, nc as u32))
+}
+
+/// Reads `lvcbpt`: the settings of [`super::bdpt_settings`] and [`cache_counts`].
+pub(crate) fn from_props(
+    a: &mut crate::integrator::factory::IntegratorArgs,
+) -> Result<crate::integrator::factory::AnyIntegrator, bslc_scene::Diagnostic> {
+    let set = super::bdpt_settings(a.props, a.overrides)?;
+    let (lp, nc) = cache_counts(a.props)?;
+    Ok(crate::integrator::factory::AnyIntegrator::Lvc(
+        LvcBptIntegrator::new(set, lp, nc, NoExtra),
+    ))
 }

@@ -2,7 +2,7 @@
 //! per-vertex pdf records (no scene, no RNG, no film), so they can be property-tested on synthetic
 //! paths.
 //!
-//! Conventions (algorithm.md §a, §c): a full path is x_0 … x_k (x_0 on a light, x_k the camera, k
+//! Conventions (docs/algorithm.md §a, §c): a full path is x_0 … x_k (x_0 on a light, x_k the camera, k
 //! edges). Technique s connects the light subpath x_0..x_{s−1} with the eye subpath x_s..x_k
 //! (s = 0: the eye subpath hits the emitter; s = 1: next-event estimation; s = k: light tracing;
 //! t = k+1−s eye vertices; t = 0 is never used). Each vertex record holds
@@ -11,7 +11,7 @@
 //! * `delta`: the vertex cannot be a connection endpoint (delta-only BSDF).
 //!
 //! The product pdf of technique s is p_s = Π_{i<s} p→_i · Π_{i≥s} p←_i, its effective density
-//! c_s·p_s with a per-technique **count factor** c_s (algorithm.md §c "Count factors": hit 1, NEE 1,
+//! c_s·p_s with a per-technique **count factor** c_s (docs/algorithm.md §c "Count factors": hit 1, NEE 1,
 //! regular connection n_VC, light tracing N_L, plus the extra culling count n_s^cull). Callers fold
 //! two more things into the counts: (1) the NEE technique samples x_0 with a different area density
 //! than emission sampling; passing c_1 · p_NEE(x_0)/p_emit(x_0) with `fwd[0]` = p_emit is exact;

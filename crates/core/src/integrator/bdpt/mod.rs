@@ -1,6 +1,6 @@
 //! Bidirectional path tracing: `bdpt` (Veach 1997 ch. 10, all (s,t) techniques, one light subpath
 //! per camera sample) and `lvcbpt` (light vertex cache BPT, Davidovič et al. 2014), with MIS
-//! weights from the pure functions of [`mis`] (algorithm.md §c).
+//! weights from the pure functions of [`mis`] (docs/algorithm.md §c).
 //!
 //! Techniques (s light vertices, t eye vertices, k = s+t−1 segments):
 //! * s = 0: the eye subpath hits an emitter (count 1);
@@ -49,7 +49,7 @@ pub use classic::BdptIntegrator;
 pub use lvc::LvcBptIntegrator;
 
 /// Hook for the count factor of one extra technique per (eye endpoint, light-side neighbour): the
-/// backward-culling technique n^cull_j = N_L · P(x_j, x_{j−1}) · e_j (algorithm.md §c). Both MIS
+/// backward-culling technique n^cull_j = N_L · P(x_j, x_{j−1}) · e_j (docs/algorithm.md §c). Both MIS
 /// forms include it for every regular connection technique j (2 ≤ j ≤ k−1); hit, NEE and light
 /// tracing never call it.
 pub trait ExtraCount: Send + Sync {
@@ -688,7 +688,7 @@ fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
     use crate::light::LightKind;
     let light = &scene.lights[y0.light as usize];
     match &light.kind {
-        LightKind::Area { .. } => {
+        LightKind::Area(_) => {
             let c = y0.its.ng.dot(w);
             if c > 0.0 {
                 Rgb::splat(c)
@@ -704,4 +704,75 @@ fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
 #[inline]
 pub(crate) fn splat(raster: [f32; 2], value: Rgb) -> Splat {
     Splat { raster, value }
+}
+
+/// Reads the settings shared by `bdpt`, `lvcbpt` and `bslc` (see the module docs).
+pub(crate) fn bdpt_settings(
+    props: Option<&bslc_scene::Props>,
+    overrides: &crate::integrator::factory::IntegratorOverrides,
+) -> Result<BdptSettings, bslc_scene::Diagnostic> {
+    use bslc_scene::Diagnostic;
+    let mut set = BdptSettings::default();
+    if let Some(p) = props {
+        let span = |n: &str| p.property(n).map(|x| x.value_span);
+        set.max_depth = p.int_or("max_depth", -1)?.clamp(-2, i32::MAX as i64) as i32;
+        set.rr_depth = p
+            .int_or("rr_depth", 5)?
+            .clamp(i32::MIN as i64, i32::MAX as i64) as i32;
+        set.hide_emitters = p.bool_or("hide_emitters", false)?;
+        set.heuristic = match p.string("heuristic")? {
+            None | Some("balance") => Heuristic::Balance,
+            Some("power") => Heuristic::Power,
+            Some(other) => {
+                return Err(Diagnostic::error(
+                    format!("heuristic must be 'balance' or 'power', not '{other}'"),
+                    span("heuristic"),
+                ))
+            }
+        };
+        if p.bool_or("power_heuristic", false)? {
+            set.heuristic = Heuristic::Power;
+        }
+        if let Some(st) = p.string("strategy")? {
+            let parsed: Option<(u32, u32)> = st
+                .split_once(',')
+                .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+            match parsed {
+                Some((s, t)) if t >= 1 => set.strategy = Some((s, t)),
+                _ => {
+                    return Err(Diagnostic::error(
+                        format!("strategy must be 's,t' with t >= 1, not '{st}'"),
+                        span("strategy"),
+                    ))
+                }
+            }
+        }
+        set.unweighted = p.bool_or("unweighted", false)?;
+        let d = p.int_or("strategy_max_depth", 4)?;
+        if !(1..=16).contains(&d) {
+            return Err(Diagnostic::error(
+                "strategy_max_depth must be in 1..=16",
+                span("strategy_max_depth"),
+            ));
+        }
+        if p.bool_or("strategy_images", false)? {
+            set.strategy_max_depth = d as u32;
+        }
+        if set.rr_depth <= 0 {
+            return Err(Diagnostic::error(
+                "rr_depth must be positive",
+                span("rr_depth"),
+            ));
+        }
+    }
+    if let Some(d) = overrides.max_depth {
+        set.max_depth = d.clamp(-2, i32::MAX as i64) as i32;
+    }
+    if set.max_depth < -1 {
+        return Err(Diagnostic::error(
+            "max_depth must be -1 (unbounded) or >= 0",
+            props.and_then(|p| p.property("max_depth").map(|x| x.value_span)),
+        ));
+    }
+    Ok(set)
 }

@@ -5,12 +5,24 @@
 //! for RGB bitmaps. Roughplastic's tables depend only on (distribution, α, η), so they are built
 //! once per material.
 
+//!
+//! One file per BSDF plugin reads its properties ([`diffuse`], [`conductor`], [`dielectric`],
+//! [`plastic`], [`twosided`]); [`BSDFS`] maps the XML names to them.
+
+pub mod conductor;
+pub mod dielectric;
+pub mod diffuse;
+pub mod plastic;
+pub mod twosided;
+
+use crate::plugin::{BResult, BuildCtx, Registry};
 use crate::texture::Texture;
 use bslc_bsdf::{
     Bsdf, BsdfModel, Conductor, Dielectric, Diffuse, MicrofacetType, Plastic, RoughConductor,
     RoughDielectric, RoughPlastic, RoughPlasticLut, ThinDielectric,
 };
 use bslc_math::{luminance, Rgb, Vec2};
+use bslc_scene::{Diagnostic, FloatOrTexture, ObjectId, Props};
 
 /// A scalar parameter that may be textured.
 #[derive(Clone, Debug)]
@@ -220,5 +232,102 @@ impl Material {
             MaterialModel::Plastic { diffuse, .. }
             | MaterialModel::RoughPlastic { diffuse, .. } => diffuse.eval(uv),
         }
+    }
+}
+
+/// Reads a BSDF's properties into its model.
+pub(crate) type BsdfCtor = fn(&mut BuildCtx, &Props) -> BResult<MaterialModel>;
+
+/// The BSDF plugins, by XML `type=` name (`twosided` last: the list of BSDFs it may wrap is this
+/// one without it).
+pub(crate) static BSDFS: Registry<BsdfCtor> = Registry::new(
+    "bsdf",
+    &[
+        ("diffuse", diffuse::from_props),
+        ("conductor", conductor::conductor),
+        ("roughconductor", conductor::roughconductor),
+        ("dielectric", dielectric::dielectric),
+        ("roughdielectric", dielectric::roughdielectric),
+        ("thindielectric", dielectric::thindielectric),
+        ("plastic", plastic::plastic),
+        ("roughplastic", plastic::roughplastic),
+        ("twosided", twosided::from_props),
+    ],
+);
+
+/// Builds the material of BSDF object `id` (unwrapping `twosided`).
+pub(crate) fn build_material(ctx: &mut BuildCtx, id: ObjectId) -> BResult<Material> {
+    let desc = ctx.desc;
+    let o = desc.object(id);
+    BSDFS.get(desc, id)?;
+    let (inner, twosided) = if o.type_name == "twosided" {
+        (twosided::inner(ctx, id)?, true)
+    } else {
+        (id, false)
+    };
+    let ctor = BSDFS.get(desc, inner)?;
+    let p = Props::new(desc, inner);
+    let model = ctor(ctx, &p)?;
+    ctx.finish(&p);
+    if twosided {
+        twosided::check(ctx, id, &model)?;
+    }
+    Ok(Material {
+        model,
+        type_name: desc.object(inner).type_name.clone(),
+        twosided,
+        name: o.id.clone().unwrap_or_else(|| format!("bsdf#{}", id.0)),
+    })
+}
+
+/// A scalar property that may be a texture.
+pub(crate) fn scalar(ctx: &mut BuildCtx, p: &Props, name: &str, default: f64) -> BResult<Scalar> {
+    Ok(match p.float_or_texture(name)? {
+        None => Scalar::Value(default as f32),
+        Some(FloatOrTexture::Float(v)) => Scalar::Value(v as f32),
+        Some(FloatOrTexture::Texture(t)) => Scalar::Texture(ctx.texture(t)?),
+    })
+}
+
+/// An IOR given as a number or one of Mitsuba's names.
+pub(crate) fn ior(p: &Props, name: &str, default: &str) -> BResult<f32> {
+    let span = p.property(name).map(|x| x.value_span);
+    let v = match p.property(name).map(|x| &x.value) {
+        None => bslc_bsdf::parse_ior(default),
+        Some(bslc_scene::Value::String(s)) => {
+            p.mark_queried(name);
+            bslc_bsdf::parse_ior(s)
+        }
+        Some(_) => Ok(p.float_required(name)? as f32),
+    };
+    let v = v.map_err(|e| Diagnostic::error(e, span))?;
+    if !(v > 0.0 && v.is_finite()) {
+        return Err(Diagnostic::error(
+            format!("{name} must be positive, got {v}"),
+            span,
+        ));
+    }
+    Ok(v)
+}
+
+/// The microfacet `distribution` (Mitsuba default beckmann).
+pub(crate) fn distribution(p: &Props) -> BResult<MicrofacetType> {
+    let d = p.string_or("distribution", "beckmann")?;
+    MicrofacetType::from_name(d)
+        .map_err(|e| Diagnostic::error(e, p.property("distribution").map(|x| x.value_span)))
+}
+
+/// (alpha_u, alpha_v) from `alpha` or the anisotropic pair (Mitsuba default 0.1).
+pub(crate) fn alphas(ctx: &mut BuildCtx, p: &Props) -> BResult<(Scalar, Scalar)> {
+    if p.has("alpha_u") || p.has("alpha_v") {
+        if p.has("alpha") {
+            return Err(p.error("specify either alpha or alpha_u/alpha_v, not both"));
+        }
+        let u = scalar(ctx, p, "alpha_u", 0.1)?;
+        let v = scalar(ctx, p, "alpha_v", 0.1)?;
+        Ok((u, v))
+    } else {
+        let a = scalar(ctx, p, "alpha", 0.1)?;
+        Ok((a.clone(), a))
     }
 }

@@ -5,9 +5,41 @@
 //!   convention). Filtering `bilinear` (default) or `nearest`; `wrap_mode` repeat (default),
 //!   mirror or clamp. 8-bit sRGB images are linearised unless `raw` is set.
 //! - `checkerboard`: `color0` where ⌊2u⌋ + ⌊2v⌋ is even, else `color1` (defaults 0.4 and 0.2).
+//!
+//! Each plugin reads its properties in its own file ([`bitmap`], [`checkerboard`]); [`TEXTURES`]
+//! maps the XML names to them.
 
+pub mod bitmap;
+pub mod checkerboard;
+
+pub(crate) use bitmap::load_bitmap;
+
+use crate::plugin::{BResult, BuildCtx, Registry};
 use bslc_math::{Rgb, Vec2};
+use bslc_scene::{ObjectId, Props};
 use std::sync::Arc;
+
+/// Reads a texture's own properties; `to_uv` (common to all) is read by [`build_texture`].
+pub(crate) type TextureCtor = fn(&mut BuildCtx, &Props, UvTransform) -> BResult<Texture>;
+
+/// The texture plugins, by XML `type=` name.
+pub(crate) static TEXTURES: Registry<TextureCtor> = Registry::new(
+    "texture",
+    &[
+        ("bitmap", bitmap::from_props),
+        ("checkerboard", checkerboard::from_props),
+    ],
+);
+
+/// Builds texture object `id` (uncached; [`BuildCtx::texture`] caches).
+pub(crate) fn build_texture(ctx: &mut BuildCtx, id: ObjectId) -> BResult<Texture> {
+    let ctor = TEXTURES.get(ctx.desc, id)?;
+    let p = Props::new(ctx.desc, id);
+    let to_uv = UvTransform::from_mat4(&p.transform_or("to_uv", glam::DMat4::IDENTITY)?);
+    let t = ctor(ctx, &p, to_uv)?;
+    ctx.finish(&p);
+    Ok(t)
+}
 
 /// How coordinates outside [0, 1) are mapped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

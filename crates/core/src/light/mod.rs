@@ -1,0 +1,334 @@
+//! Emitters with Mitsuba 3's semantics, each with the two families of sampling that the
+//! integrators need, and every density that MIS needs (pbrt-v4 §12 and Veach 1997 §10 notation):
+//!
+//! - **Incident sampling** (next-event estimation) from a reference point: `sample_li` returns a
+//!   direction toward the light, the unoccluded emitted radiance along it, and its solid-angle
+//!   density; `pdf_li` gives that density for a light point hit by a BSDF-sampled ray.
+//! - **Emission sampling** (light subpaths): `sample_le` returns a point, normal, direction, the
+//!   emitted quantity and the densities of position (area measure) and direction (solid angle);
+//!   `pdf_le` evaluates both for a given point and direction.
+//!
+//! Conventions: `w` directions point *away from the light* for emission and *toward the light*
+//! from the reference point for incident sampling. Delta positions (point, spot) and delta
+//! directions (directional) are flagged; their "pdf" is 1 and the value carries the delta's
+//! weight. Area emitters are one-sided: they emit on the side of the shading normal. Distant
+//! emitters (directional, constant, envmap) emit from a disk of the scene's bounding-sphere radius.
+//!
+//! One file per emitter plugin, each reading its own properties (`from_props`) and evaluating
+//! itself: [`area`], [`point`], [`spot`], [`directional`], [`constant`], [`envmap`]. [`EMITTERS`]
+//! maps the XML `type=` names to them; adding an emitter means a file, a [`LightKind`] variant
+//! with its arms in the dispatch below, and a registry entry. [`distribution`] holds the one CDF
+//! inversion that triangle, texel and light selection share; [`selection`] picks lights.
+
+pub mod area;
+pub mod constant;
+pub mod directional;
+pub mod distribution;
+pub mod envmap;
+pub mod point;
+pub mod selection;
+pub mod spot;
+
+pub use area::AreaLight;
+pub use constant::ConstantLight;
+pub use directional::DirectionalLight;
+pub use distribution::{AreaDistribution, Distribution2D};
+pub use envmap::{env_uv, EnvMap, EnvmapLight};
+pub use point::PointLight;
+pub use selection::LightSelection;
+pub use spot::SpotLight;
+
+use crate::plugin::{BResult, BuildCtx, Registry};
+use crate::scene::{Interaction, Scene, Shape};
+use bslc_math::{warp, Frame, Rgb, Vec2, Vec3, PI};
+use bslc_scene::{Diagnostic, ObjectId, Props};
+
+/// The kinds of emitter, one per plugin.
+#[derive(Clone, Debug)]
+pub enum LightKind {
+    Area(AreaLight),
+    Point(PointLight),
+    Spot(SpotLight),
+    Directional(DirectionalLight),
+    Constant(ConstantLight),
+    Envmap(EnvmapLight),
+}
+
+/// An emitter of the scene.
+#[derive(Clone, Debug)]
+pub struct Light {
+    pub kind: LightKind,
+    pub type_name: String,
+    /// Shape index for area emitters.
+    pub shape: Option<u32>,
+}
+
+/// Result of incident (NEE) sampling.
+#[derive(Clone, Copy, Debug)]
+pub struct LiSample {
+    /// Unit direction from the reference point toward the light.
+    pub wi: Vec3,
+    /// Distance to the light point (infinite for distant lights).
+    pub dist: f32,
+    /// Emitted radiance arriving along `wi` (unoccluded); for delta lights the intensity/d² or
+    /// irradiance.
+    pub radiance: Rgb,
+    /// Solid-angle density at the reference point (1 for delta lights).
+    pub pdf: f32,
+    /// Light point and its normal (for distant lights a far point and −wi).
+    pub p: Vec3,
+    pub n: Vec3,
+    pub delta: bool,
+    pub infinite: bool,
+}
+
+/// Result of emission sampling.
+#[derive(Clone, Copy, Debug)]
+pub struct LeSample {
+    pub p: Vec3,
+    /// Surface normal at `p` (the emission axis for point-like lights, `dir` for distant ones).
+    pub n: Vec3,
+    /// Emission direction (away from the light).
+    pub dir: Vec3,
+    /// Emitted radiance (or intensity / irradiance for delta lights) along `dir`.
+    pub le: Rgb,
+    /// Density of `p` in area measure (1 for delta positions).
+    pub pdf_pos: f32,
+    /// Density of `dir` in solid angle (1 for delta directions).
+    pub pdf_dir: f32,
+    pub delta_pos: bool,
+    pub delta_dir: bool,
+}
+
+/// Where an emitter is declared: its `to_world`, and for `area` the shape it is nested in.
+pub(crate) struct EmitterSite<'s> {
+    pub to_world: glam::DMat4,
+    pub shapes: &'s [Shape],
+    pub shape: Option<u32>,
+}
+
+/// Reads an emitter's properties into its [`LightKind`].
+pub(crate) type EmitterCtor = fn(&mut BuildCtx, &Props, &EmitterSite) -> BResult<LightKind>;
+
+/// The emitter plugins, by XML `type=` name (the order of the "supported: …" list).
+pub(crate) static EMITTERS: Registry<EmitterCtor> = Registry::new(
+    "emitter",
+    &[
+        ("area", |ctx, p, site| {
+            let radiance = AreaLight::radiance_from_props(ctx, p)?;
+            let Some(s) = site.shape else {
+                return Err(p.error("an 'area' emitter must be nested in a shape"));
+            };
+            Ok(LightKind::Area(AreaLight::new(site.shapes, s, radiance)))
+        }),
+        ("point", |ctx, p, site| {
+            Ok(LightKind::Point(PointLight::from_props(
+                ctx,
+                p,
+                &site.to_world,
+            )?))
+        }),
+        ("spot", |ctx, p, site| {
+            Ok(LightKind::Spot(SpotLight::from_props(
+                ctx,
+                p,
+                &site.to_world,
+            )?))
+        }),
+        ("directional", |ctx, p, site| {
+            Ok(LightKind::Directional(DirectionalLight::from_props(
+                ctx,
+                p,
+                &site.to_world,
+            )?))
+        }),
+        ("constant", |ctx, p, site| {
+            Ok(LightKind::Constant(ConstantLight::from_props(
+                ctx,
+                p,
+                &site.to_world,
+            )?))
+        }),
+        ("envmap", |ctx, p, site| {
+            Ok(LightKind::Envmap(EnvmapLight::from_props(
+                ctx,
+                p,
+                &site.to_world,
+            )?))
+        }),
+    ],
+);
+
+/// Builds the emitter `id`. An `area` emitter must be nested in a shape (`shape`, already in
+/// `shapes`); every other kind must not be.
+pub(crate) fn build_emitter(
+    ctx: &mut BuildCtx,
+    id: ObjectId,
+    shapes: &[Shape],
+    shape: Option<u32>,
+) -> BResult<Light> {
+    let desc = ctx.desc;
+    let o = desc.object(id);
+    let ctor = EMITTERS.get(desc, id)?;
+    if (o.type_name == "area") != shape.is_some() {
+        return Err(Diagnostic::error(
+            if shape.is_some() {
+                format!(
+                    "emitter '{}' cannot be attached to a shape (only 'area' can)",
+                    o.type_name
+                )
+            } else {
+                "an 'area' emitter must be nested in a shape".to_string()
+            },
+            Some(o.type_span),
+        ));
+    }
+    let p = Props::new(desc, id);
+    let site = EmitterSite {
+        to_world: p.transform_or("to_world", glam::DMat4::IDENTITY)?,
+        shapes,
+        shape,
+    };
+    let kind = ctor(ctx, &p, &site)?;
+    ctx.finish(&p);
+    Ok(Light {
+        kind,
+        type_name: o.type_name.clone(),
+        shape,
+    })
+}
+
+/// Area density of a distant emitter's origin: uniform on the disk of the scene's bounding radius.
+#[inline]
+fn distant_pdf_pos(scene: &Scene) -> f32 {
+    1.0 / (PI * scene.bounds_radius * scene.bounds_radius)
+}
+
+/// The origin of an emission sample of a distant emitter propagating along `dir`: a point on the
+/// disk of the scene's bounding radius through its centre, perpendicular to `dir`, moved back by
+/// that radius so the whole scene lies ahead.
+fn distant_origin(scene: &Scene, dir: Vec3, u: Vec2) -> Vec3 {
+    let r = scene.bounds_radius;
+    let f = Frame::from_normal(dir);
+    let d = warp::square_to_concentric_disk(u.x, u.y) * r;
+    scene.bounds_center + f.s * d.x + f.t * d.y - dir * r
+}
+
+impl Light {
+    /// Builds an area light on `shape` (computing its sampling distribution).
+    pub fn area(scene_shapes: &[Shape], shape: u32, radiance: crate::texture::Texture) -> Light {
+        Light {
+            kind: LightKind::Area(AreaLight::new(scene_shapes, shape, radiance)),
+            type_name: "area".into(),
+            shape: Some(shape),
+        }
+    }
+
+    pub fn is_delta_position(&self) -> bool {
+        matches!(self.kind, LightKind::Point(_) | LightKind::Spot(_))
+    }
+
+    pub fn is_delta_direction(&self) -> bool {
+        matches!(self.kind, LightKind::Directional(_))
+    }
+
+    /// Delta lights cannot be hit by rays.
+    pub fn is_delta(&self) -> bool {
+        self.is_delta_position() || self.is_delta_direction()
+    }
+
+    /// Distant lights (directional, constant, envmap) are "at infinity".
+    pub fn is_infinite(&self) -> bool {
+        matches!(
+            self.kind,
+            LightKind::Directional(_) | LightKind::Constant(_) | LightKind::Envmap(_)
+        )
+    }
+
+    /// Environment lights can be hit by escaping rays.
+    pub fn is_environment(&self) -> bool {
+        matches!(self.kind, LightKind::Constant(_) | LightKind::Envmap(_))
+    }
+
+    /// Approximate emitted power (for light selection; any positive heuristic is unbiased).
+    pub fn power(&self, scene_radius: f32) -> f32 {
+        let disk = PI * scene_radius * scene_radius;
+        match &self.kind {
+            LightKind::Area(l) => l.power(),
+            LightKind::Point(l) => l.power(),
+            LightKind::Spot(l) => l.power(),
+            LightKind::Directional(l) => l.power(disk),
+            LightKind::Constant(l) => l.power(disk),
+            LightKind::Envmap(l) => l.power(disk),
+        }
+        .max(0.0)
+    }
+
+    /// Radiance emitted from a surface interaction toward direction `w` (area lights only).
+    #[inline]
+    pub fn emitted(&self, its: &Interaction, w: Vec3) -> Rgb {
+        match &self.kind {
+            LightKind::Area(l) => l.emitted(its, w),
+            _ => Rgb::ZERO,
+        }
+    }
+
+    /// Radiance arriving from direction `w` (toward the environment) for environment lights.
+    #[inline]
+    pub fn environment_radiance(&self, w: Vec3) -> Rgb {
+        match &self.kind {
+            LightKind::Constant(l) => l.radiance,
+            LightKind::Envmap(l) => l.radiance(w),
+            _ => Rgb::ZERO,
+        }
+    }
+
+    /// Incident sampling from reference point `p_ref`.
+    pub fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
+        match &self.kind {
+            LightKind::Area(l) => l.sample_li(scene, p_ref, u),
+            LightKind::Point(l) => l.sample_li(p_ref),
+            LightKind::Spot(l) => l.sample_li(p_ref),
+            LightKind::Directional(l) => l.sample_li(scene, p_ref),
+            LightKind::Constant(l) => l.sample_li(scene, p_ref, u),
+            LightKind::Envmap(l) => l.sample_li(scene, p_ref, u),
+        }
+    }
+
+    /// Solid-angle density of [`Light::sample_li`] from `p_ref` producing the light point `p`
+    /// with normal `n` (area lights), or direction `w` (environment lights; pass `p = p_ref + w`).
+    pub fn pdf_li(&self, scene: &Scene, p_ref: Vec3, p: Vec3, n: Vec3) -> f32 {
+        match &self.kind {
+            LightKind::Area(l) => l.pdf_li(scene, p_ref, p, n),
+            LightKind::Constant(_) => warp::UNIFORM_SPHERE_PDF,
+            LightKind::Envmap(l) => l.pdf_li(p_ref, p),
+            // Delta lights are never hit.
+            LightKind::Point(_) | LightKind::Spot(_) | LightKind::Directional(_) => 0.0,
+        }
+    }
+
+    /// Emission sampling with two 2-D uniforms (position, direction).
+    pub fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
+        match &self.kind {
+            LightKind::Area(l) => l.sample_le(scene, u_pos, u_dir),
+            LightKind::Point(l) => l.sample_le(u_dir),
+            LightKind::Spot(l) => l.sample_le(u_dir),
+            LightKind::Directional(l) => l.sample_le(scene, u_pos),
+            LightKind::Constant(l) => l.sample_le(scene, u_pos, u_dir),
+            LightKind::Envmap(l) => l.sample_le(scene, u_pos, u_dir),
+        }
+    }
+
+    /// Densities (area, solid angle) of [`Light::sample_le`] producing point `p` with normal `n`
+    /// and direction `dir` (away from the light).
+    pub fn pdf_le(&self, scene: &Scene, n: Vec3, dir: Vec3) -> (f32, f32) {
+        match &self.kind {
+            LightKind::Area(l) => l.pdf_le(n, dir),
+            LightKind::Point(l) => l.pdf_le(),
+            LightKind::Spot(l) => l.pdf_le(dir),
+            LightKind::Directional(l) => l.pdf_le(scene),
+            LightKind::Constant(l) => l.pdf_le(scene),
+            LightKind::Envmap(l) => l.pdf_le(scene, dir),
+        }
+    }
+}

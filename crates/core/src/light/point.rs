@@ -1,0 +1,74 @@
+//! `point`: an isotropic point light of radiant `intensity` at `position` (or the origin of
+//! `to_world`). A delta position: it cannot be hit, and its emission pdf counts only directions.
+
+use super::{LeSample, LiSample};
+use crate::plugin::{rgb, BResult, BuildCtx};
+use bslc_math::{luminance, warp, Rgb, Vec2, Vec3, PI};
+use bslc_scene::{ColorUse, Props};
+
+#[derive(Clone, Debug)]
+pub struct PointLight {
+    pub position: Vec3,
+    pub intensity: Rgb,
+}
+
+impl PointLight {
+    pub(crate) fn from_props(
+        _ctx: &mut BuildCtx,
+        p: &Props,
+        to_world: &glam::DMat4,
+    ) -> BResult<PointLight> {
+        let pos = match p.point("position")? {
+            Some(x) => x,
+            None => to_world.transform_point3(glam::DVec3::ZERO),
+        };
+        Ok(PointLight {
+            position: pos.as_vec3(),
+            intensity: rgb(p
+                .rgb_as("intensity", ColorUse::Emission)?
+                .unwrap_or([1.0; 3])),
+        })
+    }
+
+    pub(crate) fn power(&self) -> f32 {
+        4.0 * PI * luminance(self.intensity)
+    }
+
+    pub(crate) fn sample_li(&self, p_ref: Vec3) -> Option<LiSample> {
+        let v = self.position - p_ref;
+        let d2 = v.length_squared();
+        if !(d2 > 0.0) {
+            return None;
+        }
+        let d = d2.sqrt();
+        let wi = v / d;
+        Some(LiSample {
+            wi,
+            dist: d,
+            radiance: self.intensity / d2,
+            pdf: 1.0,
+            p: self.position,
+            n: -wi,
+            delta: true,
+            infinite: false,
+        })
+    }
+
+    pub(crate) fn sample_le(&self, u_dir: Vec2) -> Option<LeSample> {
+        let dir = warp::square_to_uniform_sphere(u_dir.x, u_dir.y);
+        Some(LeSample {
+            p: self.position,
+            n: dir,
+            dir,
+            le: self.intensity,
+            pdf_pos: 1.0,
+            pdf_dir: warp::UNIFORM_SPHERE_PDF,
+            delta_pos: true,
+            delta_dir: false,
+        })
+    }
+
+    pub(crate) fn pdf_le(&self) -> (f32, f32) {
+        (1.0, warp::UNIFORM_SPHERE_PDF)
+    }
+}
