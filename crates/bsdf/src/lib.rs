@@ -155,7 +155,7 @@ impl BsdfSample {
     }
 }
 
-/// Isotropic GGX reflection lobe of a BSDF, for the culling technique's lobe q (algorithm.md §b.2).
+/// Isotropic GGX reflection lobe of a BSDF, for the culling technique's lobe q (docs/algorithm.md §b.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GgxLobe {
     /// GGX roughness α (already clamped to ≥ 1e-4).

@@ -3,7 +3,7 @@
 //! Synthetic light vertices on a few random planar patches (plus a sparse shell), eye vertices at
 //! random positions whose lobe is aimed at a random vertex (the lobe hits a populated surface, the
 //! common case at a mirror vertex). `C` is calibrated per α at N = 1e4 for ≈ 16 accepted vertices
-//! and scaled as `C ∝ 1/N` (algorithm.md §b.7: constant cost per eye vertex when N_L changes).
+//! and scaled as `C ∝ 1/N` (docs/algorithm.md §b.7: constant cost per eye vertex when N_L changes).
 //!
 //! The BVH comes from the shared SAH builder (`CullBvh::build`); `median` as an extra argument uses
 //! the median-split test topology instead (the pre-SAH baseline). The per-N-calibrated table also

@@ -1,4 +1,4 @@
-//! The culling BVH over light-vertex positions (§b.3 item 4–5 of `algorithm.md`).
+//! The culling BVH over light-vertex positions (§b.3 item 4–5 of `docs/algorithm.md`).
 //!
 //! The topology (which points go together) comes from the project's shared SAH builder
 //! ([`CullBvh::build`] calls `bslc_accel::build_binary` and converts its tree with

@@ -1,6 +1,6 @@
 //! Backward stochastic light culling (Tokuyoshi & Harada, SIGGRAPH 2018 Talks, "Bidirectional Path
 //! Tracing Using Backward Stochastic Light Culling"): hierarchical Russian roulette over cached
-//! light vertices, accelerated by a BVH over their positions. Spec: `algorithm.md` §b.2, b.4–b.7,
+//! light vertices, accelerated by a BVH over their positions. Spec: `docs/algorithm.md` §b.2, b.4–b.7,
 //! §d, §e.
 //!
 //! At a glossy eye vertex z (an [`EyeLobe`]) every cached light vertex y is accepted with the

@@ -1,7 +1,7 @@
 //! The eye-side GGX lobe `q`, the shared culling (acceptance) probability `P(z, y)` and the
 //! analytic bounding prolate spheroid of the lobe's polar plot.
 //!
-//! Spec: `algorithm.md` §b.2 (Tokuyoshi & Harada 2018 talk, "Bidirectional Path Tracing Using
+//! Spec: `docs/algorithm.md` §b.2 (Tokuyoshi & Harada 2018 talk, "Bidirectional Path Tracing Using
 //! Backward Stochastic Light Culling"; the choice of q and the spheroid are this project's \[D\]
 //! derivation).
 //!

@@ -1,4 +1,4 @@
-//! Minimum-of-N random numbers from a single uniform number (§b.4 of `algorithm.md`; Tokuyoshi &
+//! Minimum-of-N random numbers from a single uniform number (§b.4 of `docs/algorithm.md`; Tokuyoshi &
 //! Harada 2018 talk, "Distribution of the Minimum Random Number").
 //!
 //! * 1D-stratified: N values one per stratum of width 1/N ⇒ the minimum is in the lowest stratum,

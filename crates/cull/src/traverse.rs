@@ -1,4 +1,4 @@
-//! Hierarchical Russian roulette over the culling BVH (§b.5–b.7 of `algorithm.md`; Tokuyoshi &
+//! Hierarchical Russian roulette over the culling BVH (§b.5–b.7 of `docs/algorithm.md`; Tokuyoshi &
 //! Harada 2018, "Semi-stratified random number assignment in top-down BVH traversal").
 //!
 //! Each visited node carries `(m, hi)`: `m` is the minimum of the (virtual) random numbers of its

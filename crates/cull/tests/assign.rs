@@ -1,4 +1,4 @@
-//! algorithm.md §d.2: the top-down random-number assignment on random unbalanced trees.
+//! docs/algorithm.md §d.2: the top-down random-number assignment on random unbalanced trees.
 //!
 //! * semi-stratified: every vertex's ξ_y is U[0,1) (KS per vertex), each node's value is the
 //!   minimum over its subtree (exact), the root minimum is below 1/N;

@@ -1,4 +1,4 @@
-//! algorithm.md §d.5–d.6: the lobe bound `sqrt(q) ≤ ρ_E` (equality at ω = r and in the plane of
+//! docs/algorithm.md §d.5–d.6: the lobe bound `sqrt(q) ≤ ρ_E` (equality at ω = r and in the plane of
 //! incidence, exactness at v = n) and the conservativeness of the stretched-space Arvo node test
 //! against an exact oracle (box-constrained least squares, solved by enumerating the 27 active
 //! sets), plus its false-positive rate (a performance metric, printed); the out-of-plane slab

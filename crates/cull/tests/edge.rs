@@ -1,4 +1,4 @@
-//! algorithm.md §d.10 (the parts owned by culling) and construction edge cases: P = 0 below the
+//! docs/algorithm.md §d.10 (the parts owned by culling) and construction edge cases: P = 0 below the
 //! tangent plane, P = 1 at d = 0, empty BVH, a single vertex (acceptance frequency = P),
 //! topology validation errors, empty subtrees, degenerate deep trees (stack bound), collapse,
 //! determinism, callback order (slot order, also on random unbalanced trees), memory per vertex.

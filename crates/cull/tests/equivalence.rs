@@ -1,4 +1,4 @@
-//! algorithm.md §d.3–d.4: hierarchical culling accepts exactly the brute-force set.
+//! docs/algorithm.md §d.3–d.4: hierarchical culling accepts exactly the brute-force set.
 //!
 //! * precomputed numbers: `cull(Precomputed)` = {y : ξ_y < P(z, y)} for random z, v, α (down to
 //!   1e-4, including grazing v) and C;

@@ -1,4 +1,4 @@
-//! algorithm.md §d.8: single-eye-vertex estimator expectation over a frozen light cache.
+//! docs/algorithm.md §d.8: single-eye-vertex estimator expectation over a frozen light cache.
 //!
 //! `F = Σ_{accepted y} contrib_y / P(z, y)` must have mean `Σ_y contrib_y` (z-test at 4σ with σ
 //! estimated from the M trials), the mean accepted count must be `Σ_y P(z, y)` (4σ), and with

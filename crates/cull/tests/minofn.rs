@@ -1,4 +1,4 @@
-//! algorithm.md §d.1: minimum-of-N numbers against Beta(1, N); precision of the expm1/log1p form;
+//! docs/algorithm.md §d.1: minimum-of-N numbers against Beta(1, N); precision of the expm1/log1p form;
 //! ξ/N uniform on [0, 1/N); empirical minima match both forms.
 //!
 //! KS thresholds: fixed seeds; under H0 a p-value below 1e-3 has probability 1e-3 per test.
