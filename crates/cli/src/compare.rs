@@ -90,7 +90,7 @@ pub struct ZTest {
 
 /// Two-sided Šidák-corrected Z-test over value pairs (x, r, var_x + var_r).
 fn ztest_values(vals: &[(f64, f64, f64)]) -> (usize, f64, f64) {
-    use bslc_testkit::special::{normal_cdf, sidak};
+    use bslc_math::special::{normal_cdf, sidak};
     let level = sidak(0.01, vals.len().max(1));
     let mut passed = 0;
     let mut worst = 0.0f64;

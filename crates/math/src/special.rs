@@ -1,5 +1,6 @@
-//! Special functions in f64: erf, erfc and the inverse of the standard normal CDF (used by the
-//! Beckmann microfacet sampler, pixel filters and the statistical test harness; one copy for all).
+//! Special functions in f64: erf, erfc, the standard normal CDF and its inverse, and the Šidák
+//! correction (used by the Beckmann microfacet sampler, pixel filters, `bslc compare --ztest` and
+//! the statistical test harness; one copy for all).
 
 /// erfc in f64 (Taylor series of erf for |x| < 2.5, Lentz continued fraction above; ~1e-15).
 pub fn erfc(x: f64) -> f64 {
@@ -57,6 +58,17 @@ pub fn erf(x: f64) -> f64 {
     } else {
         1.0 - erfc(x)
     }
+}
+
+/// Standard normal CDF Φ(x).
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Šidák-corrected per-test significance for `m` tests with family-wise significance `alpha`:
+/// 1 − (1 − α)^(1/m).
+pub fn sidak(alpha: f64, m: usize) -> f64 {
+    1.0 - (1.0 - alpha).powf(1.0 / m.max(1) as f64)
 }
 
 /// Inverse standard normal CDF (Acklam's approximation, relative error 1.15e-9, then one Newton

@@ -116,42 +116,9 @@ pub fn chi2_sf(x: f64, dof: f64) -> f64 {
     gamma_q(0.5 * dof, 0.5 * x)
 }
 
-/// Error function.
-pub fn erf(x: f64) -> f64 {
-    if x.abs() < 1e-300 {
-        return 2.0 / PI.sqrt() * x;
-    }
-    let p = gamma_p(0.5, x * x);
-    if x < 0.0 {
-        -p
-    } else {
-        p
-    }
-}
-
-/// Complementary error function, accurate in the upper tail.
-pub fn erfc(x: f64) -> f64 {
-    if x < 0.0 {
-        1.0 + gamma_p(0.5, x * x)
-    } else {
-        gamma_q(0.5, x * x)
-    }
-}
-
-/// Standard normal CDF Φ(x).
-pub fn normal_cdf(x: f64) -> f64 {
-    0.5 * erfc(-x / std::f64::consts::SQRT_2)
-}
-
-/// Inverse of the standard normal CDF (Acklam's rational approximation refined by a Newton step;
-/// shared with the renderer, see `bslc_math::special`).
-pub use bslc_math::special::inverse_normal_cdf;
-
-/// Šidák-corrected per-test significance for `m` tests with family-wise significance `alpha`:
-/// 1 − (1 − α)^(1/m).
-pub fn sidak(alpha: f64, m: usize) -> f64 {
-    1.0 - (1.0 - alpha).powf(1.0 / m.max(1) as f64)
-}
+/// erf, erfc, Φ, its inverse and the Šidák correction are shared with the renderer (the
+/// `bslc compare` binary uses them at run time, so they live in `bslc_math::special`).
+pub use bslc_math::special::{erf, erfc, inverse_normal_cdf, normal_cdf, sidak};
 
 #[cfg(test)]
 mod tests {
