@@ -20,3 +20,5 @@ pub use build::{build_binary, BinaryBvh, BinaryNode, BuildConfig};
 pub use bvh::GeometryBvh;
 pub use geom::{Aabb, Hit, Ray};
 pub use prim::{intersect_sphere, intersect_triangle, offset_ray_origin, Sphere, TriRay};
+/// The cache hint both BVH traversals (geometry here, light vertices in `bslc-cull`) use.
+pub use simd::prefetch;

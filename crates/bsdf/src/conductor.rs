@@ -49,12 +49,7 @@ impl BxdfModel for Conductor {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::DELTA_REFLECTION
     }
-    fn eval(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> Rgb {
-        Rgb::ZERO
-    }
-    fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
-        0.0
-    }
+    bxdf_eval_pdf!(delta);
     fn sample(
         &self,
         wo: Vec3,
@@ -166,14 +161,7 @@ impl BxdfModel for RoughConductor {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::GLOSSY_REFLECTION
     }
-    #[inline]
-    fn eval(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> Rgb {
-        self.eval_pdf(wo, wi).0
-    }
-    #[inline]
-    fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
-        self.eval_pdf(wo, wi).1
-    }
+    bxdf_eval_pdf!(from_eval_pdf);
     fn sample(
         &self,
         wo: Vec3,

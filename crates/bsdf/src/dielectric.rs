@@ -50,12 +50,7 @@ impl BxdfModel for Dielectric {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::DELTA_REFLECTION | BsdfFlags::DELTA_TRANSMISSION
     }
-    fn eval(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> Rgb {
-        Rgb::ZERO
-    }
-    fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
-        0.0
-    }
+    bxdf_eval_pdf!(delta);
     fn sample(
         &self,
         wo: Vec3,
@@ -203,14 +198,7 @@ impl BxdfModel for RoughDielectric {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::GLOSSY_TRANSMISSION
     }
-    #[inline]
-    fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
-        self.eval_pdf(wo, wi, mode).0
-    }
-    #[inline]
-    fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
-        self.eval_pdf(wo, wi, mode).1
-    }
+    bxdf_eval_pdf!(from_eval_pdf_mode);
     fn sample(
         &self,
         wo: Vec3,
@@ -298,12 +286,7 @@ impl BxdfModel for ThinDielectric {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::DELTA_REFLECTION | BsdfFlags::DELTA_TRANSMISSION
     }
-    fn eval(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> Rgb {
-        Rgb::ZERO
-    }
-    fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
-        0.0
-    }
+    bxdf_eval_pdf!(delta);
     fn sample(
         &self,
         wo: Vec3,

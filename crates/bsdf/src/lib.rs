@@ -39,6 +39,40 @@
 // `!(x > 0.0)` is used on purpose: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+/// The `eval` and `pdf` methods of a [`BxdfModel`] impl: `delta` (no density: both 0) or
+/// `from_eval_pdf` / `from_eval_pdf_mode` (the two halves of the model's own `eval_pdf`, which
+/// computes value and density together; with or without the transport mode).
+macro_rules! bxdf_eval_pdf {
+    (delta) => {
+        fn eval(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> Rgb {
+            Rgb::ZERO
+        }
+        fn pdf(&self, _wo: Vec3, _wi: Vec3, _mode: TransportMode) -> f32 {
+            0.0
+        }
+    };
+    (from_eval_pdf) => {
+        #[inline]
+        fn eval(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> Rgb {
+            self.eval_pdf(wo, wi).0
+        }
+        #[inline]
+        fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
+            self.eval_pdf(wo, wi).1
+        }
+    };
+    (from_eval_pdf_mode) => {
+        #[inline]
+        fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
+            self.eval_pdf(wo, wi, mode).0
+        }
+        #[inline]
+        fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+            self.eval_pdf(wo, wi, mode).1
+        }
+    };
+}
+
 pub mod conductor;
 pub mod dielectric;
 pub mod diffuse;

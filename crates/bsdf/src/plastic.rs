@@ -383,14 +383,7 @@ impl BxdfModel for RoughPlastic {
     fn flags(&self) -> BsdfFlags {
         BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION
     }
-    #[inline]
-    fn eval(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> Rgb {
-        self.eval_pdf(wo, wi).0
-    }
-    #[inline]
-    fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
-        self.eval_pdf(wo, wi).1
-    }
+    bxdf_eval_pdf!(from_eval_pdf);
     fn sample(
         &self,
         wo: Vec3,

@@ -8,11 +8,11 @@ use bslc_core::integrator::bdpt::mis::Heuristic;
 use bslc_core::integrator::bdpt::{BdptIntegrator, BdptSettings, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::path::PathIntegrator;
 use bslc_core::integrator::Integrator;
-use bslc_core::{BuildOptions, LoadedScene};
+use bslc_core::LoadedScene;
 use bslc_testkit::ztest::compare;
 
 mod common;
-use common::{run, scene};
+use common::{assert_means_agree, inside_sphere_xml, load_xml, render_on_threads, run, scene};
 
 fn path_tracer(max_depth: i32) -> PathIntegrator {
     PathIntegrator {
@@ -94,14 +94,6 @@ fn bdpt_matches_path_glass_mirror_cbox() {
     assert_agree("caustic cbox lvcbpt vs bdpt", &lv, &bd);
 }
 
-fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usize) -> Vec<f32> {
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(p) => p,
-        Err(e) => panic!("{e}"),
-    };
-    pool.install(|| run(s, integ, 4, 9).0)
-}
-
 #[test]
 fn bit_identical_on_one_and_two_threads() {
     // The glass/mirror Cornell box exercises delta vertices, splats and the cache.
@@ -125,29 +117,7 @@ fn bit_identical_on_one_and_two_threads() {
 /// Camera inside a sphere of radius 2 whose inner surface is diffuse (albedo ρ) and emits Le
 /// (the scene of tests/render.rs), 16×16 pixels, box filter.
 fn inside_sphere(rho: f64, le: f64) -> LoadedScene {
-    let xml = format!(
-        r#"<scene version="3.0.0">
-  <sensor type="perspective">
-    <float name="fov" value="60"/>
-    <transform name="to_world"><lookat origin="0.1,0.2,0" target="1,0.3,0.2" up="0,1,0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film>
-  </sensor>
-  <shape type="sphere">
-    <float name="radius" value="2"/>
-    <boolean name="flip_normals" value="true"/>
-    <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf>
-    <emitter type="area"><rgb name="radiance" value="{le}"/></emitter>
-  </shape>
-</scene>"#
-    );
-    let (desc, diags) = match bslc_scene::load_str(&xml, std::path::Path::new("sphere.xml"), &[]) {
-        Ok(x) => x,
-        Err(e) => panic!("{}", e.render()),
-    };
-    match bslc_core::build::build_desc(desc, diags, &BuildOptions::default()) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    }
+    load_xml(&inside_sphere_xml(rho, le, ""))
 }
 
 fn single_settings(s: u32, t: u32) -> BdptSettings {
@@ -298,20 +268,7 @@ fn sdg_check(res: (u32, u32), pt_spp: u32, bd_spp: u32, seed: u64) {
     let pt = run(&s, &mut path_tracer(8), pt_spp, seed);
     let bd = run(&s, &mut bdpt(8, Heuristic::Balance), bd_spp, seed + 1);
     let lv = run(&s, &mut lvc(8, Heuristic::Balance), bd_spp, seed + 2);
-    let check = |name: &str, a: &(Vec<f32>, Vec<f32>), b: &(Vec<f32>, Vec<f32>)| {
-        let rep = compare(&a.0, &a.1, &b.0, Some(&b.1), 0.01);
-        let sum_b: f64 = b.0.iter().map(|&v| v as f64).sum();
-        let var_sum: f64 = a.1.iter().chain(b.1.iter()).map(|&v| v as f64).sum();
-        let se = var_sum.sqrt() / sum_b;
-        eprintln!("{name}: {} (s.e. {:.3} %)", rep.summary(), 100.0 * se);
-        assert!(rep.pass_fraction() >= 0.99, "{name}: {}", rep.summary());
-        assert!(
-            rep.mean_rel_diff.abs() <= 0.01 + 3.0 * se,
-            "{name}: mean differs by {:.3} % > 1 % + 3 s.e. ({:.3} %)",
-            100.0 * rep.mean_rel_diff,
-            100.0 * se
-        );
-    };
+    let check = assert_means_agree;
     check("sdg bdpt vs path", &bd, &pt);
     check("sdg lvcbpt vs path", &lv, &pt);
     check("sdg lvcbpt vs bdpt", &lv, &bd);

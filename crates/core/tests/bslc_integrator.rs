@@ -7,7 +7,7 @@
 use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
 use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::Integrator;
-use bslc_core::{BuildOptions, LoadedScene};
+use bslc_core::BuildOptions;
 use bslc_cull::RandomVariant;
 use bslc_testkit::ztest::compare;
 
@@ -15,7 +15,7 @@ const CBOX: &str = "mitsuba3-cbox/cbox.xml";
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
 
 mod common;
-use common::{run, scene};
+use common::{render_on_threads, run, scene};
 
 fn settings(max_depth: i32) -> BdptSettings {
     BdptSettings {
@@ -269,14 +269,6 @@ fn culled_equals_unculled() {
         );
         assert!(bit_equal(&a, &b), "{rng:?}: culled image differs");
     }
-}
-
-fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usize) -> Vec<f32> {
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(p) => p,
-        Err(e) => panic!("{e}"),
-    };
-    pool.install(|| run(s, integ, 4, 9).0)
 }
 
 #[test]

@@ -20,7 +20,7 @@ use bslc_core::LoadedScene;
 use bslc_testkit::ztest::compare;
 
 mod common;
-use common::{run, scene_with_filter};
+use common::{assert_means_agree, run, scene_with_filter};
 
 const CBOX: &str = "mitsuba3-cbox/cbox.xml";
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
@@ -116,17 +116,6 @@ fn tent_and_gaussian_filters_sdg_bslc_matches_lvcbpt() {
         );
         // The caustic's heavy tail leaves the mean's s.e. at 0.5-0.7 % at 24×18: means within
         // 1 % + 3 s.e. of the mean difference, as `sdg_check` in bdpt_render.rs.
-        let rep = compare(&img.0, &img.1, &reference.0, Some(&reference.1), 0.01);
-        let sum_b: f64 = reference.0.iter().map(|&v| v as f64).sum();
-        let var_sum: f64 = img.1.iter().chain(&reference.1).map(|&v| v as f64).sum();
-        let se = var_sum.sqrt() / sum_b;
-        eprintln!("{name}: {} (s.e. {:.3} %)", rep.summary(), 100.0 * se);
-        assert!(rep.pass_fraction() >= 0.99, "{name}: {}", rep.summary());
-        assert!(
-            rep.mean_rel_diff.abs() <= 0.01 + 3.0 * se,
-            "{name}: mean differs by {:.3} % > 1 % + 3 s.e. ({:.3} %)",
-            100.0 * rep.mean_rel_diff,
-            100.0 * se
-        );
+        assert_means_agree(&name, &img, &reference);
     }
 }

@@ -1,22 +1,13 @@
 //! End-to-end estimator tests on analytic scenes: closed-form radiance, furnace, max_depth
 //! semantics, thread-count determinism, and loading of every bundled scene.
 
-use bslc_core::build::build_desc;
 use bslc_core::integrator::ao::{AoIntegrator, AoMode};
 use bslc_core::integrator::path::PathIntegrator;
 use bslc_core::integrator::{render, Budget, Integrator};
-use bslc_core::{BuildOptions, LoadedScene};
+use bslc_core::LoadedScene;
 
-fn load(xml: &str) -> LoadedScene {
-    let (desc, diags) = match bslc_scene::load_str(xml, std::path::Path::new("test.xml"), &[]) {
-        Ok(x) => x,
-        Err(e) => panic!("{}", e.render()),
-    };
-    match build_desc(desc, diags, &BuildOptions::default()) {
-        Ok(s) => s,
-        Err(e) => panic!("{e}"),
-    }
-}
+mod common;
+use common::{inside_sphere_xml, load_xml};
 
 /// Mean over all pixels/channels and the standard error of that mean from the film's per-pixel
 /// variances (pixels are independent).
@@ -37,26 +28,13 @@ fn mean_and_se<I: Integrator>(
     (mean, se, img)
 }
 
-/// Camera inside a sphere whose inner surface is diffuse (albedo ρ) and emits Le: every ray sees
-/// L = Le Σ_{k<d} ρ^k for max_depth d (Le/(1−ρ) unbounded). Checks NEE, BSDF sampling, MIS, RR and
-/// max_depth together.
-fn inside_sphere_xml(rho: f64, le: f64, max_depth: i32) -> String {
-    format!(
-        r#"<scene version="3.0.0">
-  <integrator type="path"><integer name="max_depth" value="{max_depth}"/></integrator>
-  <sensor type="perspective">
-    <float name="fov" value="60"/>
-    <transform name="to_world"><lookat origin="0.1,0.2,0" target="1,0.3,0.2" up="0,1,0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film>
-  </sensor>
-  <shape type="sphere">
-    <float name="radius" value="2"/>
-    <boolean name="flip_normals" value="true"/>
-    <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf>
-    <emitter type="area"><rgb name="radiance" value="{le}"/></emitter>
-  </shape>
-</scene>"#
-    )
+/// The camera inside an emitting diffuse sphere (`common::inside_sphere_xml`) with the path
+/// tracer at `max_depth`. Checks NEE, BSDF sampling, MIS, RR and max_depth together.
+fn inside_sphere_path_xml(rho: f64, le: f64, max_depth: i32) -> String {
+    let integrator = format!(
+        r#"<integrator type="path"><integer name="max_depth" value="{max_depth}"/></integrator>"#
+    );
+    inside_sphere_xml(rho, le, &integrator)
 }
 
 #[test]
@@ -69,7 +47,7 @@ fn inside_emitting_diffuse_sphere_matches_closed_form() {
         (3, le * (1.0 + rho + rho * rho)),
         (-1, le / (1.0 - rho)),
     ] {
-        let scene = load(&inside_sphere_xml(rho, le, max_depth));
+        let scene = load_xml(&inside_sphere_path_xml(rho, le, max_depth));
         let mut pt = PathIntegrator {
             max_depth,
             ..Default::default()
@@ -94,7 +72,7 @@ fn furnace_albedo_one_sphere_under_unit_environment_renders_one() {
   <emitter type="constant"><rgb name="radiance" value="1"/></emitter>
   <shape type="sphere"><float name="radius" value="1"/><bsdf type="diffuse"><rgb name="reflectance" value="1"/></bsdf></shape>
 </scene>"#;
-    let scene = load(xml);
+    let scene = load_xml(xml);
     let mut pt = PathIntegrator::default();
     let (mean, se, img) = mean_and_se(&scene, &mut pt, 32);
     assert!((mean - 1.0).abs() < 5.0 * se + 1e-4, "mean {mean} ± {se}");
@@ -119,7 +97,7 @@ fn ambient_occlusion_of_an_open_plane_is_one_and_of_a_closed_box_is_zero() {
     <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
   <shape type="rectangle"><transform name="to_world"><scale value="10"/></transform></shape>
 </scene>"#;
-    let scene = load(plane);
+    let scene = load_xml(plane);
     let mut ao = AoIntegrator {
         mode: AoMode::AmbientOcclusion,
         shading_samples: 4,
@@ -132,7 +110,7 @@ fn ambient_occlusion_of_an_open_plane_is_one_and_of_a_closed_box_is_zero() {
     <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
   <shape type="cube"><transform name="to_world"><scale value="5"/></transform></shape>
 </scene>"#;
-    let scene = load(boxed);
+    let scene = load_xml(boxed);
     let out = render(&scene.scene, &mut ao, Budget::Samples(2), 1, |_| {});
     assert!(
         out.film.image().iter().all(|&v| v == 0.0),
@@ -142,7 +120,7 @@ fn ambient_occlusion_of_an_open_plane_is_one_and_of_a_closed_box_is_zero() {
 
 #[test]
 fn images_are_bit_identical_on_one_and_two_threads() {
-    let scene = load(&inside_sphere_xml(0.7, 1.0, -1));
+    let scene = load_xml(&inside_sphere_path_xml(0.7, 1.0, -1));
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -17,36 +17,8 @@
 //! N there), and `C` calibrated per N for 16 accepted vertices per query (constant expected
 //! accepted count, the fair test of the traversal's scaling; the `scaling` mode prints only this).
 //!
-//! Measured, per-N calibrated C (`cullbench -- 4000 scaling`: 4000 queries per configuration,
-//! best of 3 timings per run, best over 8 runs alternating the old and new binaries in one
-//! session; shared 2-core machine at load ≈ 3–3.5, CPU times ±5–10 %, node, vertex and accepted
-//! counts are deterministic; CPU time is the thread's `CLOCK_THREAD_CPUTIME_ID`). nodes/q,
-//! tested/q (P evaluations), CPU µs/q at N = 1e4 → 1e5 → 1e6 (growth 1e4 → 1e6):
-//!
-//! | α    | before (06fd421)                                      | after (prefetch, vertex pre-test, pairing)            |
-//! |------|-------------------------------------------------------|-------------------------------------------------------|
-//! | 1e-2 | 182→345→562 (×3.09), 62→73→73, 6.04→10.2→21.5 (×3.57) | 182→345→562 (×3.09), 22→20→20, 5.35→8.42→15.6 (×2.92) |
-//! | 1e-3 | 173→242→361 (×2.10), 66→62→68, 5.97→7.82→13.7 (×2.29) | 173→242→361 (×2.10), 30→23→19, 5.31→6.72→10.7 (×2.02) |
-//! | 1e-4 | 205→247→324 (×1.58), 74→65→70, 6.85→7.95→12.6 (×1.84) | 205→247→324 (×1.58), 33→26→26, 6.05→6.71→9.86 (×1.63) |
-//!
-//! New/old CPU time: 0.72, 0.79, 0.78 at 1e6 (α = 1e-2, 1e-3, 1e-4), 0.88–0.89 at 1e4. Accepted
-//! per query 16.4/14.5/14.6, 16.2/13.9/13.9, 16.2/13.9/14.4, identical before and after (same
-//! tree, same node test, same random numbers: the accepted sets are the same bit for bit, and so
-//! are the box counts). The figures previously in this doc (CPU growth ×4.5, ×3.2, ×2.5) came
-//! from a tick-granular CPU clock (`/proc/thread-self/schedstat`, ±2 µs per query at 2000
-//! queries) and overstated the growth. After the change a query costs ≈ 30 ns per tested box at
-//! every N, so CPU growth follows the box-count growth (slightly below it at α = 1e-2, where
-//! pairing finds more independent work); before, a box cost 15–25 % more at 1e6 than at 1e4
-//! (node-load stalls). Oracle box growth (`ideal/q`, full mode) is ×2.78, ×1.52, ×1.29: at
-//! α = 1e‑2 the accepted vertices go from near-certain (mean P 0.60 at 1e4) to a sparse subsample
-//! (mean P 0.04 at 1e6), so even an oracle traversal of a binary tree grows ×2.8 (each accepted
-//! vertex needs its own root-to-leaf chain; the deepest visited inner nodes are at depth ≈ 24 at
-//! 1e6, 15 at 1e4).
-//! Memory: 37.3 B/vertex (16 per vertex + 64 per inner node, ≈ N/3 inner nodes); with
-//! precomputed numbers 44.0 B/vertex.
-//!
-//! History (earlier change, same benchmark, coarse clock): median tree + spheroid test → SAH +
-//! slab + world AABB took the boxes per query from 265→830, 241→516, 270→451 to the figures above.
+//! The measured figures, and what they showed, are in docs/culling.md ("Culling cost per glossy
+//! eye vertex as the cache grows" and "Traversal: what was measured and tried").
 //!
 //! Run: `cargo run --release -p bslc-cull --example cullbench -- 4000 scaling [collapse=K]
 //! [bins=B]` for the scaling table only (≈ 10 s; `collapse=`/`bins=` override the collapse

@@ -277,25 +277,28 @@ impl EyeLobe {
         if !(w.dot(self.n) > 0.0) {
             return 0.0;
         }
-        let h = self.v + w;
-        let hx = h.dot(self.s);
-        let hy = h.dot(self.t);
-        let hz = h.dot(self.n);
-        let h2 = hx * hx + hy * hy + hz * hz;
-        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        let (h2, den) = self.half_vector_terms(w);
         // den > 0 here: den = 0 needs h = 0, i.e. ω = −v, which has n·ω = −n·v < 0.
         self.norm * (h2 * h2) / (den * den)
     }
 
     /// The GGX NDF `D(h)` for the normalised half vector of `v` and unit ω (test helper).
     pub fn ndf(&self, w: DVec3) -> f64 {
+        let (h2, den) = self.half_vector_terms(w);
+        self.alpha2 * h2 * h2 / (std::f64::consts::PI * den * den)
+    }
+
+    /// For the unnormalised half vector h = v + ω in the lobe's frame: (|h|², h_x² + h_y² + α² h_z²),
+    /// so that D(h) = α² |h|⁴ / (π (h_x² + h_y² + α² h_z²)²) without normalising h.
+    #[inline(always)]
+    fn half_vector_terms(&self, w: DVec3) -> (f64, f64) {
         let h = self.v + w;
         let hx = h.dot(self.s);
         let hy = h.dot(self.t);
         let hz = h.dot(self.n);
         let h2 = hx * hx + hy * hy + hz * hz;
         let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
-        self.alpha2 * h2 * h2 / (std::f64::consts::PI * den * den)
+        (h2, den)
     }
 
     /// `C q(ω)/d²` in f64, uncapped (∞ at d = 0 when q > 0); the core of [`accept_prob`].

@@ -34,37 +34,17 @@
 //! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
 //! absorb the ≈1e‑7 slack of the lobe bound (measured, `tests/bounds.rs`) and the f32 rounding of
-//! `P` and of the scale `s`. Measured effect in `examples/cullbench.rs` (1e6 vertices, C for ~16
-//! accepted): the slab removes 17–20 % of the visited boxes at α = 1e‑2, 5–7 % at 1e‑3 and nothing
-//! at 1e‑4 (needle lobes), the world AABB another 2–3 %. A second Arvo frame (t₁, t₂ rotated 45°
-//! about r, the optional refinement of §b.6) removed only 2–4 % and was not kept.
+//! `P` and of the scale `s`. The slab and the world AABB are kept because they remove boxes that
+//! the Arvo test alone lets through (see docs/culling.md for the measured shares).
 //!
-//! Cost model (measured with `cullbench -- scaling`, see its module doc): a query costs ≈ 30 ns
-//! per tested box at every cache size, and almost nothing else, so CPU time grows like the box
-//! count. Three things get it there at 1e6 vertices (a 37 MB tree, ≫ the 2 MB L2), together
-//! 21–28 % less CPU time per query at 1e6 and 11 % at 1e4 than the plain traversal:
-//! * both children's lines (an inner node, or a leaf's first vertex) are prefetched when a node
-//!   is entered, before its hash and box tests; before, the node load was the hottest
-//!   instruction and the per-box cost at 1e6 was 15–25 % above that at 1e4;
-//! * pairing (above): two independent nodes per step;
-//! * at an entered leaf each vertex first gets the conservative point test
-//!   [`NodeTest::point_may_accept`] (`y ∈ E(sqrt(C/ξ_y))`, implied by `ξ_y < P`), and `P` is
-//!   evaluated only for the ≈ 1/3 that pass (`CullStats::vertices_tested` counts those).
-//!
-//! Tried and not kept (no gain beyond the ±5 % noise): a branch-free push of the entered children,
-//! prefetching one more level (the child's first child), computing both children's reciprocals
-//! ahead of the child choice, huge pages for the node and vertex arrays, 32 instead of 8 SAH bins,
-//! leaves of up to 8 or 16 vertices (fewer boxes, more leaf items; same CPU time), and pairing a
-//! leaf with the next pending inner node. The second Arvo frame (see above) removed 2–3.5 % of
-//! the boxes but cost 7–10 % more time; dropping the world-AABB part (≈ 1/4 of the box-test
-//! arithmetic) saved as much time per box as its 2–4 % extra boxes cost. The per-box cost is
-//! mostly the latency of a dependent chain (hash → stratum → divide → square root → test →
-//! branch), which is what pairing overlaps; with the prefetch it no longer depends on the tree
-//! size, so a smaller (quantised) or re-laid-out node has no memory stall left to remove. A 4-ary
-//! node (two binary levels, the binary stratum recursion emulated inside) would test 4 boxes where
-//! the binary tree tests `2 + 2·1.16` on average (measured: an entered inner node has 0, 1, 2
-//! surviving children with frequencies ≈ 0.17, 0.50, 0.33), i.e. save at most ≈ 7 % of the box
-//! tests, not worth its complexity.
+//! Per-query cost is dominated by the tested boxes, so three things keep the cost of a box low
+//! and independent of the tree size: both children's lines (an inner node, or a leaf's first
+//! vertex) are prefetched when a node is entered, before its hash and box tests; pairing (above)
+//! overlaps two independent nodes; and at an entered leaf each vertex first gets the conservative
+//! point test [`NodeTest::point_may_accept`] (`y ∈ E(sqrt(C/ξ_y))`, implied by `ξ_y < P`), so `P`
+//! is evaluated only for the vertices that pass (`CullStats::vertices_tested` counts those).
+//! The measurements behind these choices, and what was tried and not kept, are in
+//! docs/culling.md ("Traversal: what was measured and tried").
 
 use crate::bvh::{CullBvh, LEAF_BIT};
 use crate::lobe::{accept_prob, EyeLobe, Spheroid};
@@ -424,19 +404,10 @@ fn choose(bits: u32, num: u32, den: u32) -> bool {
     ((bits as u64 * den as u64) >> 32) < num as u64
 }
 
-/// Hint the cache about a node we will pop later (no semantic effect).
+/// Hint the cache about the line of a node we will pop later (no semantic effect).
 #[inline(always)]
 fn prefetch<T>(p: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: `_mm_prefetch` is only a cache hint; it never faults and does not access memory
-    // architecturally, and SSE is part of the x86_64 baseline.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-            p as *const T as *const i8,
-        );
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
+    bslc_accel::prefetch(p, 1);
 }
 
 impl CullBvh {

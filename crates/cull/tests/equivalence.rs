@@ -81,6 +81,35 @@ fn run(
     (out, stats)
 }
 
+/// Asserts that `accepted` (from a traversal) is exactly the brute-force set of `case` with the
+/// per-vertex numbers `xi`: the same vertices with bit-identical P. Returns its size.
+fn assert_brute_force(
+    bvh: &CullBvh,
+    case: &Case,
+    xi: &[f32],
+    accepted: &[(u32, u32)],
+    what: &str,
+) -> usize {
+    let mut want = Vec::new();
+    bvh.brute_force(
+        &case.lobe,
+        case.c,
+        |i| xi[i as usize],
+        |i, p| want.push((i, p.to_bits())),
+    );
+    let mut got = accepted.to_vec();
+    got.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(
+        got,
+        want,
+        "{what}: α = {}, C = {}",
+        case.lobe.alpha(),
+        case.c
+    );
+    got.len()
+}
+
 #[test]
 fn precomputed_culling_equals_brute_force() {
     let n = 3000;
@@ -97,18 +126,8 @@ fn precomputed_culling_equals_brute_force() {
             .map(|v| Vec3::from_array(v.pos))
             .collect();
         for case in cases(&pts, 150, 200 + b as u64) {
-            let (mut got, stats) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
-            let mut want = Vec::new();
-            bvh.brute_force(
-                &case.lobe,
-                case.c,
-                |i| xi[i as usize],
-                |i, p| want.push((i, p.to_bits())),
-            );
-            got.sort_unstable();
-            want.sort_unstable();
-            assert_eq!(got, want, "α = {}, C = {}", case.lobe.alpha(), case.c);
-            total_accepted += got.len();
+            let (got, stats) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
+            total_accepted += assert_brute_force(&bvh, &case, &xi, &got, "precomputed");
             count += 1;
             if (stats.nodes_visited as usize) < bvh.node_count() / 2 {
                 culled_cases += 1;
@@ -157,18 +176,7 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
                 assert!(s1.nodes_visited <= s2.nodes_visited);
                 let mut xs = vec![f32::NAN; n];
                 bvh.assign(v, key, |_, _| {}, |i, x| xs[i as usize] = x);
-                let mut want = Vec::new();
-                bvh.brute_force(
-                    &case.lobe,
-                    case.c,
-                    |i| xs[i as usize],
-                    |i, p| want.push((i, p.to_bits())),
-                );
-                let mut got = culled.clone();
-                got.sort_unstable();
-                want.sort_unstable();
-                assert_eq!(got, want, "{v:?} vs brute force");
-                total_accepted += got.len();
+                total_accepted += assert_brute_force(&bvh, case, &xs, &culled, &format!("{v:?}"));
             }
         }
     }
@@ -193,22 +201,13 @@ fn heavy_equivalence_large_cache() {
         .collect();
     let mut total = 0usize;
     for (k, case) in cases(&pts, 1500, 901).iter().enumerate() {
-        let (mut got, _) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
-        let mut want = Vec::new();
-        bvh.brute_force(
-            &case.lobe,
-            case.c,
-            |i| xi[i as usize],
-            |i, p| want.push((i, p.to_bits())),
-        );
-        got.sort_unstable();
-        want.sort_unstable();
-        assert_eq!(got, want, "precomputed case {k}");
+        let (got, _) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
+        let accepted = assert_brute_force(&bvh, case, &xi, &got, &format!("precomputed case {k}"));
         let key = hash_u64(&[9, k as u64]);
         let (a, _) = run(&bvh, case, RandomVariant::SemiStratified, key, true);
         let (b, _) = run(&bvh, case, RandomVariant::SemiStratified, key, false);
         assert_eq!(a, b, "semi-stratified case {k}");
-        total += got.len();
+        total += accepted;
     }
     assert!(total > 10_000, "{total}");
 }
@@ -229,18 +228,8 @@ fn equivalence_far_from_origin() {
     let bvh = CullBvh::from_topology(&nodes, &idx, &pts, Some(&xi)).unwrap();
     let mut total = 0usize;
     for case in cases(&pts, 200, 32) {
-        let (mut got, _) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
-        let mut want = Vec::new();
-        bvh.brute_force(
-            &case.lobe,
-            case.c,
-            |i| xi[i as usize],
-            |i, p| want.push((i, p.to_bits())),
-        );
-        got.sort_unstable();
-        want.sort_unstable();
-        assert_eq!(got, want, "α = {}", case.lobe.alpha());
-        total += got.len();
+        let (got, _) = run(&bvh, &case, RandomVariant::Precomputed, 0, true);
+        total += assert_brute_force(&bvh, &case, &xi, &got, "far from the origin");
     }
     assert!(total > 500, "{total}");
 }

@@ -44,6 +44,24 @@ enum Found<'a> {
     Child(usize),
 }
 
+/// For each optional accessor `get`, the pair `get_or` (the value or a default) and
+/// `get_required` (the value or a "missing property" error at the object).
+macro_rules! with_default_and_required {
+    ($($get:ident, $or:ident, $req:ident: $t:ty;)*) => {
+        $(
+            #[doc = concat!("[`Self::", stringify!($get), "`], or `default` when absent.")]
+            pub fn $or(&self, name: &str, default: $t) -> R<$t> {
+                Ok(self.$get(name)?.unwrap_or(default))
+            }
+
+            #[doc = concat!("[`Self::", stringify!($get), "`], or an error when absent.")]
+            pub fn $req(&self, name: &str) -> R<$t> {
+                self.$get(name)?.ok_or_else(|| self.missing(name))
+            }
+        )*
+    };
+}
+
 impl<'a> Props<'a> {
     pub fn new(scene: &'a SceneDesc, id: ObjectId) -> Self {
         let obj = scene.object(id);
@@ -115,13 +133,18 @@ impl<'a> Props<'a> {
         if let Some(p) = self.property(name) {
             return Some(Found::Prop(p));
         }
+        self.child_index(name).map(Found::Child)
+    }
+
+    /// The index of the child named `name`, marked as queried.
+    fn child_index(&self, name: &str) -> Option<usize> {
         let i = self
             .obj
             .children
             .iter()
             .position(|c| c.name.as_deref() == Some(name))?;
         self.queried_children.borrow_mut()[i] = true;
-        Some(Found::Child(i))
+        Some(i)
     }
 
     fn child_desc(&self, i: usize) -> String {
@@ -180,27 +203,11 @@ impl<'a> Props<'a> {
         })
     }
 
-    pub fn float_or(&self, name: &str, default: f64) -> R<f64> {
-        Ok(self.float(name)?.unwrap_or(default))
-    }
-
-    pub fn float_required(&self, name: &str) -> R<f64> {
-        self.float(name)?.ok_or_else(|| self.missing(name))
-    }
-
     pub fn int(&self, name: &str) -> R<Option<i64>> {
         self.get(name, "integer", |v| match v {
             Value::Integer(i) => Some(*i),
             _ => None,
         })
-    }
-
-    pub fn int_or(&self, name: &str, default: i64) -> R<i64> {
-        Ok(self.int(name)?.unwrap_or(default))
-    }
-
-    pub fn int_required(&self, name: &str) -> R<i64> {
-        self.int(name)?.ok_or_else(|| self.missing(name))
     }
 
     pub fn bool(&self, name: &str) -> R<Option<bool>> {
@@ -210,27 +217,11 @@ impl<'a> Props<'a> {
         })
     }
 
-    pub fn bool_or(&self, name: &str, default: bool) -> R<bool> {
-        Ok(self.bool(name)?.unwrap_or(default))
-    }
-
-    pub fn bool_required(&self, name: &str) -> R<bool> {
-        self.bool(name)?.ok_or_else(|| self.missing(name))
-    }
-
     pub fn string(&self, name: &str) -> R<Option<&'a str>> {
         self.get(name, "string", |v| match v {
             Value::String(s) => Some(s.as_str()),
             _ => None,
         })
-    }
-
-    pub fn string_or(&self, name: &str, default: &'a str) -> R<&'a str> {
-        Ok(self.string(name)?.unwrap_or(default))
-    }
-
-    pub fn string_required(&self, name: &str) -> R<&'a str> {
-        self.string(name)?.ok_or_else(|| self.missing(name))
     }
 
     // ---- colours ------------------------------------------------------------------------------
@@ -245,14 +236,6 @@ impl<'a> Props<'a> {
     /// radiance/intensity/irradiance, [`ColorUse::Unbounded`] for e.g. conductor `eta`/`k`).
     pub fn rgb_as(&self, name: &str, usage: ColorUse) -> R<Option<[f64; 3]>> {
         self.get(name, "rgb", |v| value_rgb(v, usage))
-    }
-
-    pub fn rgb_or(&self, name: &str, default: [f64; 3]) -> R<[f64; 3]> {
-        Ok(self.rgb(name)?.unwrap_or(default))
-    }
-
-    pub fn rgb_required(&self, name: &str) -> R<[f64; 3]> {
-        self.rgb(name)?.ok_or_else(|| self.missing(name))
     }
 
     /// The unconverted spectrum, if the property was given as `<spectrum>`.
@@ -273,28 +256,12 @@ impl<'a> Props<'a> {
         })
     }
 
-    pub fn point_or(&self, name: &str, default: DVec3) -> R<DVec3> {
-        Ok(self.point(name)?.unwrap_or(default))
-    }
-
-    pub fn point_required(&self, name: &str) -> R<DVec3> {
-        self.point(name)?.ok_or_else(|| self.missing(name))
-    }
-
     /// A `<vector>` (a `<point>` is accepted too).
     pub fn vector(&self, name: &str) -> R<Option<DVec3>> {
         self.get(name, "vector", |v| match v {
             Value::Point(p) | Value::Vector(p) => Some(*p),
             _ => None,
         })
-    }
-
-    pub fn vector_or(&self, name: &str, default: DVec3) -> R<DVec3> {
-        Ok(self.vector(name)?.unwrap_or(default))
-    }
-
-    pub fn vector_required(&self, name: &str) -> R<DVec3> {
-        self.vector(name)?.ok_or_else(|| self.missing(name))
     }
 
     pub fn transform(&self, name: &str) -> R<Option<DMat4>> {
@@ -304,13 +271,17 @@ impl<'a> Props<'a> {
         })
     }
 
-    /// The transform, or `default` (usually `DMat4::IDENTITY`) when absent.
-    pub fn transform_or(&self, name: &str, default: DMat4) -> R<DMat4> {
-        Ok(self.transform(name)?.unwrap_or(default))
-    }
+    // ---- defaults and required values ---------------------------------------------------------
 
-    pub fn transform_required(&self, name: &str) -> R<DMat4> {
-        self.transform(name)?.ok_or_else(|| self.missing(name))
+    with_default_and_required! {
+        float, float_or, float_required: f64;
+        int, int_or, int_required: i64;
+        bool, bool_or, bool_required: bool;
+        string, string_or, string_required: &'a str;
+        rgb, rgb_or, rgb_required: [f64; 3];
+        point, point_or, point_required: DVec3;
+        vector, vector_or, vector_required: DVec3;
+        transform, transform_or, transform_required: DMat4;
     }
 
     // ---- value-or-texture ---------------------------------------------------------------------
@@ -365,13 +336,7 @@ impl<'a> Props<'a> {
 
     /// The named child object (nested with `name=`, or `<ref name=>`), marked as queried.
     pub fn child(&self, name: &str) -> Option<ObjectId> {
-        let i = self
-            .obj
-            .children
-            .iter()
-            .position(|c| c.name.as_deref() == Some(name))?;
-        self.queried_children.borrow_mut()[i] = true;
-        Some(self.obj.children[i].object)
+        self.child_index(name).map(|i| self.obj.children[i].object)
     }
 
     /// All children of a class in document order (named or not), marked as queried.

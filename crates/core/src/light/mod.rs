@@ -198,6 +198,33 @@ pub(crate) fn build_emitter(
     })
 }
 
+/// Next-event estimation toward an emitter at the single point `position` (point and spot
+/// lights): `radiance(wi, d²)` gives the arriving radiance along `wi` (None: no emission that way).
+#[inline]
+fn point_li(
+    position: Vec3,
+    p_ref: Vec3,
+    radiance: impl FnOnce(Vec3, f32) -> Option<Rgb>,
+) -> Option<LiSample> {
+    let v = position - p_ref;
+    let d2 = v.length_squared();
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let d = d2.sqrt();
+    let wi = v / d;
+    Some(LiSample {
+        wi,
+        dist: d,
+        radiance: radiance(wi, d2)?,
+        pdf: 1.0,
+        p: position,
+        n: -wi,
+        delta: true,
+        infinite: false,
+    })
+}
+
 /// Area density of a distant emitter's origin: uniform on the disk of the scene's bounding radius.
 #[inline]
 fn distant_pdf_pos(scene: &Scene) -> f32 {

@@ -1,7 +1,7 @@
 //! `point`: an isotropic point light of radiant `intensity` at `position` (or the origin of
 //! `to_world`). A delta position: it cannot be hit, and its emission pdf counts only directions.
 
-use super::{LeSample, LiSample};
+use super::{point_li, LeSample, LiSample};
 use crate::plugin::{rgb, BResult, BuildCtx};
 use bslc_math::{luminance, warp, Rgb, Vec2, Vec3, PI};
 use bslc_scene::{ColorUse, Props};
@@ -35,23 +35,7 @@ impl PointLight {
     }
 
     pub(crate) fn sample_li(&self, p_ref: Vec3) -> Option<LiSample> {
-        let v = self.position - p_ref;
-        let d2 = v.length_squared();
-        if !(d2 > 0.0) {
-            return None;
-        }
-        let d = d2.sqrt();
-        let wi = v / d;
-        Some(LiSample {
-            wi,
-            dist: d,
-            radiance: self.intensity / d2,
-            pdf: 1.0,
-            p: self.position,
-            n: -wi,
-            delta: true,
-            infinite: false,
-        })
+        point_li(self.position, p_ref, |_, d2| Some(self.intensity / d2))
     }
 
     pub(crate) fn sample_le(&self, u_dir: Vec2) -> Option<LeSample> {

@@ -2,7 +2,7 @@
 //! falloff: full `intensity` inside `beam_width` (default ¾ of the cutoff), falling linearly in
 //! angle to zero at `cutoff_angle` (default 20°). Emission samples the cone uniformly.
 
-use super::{LeSample, LiSample};
+use super::{point_li, LeSample, LiSample};
 use crate::plugin::{rgb, BResult, BuildCtx};
 use bslc_math::{luminance, warp, Frame, Rgb, Vec2, Vec3, PI};
 use bslc_scene::{ColorUse, Diagnostic, Props};
@@ -71,26 +71,9 @@ impl SpotLight {
     }
 
     pub(crate) fn sample_li(&self, p_ref: Vec3) -> Option<LiSample> {
-        let v = self.position - p_ref;
-        let d2 = v.length_squared();
-        if !(d2 > 0.0) {
-            return None;
-        }
-        let d = d2.sqrt();
-        let wi = v / d;
-        let f = self.falloff(self.frame.n.dot(-wi));
-        if f == 0.0 {
-            return None;
-        }
-        Some(LiSample {
-            wi,
-            dist: d,
-            radiance: self.intensity * (f / d2),
-            pdf: 1.0,
-            p: self.position,
-            n: -wi,
-            delta: true,
-            infinite: false,
+        point_li(self.position, p_ref, |wi, d2| {
+            let f = self.falloff(self.frame.n.dot(-wi));
+            (f != 0.0).then(|| self.intensity * (f / d2))
         })
     }
 

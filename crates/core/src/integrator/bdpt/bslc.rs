@@ -192,22 +192,6 @@ impl CullHook {
 impl ExtraCount for CullHook {
     type Scratch = CullScratch;
 
-    fn extra_count(
-        &self,
-        scene: &Scene,
-        z: &Vertex,
-        view: Vec3,
-        to_y: Vec3,
-        dist_y: f32,
-        y_delta: bool,
-        y_index: Option<u32>,
-    ) -> f32 {
-        if y_delta || y_index.is_some_and(|j| j < 2) {
-            return 0.0;
-        }
-        self.count(scene, z, view, z.p() + to_y * dist_y)
-    }
-
     fn extra_count_at(
         &self,
         scene: &Scene,

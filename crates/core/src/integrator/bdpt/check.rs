@@ -168,14 +168,8 @@ fn technique_possible(lp: &[Vertex], s: usize) -> bool {
 
 impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Every technique's weight of the real path `x` (x_0 on an area emitter … x_{k−1}; the
-    /// camera is x_k) with the counts of the current pass (call after `begin_pass`). None if the
-    /// path cannot be replayed.
-    #[doc(hidden)]
-    pub fn check_path(&self, scene: &Scene, x: &[Interaction]) -> Option<PathCheck> {
-        self.check_path_with(scene, x, Origins::Rendering)
-    }
-
-    /// [`Self::check_path`] with the replayed rays starting at `origins`.
+    /// camera is x_k) with the counts of the current pass (call after `begin_pass`), the replayed
+    /// rays starting at `origins`. None if the path cannot be replayed.
     #[doc(hidden)]
     pub fn check_path_with(
         &self,
@@ -262,7 +256,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
                 (self.light_endpoint_count(scene, &lp[j], dir, c), expected)
             });
             let eye_endpoint = (
-                self.eye_endpoint_count(scene, ep, k - j, (j - 1) as u32, c),
+                self.eye_endpoint_count(scene, ep, k - j, ep[k - j + 1].delta(), (j - 1) as u32, c),
                 expected,
             );
             let any =
@@ -283,14 +277,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
 }
 
 impl BdptIntegrator {
-    /// Every technique's weight of the real path `x` (as [`LvcBptIntegrator::check_path`]; no
-    /// count checks: `bdpt` has no extra technique).
-    #[doc(hidden)]
-    pub fn check_path(&self, scene: &Scene, x: &[Interaction]) -> Option<PathCheck> {
-        self.check_path_with(scene, x, Origins::Rendering)
-    }
-
-    /// [`Self::check_path`] with the replayed rays starting at `origins`.
+    /// Every technique's weight of the real path `x` (as [`LvcBptIntegrator::check_path_with`];
+    /// no count checks: `bdpt` has no extra technique).
     #[doc(hidden)]
     pub fn check_path_with(
         &self,
@@ -308,11 +296,7 @@ impl BdptIntegrator {
         };
         let mut ws: Vec<(usize, Option<f32>)> = Vec::new();
         let hit = hit_emitter(scene, &ep[k], &ep[k - 1]).map(|hit| {
-            let ov = Overrides {
-                fwd_s: hit.fwd0,
-                fwd_s1: hit.fwd1,
-                ..Default::default()
-            };
+            let ov = Overrides::hit(&hit);
             w_of(&[], &ep[..=k], ov, hit.nee_ratio)
         });
         ws.push((0, hit));
@@ -321,12 +305,7 @@ impl BdptIntegrator {
                 .then(|| nee_toward(scene, &ep[k - 1], &lp[0]))
                 .flatten()
                 .map(|n| {
-                    let ov = Overrides {
-                        rev_s1: n.y_rev,
-                        rev_s2: 0.0,
-                        fwd_s: n.z_rev,
-                        fwd_s1: n.z_prev_rev,
-                    };
+                    let ov = Overrides::nee(&n);
                     w_of(&[n.y0], &ep[..k], ov, n.nee_ratio)
                 });
             ws.push((1, w));
@@ -337,12 +316,7 @@ impl BdptIntegrator {
                 .then(|| connect(scene, y, &ep[i]))
                 .flatten()
                 .map(|cn| {
-                    let ov = Overrides {
-                        rev_s1: cn.y_rev,
-                        rev_s2: cn.y_prev_rev,
-                        fwd_s: cn.z_rev,
-                        fwd_s1: cn.z_prev_rev,
-                    };
+                    let ov = Overrides::connection(&cn);
                     w_of(&lp[..s], &ep[..=i], ov, lp[1].nee_ratio)
                 });
             ws.push((s, w));
@@ -352,12 +326,7 @@ impl BdptIntegrator {
             .then(|| to_camera(scene, y))
             .flatten()
             .map(|tc| {
-                let ov = Overrides {
-                    rev_s1: tc.y_rev,
-                    rev_s2: tc.y_prev_rev,
-                    fwd_s: 0.0,
-                    fwd_s1: 0.0,
-                };
+                let ov = Overrides::to_camera(&tc);
                 let nr = if k >= 2 { lp[1].nee_ratio } else { 1.0 };
                 w_of(&lp[..k], &ep[..1], ov, nr)
             });

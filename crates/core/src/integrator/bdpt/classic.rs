@@ -5,11 +5,10 @@
 //! O(k) form [`super::mis::weight_explicit`] on a path record assembled in scratch memory.
 
 use super::mis::{weight_explicit, MisVertex};
-use super::vertex::{delta_within, random_walk, Vertex, VertexKind, WalkSettings, UNHITTABLE};
+use super::vertex::{delta_within, Vertex, VertexKind, UNHITTABLE};
 use super::*;
 use crate::camera::CameraRay;
 use crate::integrator::{Integrator, NonFinite, SampleContext, Technique};
-use bslc_accel::Ray;
 
 /// The classic BPT integrator.
 #[derive(Debug, Default)]
@@ -50,6 +49,47 @@ pub(crate) struct Overrides {
     pub fwd_s: f32,
     /// p→ of x_{s+1}.
     pub fwd_s1: f32,
+}
+
+impl Overrides {
+    /// The emitter hit (s = 0): the emitter's densities of the eye endpoint and its predecessor.
+    pub(crate) fn hit(hit: &Hit) -> Overrides {
+        Overrides {
+            fwd_s: hit.fwd0,
+            fwd_s1: hit.fwd1,
+            ..Default::default()
+        }
+    }
+
+    /// NEE (s = 1).
+    pub(crate) fn nee(n: &Nee) -> Overrides {
+        Overrides {
+            rev_s1: n.y_rev,
+            rev_s2: 0.0,
+            fwd_s: n.z_rev,
+            fwd_s1: n.z_prev_rev,
+        }
+    }
+
+    /// A connection of two subpath vertices.
+    pub(crate) fn connection(c: &Connection) -> Overrides {
+        Overrides {
+            rev_s1: c.y_rev,
+            rev_s2: c.y_prev_rev,
+            fwd_s: c.z_rev,
+            fwd_s1: c.z_prev_rev,
+        }
+    }
+
+    /// Light tracing (t = 1): the camera has no densities of its own.
+    pub(crate) fn to_camera(tc: &ToCamera) -> Overrides {
+        Overrides {
+            rev_s1: tc.y_rev,
+            rev_s2: tc.y_prev_rev,
+            fwd_s: 0.0,
+            fwd_s1: 0.0,
+        }
+    }
 }
 
 impl BdptIntegrator {
@@ -147,29 +187,10 @@ impl Integrator for BdptIntegrator {
         // Light subpath.
         light.clear();
         if set.light_vertices() > 0 && !scene.lights.is_empty() {
-            if let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, sampler) {
-                light.push(y0);
-                let ws = WalkSettings {
-                    mode: TransportMode::Importance,
-                    max_vertices: set.light_vertices(),
-                    rr_depth: set.rr_depth,
-                    hook: &NoExtra,
-                };
-                random_walk(scene, sampler, ray, beta, pdf_dir, false, light, 0, &ws);
-            }
+            trace_light_subpath(scene, sampler, set, &NoExtra, light);
         }
         // Eye subpath.
-        eye.clear();
-        eye.push(camera_vertex(scene));
-        let ws = WalkSettings {
-            mode: TransportMode::Radiance,
-            max_vertices: set.eye_vertices(),
-            rr_depth: set.rr_depth,
-            hook: &NoExtra,
-        };
-        let ray = Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
-        let pdf0 = cam.pdf_direction(cam_ray.cos_theta);
-        let escape = random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws);
+        let escape = trace_eye_subpath(scene, sampler, set, &NoExtra, cam_ray, eye);
         stats.samples += 1;
         let mut l = Rgb::ZERO;
         for i in 1..eye.len() {
@@ -180,18 +201,12 @@ impl Integrator for BdptIntegrator {
             if let Some(pol) = set.policy(0, t) {
                 if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
                     let w = if pol {
-                        let ov = Overrides {
-                            fwd_s: hit.fwd0,
-                            fwd_s1: hit.fwd1,
-                            ..Default::default()
-                        };
+                        let ov = Overrides::hit(&hit);
                         self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
                     } else {
                         1.0
                     };
-                    if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
-                        l += v;
-                        stats.add(Class::Hit, v);
+                    if accumulate(&mut l, stats, nf, Technique::Hit, hit.contrib * w) {
                         record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
                     }
                 }
@@ -205,26 +220,14 @@ impl Integrator for BdptIntegrator {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
                             1.0
-                        } else if let Some((pl, pb)) = n.infinite {
-                            if n.delta_light {
-                                1.0
-                            } else {
-                                let (a, b) = (h.apply(pl), h.apply(pb));
-                                a / (a + b)
-                            }
+                        } else if let Some(w) = infinite_nee_weight(&n, h) {
+                            w
                         } else {
-                            let ov = Overrides {
-                                rev_s1: n.y_rev,
-                                rev_s2: 0.0,
-                                fwd_s: n.z_rev,
-                                fwd_s1: n.z_prev_rev,
-                            };
+                            let ov = Overrides::nee(&n);
                             let y0 = [n.y0];
                             self.weight(&y0, &eye[..=i], ov, n.nee_ratio, n_l, mis, counts)
                         };
-                        if let Some(v) = nf.check(Technique::Nee, n.contrib * w) {
-                            l += v;
-                            stats.add(Class::Nee, v);
+                        if accumulate(&mut l, stats, nf, Technique::Nee, n.contrib * w) {
                             record_aov(set, ctx.aovs, 1, t, n.contrib, w);
                         }
                     }
@@ -248,12 +251,7 @@ impl Integrator for BdptIntegrator {
                     continue;
                 };
                 let w = if pol {
-                    let ov = Overrides {
-                        rev_s1: c.y_rev,
-                        rev_s2: c.y_prev_rev,
-                        fwd_s: c.z_rev,
-                        fwd_s1: c.z_prev_rev,
-                    };
+                    let ov = Overrides::connection(&c);
                     self.weight(
                         &light[..s],
                         &eye[..=i],
@@ -266,9 +264,7 @@ impl Integrator for BdptIntegrator {
                 } else {
                     1.0
                 };
-                if let Some(v) = nf.check(Technique::Connection, c.contrib * w) {
-                    l += v;
-                    stats.add(Class::Connect, v);
+                if accumulate(&mut l, stats, nf, Technique::Connection, c.contrib * w) {
                     record_aov(set, ctx.aovs, s, t, c.contrib, w);
                 }
             }
@@ -286,12 +282,7 @@ impl Integrator for BdptIntegrator {
                 continue;
             };
             let w = if pol {
-                let ov = Overrides {
-                    rev_s1: tc.y_rev,
-                    rev_s2: tc.y_prev_rev,
-                    fwd_s: 0.0,
-                    fwd_s1: 0.0,
-                };
+                let ov = Overrides::to_camera(&tc);
                 let nr = if m >= 1 { light[1].nee_ratio } else { 1.0 };
                 self.weight(&light[..=m], &eye[..1], ov, nr, n_l, mis, counts)
             } else {

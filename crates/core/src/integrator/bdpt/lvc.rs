@@ -26,14 +26,13 @@
 
 use super::mis::{eye_sum, light_sum, weight_from_sums};
 use super::vertex::{
-    delta_within, eye_partials, light_partials, random_walk, Counts, Vertex, VertexKind,
-    WalkSettings, DELTA, PREV_DELTA, UNHITTABLE,
+    delta_within, eye_partials, light_partials, Counts, Vertex, VertexKind, DELTA, PREV_DELTA,
+    UNHITTABLE,
 };
 use super::*;
 use crate::camera::CameraRay;
 use crate::integrator::{Integrator, SampleContext, Technique};
 use crate::sampler::Sampler;
-use bslc_accel::Ray;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -136,28 +135,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             return;
         }
         let mut sampler = Sampler::for_key(&[seed, LVC_TAG, pass as u64, i as u64]);
-        let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, &mut sampler) else {
-            return;
-        };
-        let base = out.len();
-        out.push(y0);
-        let ws = WalkSettings {
-            mode: TransportMode::Importance,
-            max_vertices: self.set.light_vertices(),
-            rr_depth: self.set.rr_depth,
-            hook: &self.hook,
-        };
-        random_walk(
-            scene,
-            &mut sampler,
-            ray,
-            beta,
-            pdf_dir,
-            false,
-            out,
-            base,
-            &ws,
-        );
+        trace_light_subpath(scene, &mut sampler, &self.set, &self.hook, out);
     }
 
     /// c_m (β applied) of the technique whose eye endpoint is light vertex `y` (index m ≥ 1) with
@@ -183,31 +161,23 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 
     /// c (β applied) of the technique with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
-    /// `eye[j+1]` at light index `y_index`.
+    /// `eye[j+1]` at light index `y_index`, delta if `y_delta`.
     #[inline]
     pub(super) fn eye_endpoint_count(
         &self,
         scene: &Scene,
         eye: &[Vertex],
         j: usize,
+        y_delta: bool,
         y_index: u32,
         c: &Counts,
     ) -> f32 {
         let (z, y) = (&eye[j], &eye[j + 1]);
-        if y.delta() {
-            return 0.0;
-        }
-        if j == 0 {
-            return c.h.apply(c.n_l);
-        }
         // z's lobe toward y in the weighted path is the one its eye subpath sampled.
-        if delta_within(eye, j) {
-            return 0.0;
-        }
-        let extra = self
-            .hook
-            .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index));
-        c.h.apply(c.n_vc + extra)
+        super::vertex::eye_endpoint_count(eye, j, y_delta, c, || {
+            self.hook
+                .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index))
+        })
     }
 
     /// Weight of light tracing from light vertex `y` (s = index + 1 = k).
@@ -247,7 +217,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         };
         let light = h.apply(ratio(n.y_rev, n.y0.fwd)) * c0;
         let c1 = h.apply(n.nee_ratio);
-        let c2 = self.eye_endpoint_count(scene, eye, i - 1, 1, c);
+        let c2 = self.eye_endpoint_count(scene, eye, i - 1, z.delta(), 1, c);
         let eye_s = eye_sum(
             z.partial,
             c2,
@@ -283,18 +253,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
             // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
             let zpp = &eye[i - 2];
-            let c2 = if zp_delta {
-                0.0
-            } else if i - 2 == 0 {
-                h.apply(c.n_l)
-            } else if delta_within(eye, i - 2) {
-                0.0
-            } else {
-                let extra =
-                    self.hook
-                        .extra_count_at(scene, zpp, zpp.wo, zp.p(), zp.delta(), Some(1));
-                h.apply(c.n_vc + extra)
-            };
+            let c2 = self.eye_endpoint_count(scene, eye, i - 2, zp_delta, 1, c);
             let u2 = h.apply(ratio(zpp.rev, zpp.fwd));
             let w0 = c2 + u2 * zp.partial;
             eye_sum(w0, c1, u0, u1)
@@ -333,7 +292,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         );
         let extra_s = self.conn_extra_count(scene, y, z);
         let cs = h.apply(c.n_vc + extra_s);
-        let c_next = self.eye_endpoint_count(scene, eye, i - 1, s, c);
+        let c_next = self.eye_endpoint_count(scene, eye, i - 1, eye[i].delta(), s, c);
         let eye_s = eye_sum(
             z.partial,
             c_next,
@@ -483,7 +442,6 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         sc: &mut LvcScratch<H::Scratch>,
     ) -> Rgb {
         let set = &self.set;
-        let cam = &scene.camera;
         let c = self.counts();
         let LvcScratch {
             eye,
@@ -492,17 +450,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         } = sc;
         let sampler = &mut ctx.sampler;
         let nf = &mut *ctx.non_finite;
-        eye.clear();
-        eye.push(camera_vertex(scene));
-        let ws = WalkSettings {
-            mode: TransportMode::Radiance,
-            max_vertices: set.eye_vertices(),
-            rr_depth: set.rr_depth,
-            hook: &self.hook,
-        };
-        let ray = Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
-        let pdf0 = cam.pdf_direction(cam_ray.cos_theta);
-        let escape = random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws);
+        let escape = trace_eye_subpath(scene, sampler, set, &self.hook, cam_ray, eye);
         eye_partials(eye, &c);
         stats.samples += 1;
         let cache = &self.state.cache;
@@ -522,9 +470,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         } else {
                             1.0
                         };
-                        if let Some(v) = nf.check(Technique::Hit, hit.contrib * w) {
-                            l += v;
-                            stats.add(Class::Hit, v);
+                        if accumulate(&mut l, stats, nf, Technique::Hit, hit.contrib * w) {
                             record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
                         }
                     }
@@ -538,19 +484,12 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
                             1.0
-                        } else if let Some((pl, pb)) = n.infinite {
-                            if n.delta_light {
-                                1.0
-                            } else {
-                                let (a, b) = (c.h.apply(pl), c.h.apply(pb));
-                                a / (a + b)
-                            }
+                        } else if let Some(w) = infinite_nee_weight(&n, c.h) {
+                            w
                         } else {
                             self.nee_weight(scene, eye, i, &n, &c)
                         };
-                        if let Some(v) = nf.check(Technique::Nee, n.contrib * w) {
-                            l += v;
-                            stats.add(Class::Nee, v);
+                        if accumulate(&mut l, stats, nf, Technique::Nee, n.contrib * w) {
                             record_aov(set, ctx.aovs, 1, t, n.contrib, w);
                         }
                     }
@@ -571,10 +510,13 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         continue;
                     }
                     if let Some(cn) = connect(scene, y, &z) {
-                        if let Some(v) = nf.check(Technique::Connection, cn.contrib * conn_scale) {
-                            l += v;
-                            stats.add(Class::Connect, v);
-                        }
+                        accumulate(
+                            &mut l,
+                            stats,
+                            nf,
+                            Technique::Connection,
+                            cn.contrib * conn_scale,
+                        );
                     }
                     continue;
                 }
@@ -594,9 +536,13 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 } else {
                     1.0
                 };
-                if let Some(v) = nf.check(Technique::Connection, cn.contrib * (w * conn_scale)) {
-                    l += v;
-                    stats.add(Class::Connect, v);
+                if accumulate(
+                    &mut l,
+                    stats,
+                    nf,
+                    Technique::Connection,
+                    cn.contrib * (w * conn_scale),
+                ) {
                     record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
                 }
             }
@@ -630,12 +576,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                             if !(extra > 0.0) {
                                 return;
                             }
-                            if let Some(v) =
-                                nf.check(Technique::Culling, cn.contrib * (1.0 / extra))
-                            {
+                            let v = cn.contrib * (1.0 / extra);
+                            if accumulate(&mut l, stats, nf, Technique::Culling, v) {
                                 stats.extra_connected += 1;
-                                l += v;
-                                stats.add(Class::Connect, v);
                             }
                             return;
                         }
@@ -650,13 +593,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                             w * (extra_s / (c.n_vc + extra_s)),
                             cn.contrib * (1.0 / extra_s),
                         );
-                        let Some(v) = nf.check(Technique::Culling, unweighted * w) else {
-                            return;
-                        };
-                        stats.extra_connected += 1;
-                        l += v;
-                        stats.add(Class::Connect, v);
-                        record_aov(set, aovs, s, t, unweighted, w);
+                        if accumulate(&mut l, stats, nf, Technique::Culling, unweighted * w) {
+                            stats.extra_connected += 1;
+                            record_aov(set, aovs, s, t, unweighted, w);
+                        }
                     });
             }
         }

@@ -55,9 +55,25 @@ pub use lvc::LvcBptIntegrator;
 pub trait ExtraCount: Send + Sync {
     /// Raw (not β-powered) extra count of the technique whose eye endpoint is `z` = x_j, with the
     /// "view" direction `view` (unit, from z toward x_{j+1}, its eye-side neighbour) and light
-    /// endpoint y = x_{j−1} in unit direction `to_y` from z at distance `dist_y`. `y_delta`: y is
-    /// delta (then the technique is invalid anyway). `y_index` = j−1, the light-subpath index of
-    /// y, when known; `None` for terms stored on eye subpaths, whose use guarantees j−1 ≥ 2.
+    /// endpoint y = x_{j−1} at position `y`. `y_delta`: y is delta (then the technique is invalid
+    /// anyway). `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
+    /// stored on eye subpaths, whose use guarantees j−1 ≥ 2. At connection time y's exact
+    /// position is known, so a hook whose count depends on it reproduces the value its own
+    /// sampling used bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    fn extra_count_at(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        y: Vec3,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32;
+
+    /// As [`ExtraCount::extra_count_at`] with the light endpoint given by its unit direction
+    /// `to_y` from z and its distance `dist_y` (the records stored along subpaths).
+    #[inline]
     #[allow(clippy::too_many_arguments)]
     fn extra_count(
         &self,
@@ -68,29 +84,8 @@ pub trait ExtraCount: Send + Sync {
         dist_y: f32,
         y_delta: bool,
         y_index: Option<u32>,
-    ) -> f32;
-
-    /// As [`ExtraCount::extra_count`] with the light endpoint given by its exact position `y`
-    /// (used at connection time, where y is known: a hook whose count depends on y's position
-    /// can then reproduce the value its own sampling used bit for bit). The default reconstructs
-    /// direction and distance.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn extra_count_at(
-        &self,
-        scene: &Scene,
-        z: &Vertex,
-        view: Vec3,
-        y: Vec3,
-        y_delta: bool,
-        y_index: Option<u32>,
     ) -> f32 {
-        let d = y - z.p();
-        let dist = d.length();
-        if !(dist > 0.0) {
-            return 0.0;
-        }
-        self.extra_count(scene, z, view, d / dist, dist, y_delta, y_index)
+        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_delta, y_index)
     }
 
     /// Per-tile scratch of the hook's extra connections (statistics, buffers).
@@ -123,13 +118,12 @@ pub struct NoExtra;
 impl ExtraCount for NoExtra {
     type Scratch = ();
     #[inline]
-    fn extra_count(
+    fn extra_count_at(
         &self,
         _: &Scene,
         _: &Vertex,
         _: Vec3,
         _: Vec3,
-        _: f32,
         _: bool,
         _: Option<u32>,
     ) -> f32 {
@@ -252,6 +246,35 @@ pub(crate) fn record_aov(
         aovs[o + 3] += unweighted.x;
         aovs[o + 4] += unweighted.y;
         aovs[o + 5] += unweighted.z;
+    }
+}
+
+/// Adds the contribution `v` of technique `tech` to the sample's radiance `l` and to the
+/// statistics of its class (culled connections count as connections), unless it is not finite:
+/// then `nf` counts it for `tech` and it is dropped. Returns whether it was added (the caller
+/// then records its strategy AOV).
+#[inline]
+pub(crate) fn accumulate(
+    l: &mut Rgb,
+    stats: &mut LocalStats,
+    nf: &mut crate::integrator::NonFinite,
+    tech: crate::integrator::Technique,
+    v: Rgb,
+) -> bool {
+    use crate::integrator::Technique as T;
+    let class = match tech {
+        T::Hit => Class::Hit,
+        T::Nee => Class::Nee,
+        T::LightTrace => Class::LightTrace,
+        T::Connection | T::Culling | T::Sample | T::Aov => Class::Connect,
+    };
+    match nf.check(tech, v) {
+        Some(v) => {
+            *l += v;
+            stats.add(class, v);
+            true
+        }
+        None => false,
     }
 }
 
@@ -385,26 +408,73 @@ pub(crate) fn start_light_path(
     Some((y0, ray, beta, le.pdf_dir, false))
 }
 
+/// Appends one light subpath to `out` (its emitter endpoint y_0 at the current end, then the
+/// random walk), as `bdpt` and the light pass of `lvcbpt` trace it; nothing when no emitter
+/// starts a subpath.
+pub(crate) fn trace_light_subpath<H: ExtraCount>(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+    set: &BdptSettings,
+    hook: &H,
+    out: &mut Vec<Vertex>,
+) {
+    let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, sampler) else {
+        return;
+    };
+    let base = out.len();
+    out.push(y0);
+    let ws = vertex::WalkSettings {
+        mode: TransportMode::Importance,
+        max_vertices: set.light_vertices(),
+        rr_depth: set.rr_depth,
+        hook,
+    };
+    vertex::random_walk(scene, sampler, ray, beta, pdf_dir, false, out, base, &ws);
+}
+
+/// Traces the eye subpath of `cam_ray` into the cleared `eye` (camera endpoint z_0 first);
+/// returns the escape record if it leaves the scene.
+pub(crate) fn trace_eye_subpath<H: ExtraCount>(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+    set: &BdptSettings,
+    hook: &H,
+    cam_ray: &crate::camera::CameraRay,
+    eye: &mut Vec<Vertex>,
+) -> Option<vertex::Escape> {
+    eye.clear();
+    eye.push(camera_vertex(scene));
+    let ws = vertex::WalkSettings {
+        mode: TransportMode::Radiance,
+        max_vertices: set.eye_vertices(),
+        rr_depth: set.rr_depth,
+        hook,
+    };
+    let ray = bslc_accel::Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
+    let pdf0 = scene.camera.pdf_direction(cam_ray.cos_theta);
+    vertex::random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws)
+}
+
+/// The MIS weight of NEE toward an infinite emitter, `None` for a finite one. Only the emitter
+/// hit (s = 0) also samples such paths (infinite emitters start no light subpaths), so the
+/// weight is the two-technique heuristic of their solid-angle densities; 1 for a delta
+/// direction, which no BSDF sample can hit.
+pub(crate) fn infinite_nee_weight(n: &Nee, h: Heuristic) -> Option<f32> {
+    let (pl, pb) = n.infinite?;
+    Some(if n.delta_light {
+        1.0
+    } else {
+        let (a, b) = (h.apply(pl), h.apply(pb));
+        a / (a + b)
+    })
+}
+
 /// The camera endpoint z_0 of an eye subpath.
 pub(crate) fn camera_vertex(scene: &Scene) -> Vertex {
     let cam = &scene.camera;
     Vertex {
-        its: Vertex::point(cam.origin, cam.forward),
-        wo: Vec3::ZERO,
-        beta: Rgb::ONE,
-        fwd: 1.0,
-        rev: 0.0,
-        fwd_prev: 0.0,
-        g_prev: 0.0,
-        prev_dist: 0.0,
-        prev_p: Vec3::ZERO,
-        extra: 0.0,
-        partial: 0.0,
-        nee_ratio: 1.0,
-        light: 0,
-        index: 0,
-        flags: 0,
         kind: VertexKind::Camera,
+        ..Vertex::light_endpoint(cam.origin, cam.forward, Rgb::ONE, 1.0, 0, 0)
     }
 }
 

@@ -105,7 +105,8 @@ impl Vertex {
         )
     }
     /// The light endpoint y_0 at `p` (normal `n`) of light `light`, with throughput `beta` and
-    /// forward area pdf `fwd` (light selection included); no predecessor.
+    /// forward area pdf `fwd` (light selection included); no predecessor. (The camera endpoint
+    /// z_0 is the same record with kind `Camera`.)
     pub fn light_endpoint(p: Vec3, n: Vec3, beta: Rgb, fwd: f32, light: u32, flags: u8) -> Vertex {
         Vertex {
             its: Vertex::point(p, n),
@@ -476,11 +477,20 @@ pub fn light_partials(path: &mut [Vertex], c: &Counts) {
     }
 }
 
-/// c (β applied) of the technique with eye endpoint `path[j]` on an *eye* subpath and light
-/// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
+/// c (β applied) of the technique with eye endpoint `path[j]` on an *eye* subpath and its light
+/// endpoint, which is delta if `y_delta`: 0 through delta vertices, N_L for light tracing
+/// (j = 0), else n_VC + `extra()` (the extra count, evaluated only when needed). The one rule
+/// for the counts stored along eye subpaths ([`eye_count`]) and those recomputed at connection
+/// time (`lvc`).
 #[inline]
-pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
-    if delta_within(path, j + 1) {
+pub fn eye_endpoint_count(
+    path: &[Vertex],
+    j: usize,
+    y_delta: bool,
+    c: &Counts,
+    extra: impl FnOnce() -> f32,
+) -> f32 {
+    if y_delta {
         // The light endpoint cannot be delta (also for light tracing, j = 0).
         0.0
     } else if j == 0 {
@@ -488,8 +498,15 @@ pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
     } else if delta_within(path, j) {
         0.0
     } else {
-        c.h.apply(c.n_vc + path[j].extra)
+        c.h.apply(c.n_vc + extra())
     }
+}
+
+/// c (β applied) of the technique with eye endpoint `path[j]` on an *eye* subpath and light
+/// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
+#[inline]
+pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
+    eye_endpoint_count(path, j, delta_within(path, j + 1), c, || path[j].extra)
 }
 
 /// Fills W (`partial`) along an eye subpath: W(z_1) = 0, W(z_n) = c(z_{n−2}) + u(z_{n−2})·W(z_{n−1}).
