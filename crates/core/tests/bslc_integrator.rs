@@ -7,7 +7,7 @@
 use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
 use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::Integrator;
-use bslc_core::{BuildOptions, LoadedScene};
+use bslc_core::BuildOptions;
 use bslc_cull::RandomVariant;
 use bslc_testkit::ztest::compare;
 
@@ -15,7 +15,7 @@ const CBOX: &str = "mitsuba3-cbox/cbox.xml";
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
 
 mod common;
-use common::{run, scene};
+use common::{render_on_threads, run, scene};
 
 fn settings(max_depth: i32) -> BdptSettings {
     BdptSettings {
@@ -92,7 +92,7 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
     assert_agree("sdg bslc power vs lvcbpt", &imgp, &reference);
 }
 
-/// "Culling technique only" (algorithm.md §d.9): the culling connections alone with weight 1
+/// "Culling technique only" (docs/algorithm.md §d.9): the culling connections alone with weight 1
 /// (contrib/(N_L·P)) and the regular cache connections restricted to the (z, y) pairs culling can
 /// select (n_cull > 0), weight 1, are two independent estimators of the same image — every glossy
 /// eye vertex's unweighted connections to V_B — so they must agree within confidence intervals.
@@ -269,14 +269,6 @@ fn culled_equals_unculled() {
         );
         assert!(bit_equal(&a, &b), "{rng:?}: culled image differs");
     }
-}
-
-fn render_on_threads<I: Integrator>(s: &LoadedScene, integ: &mut I, threads: usize) -> Vec<f32> {
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(p) => p,
-        Err(e) => panic!("{e}"),
-    };
-    pool.install(|| run(s, integ, 4, 9).0)
 }
 
 #[test]

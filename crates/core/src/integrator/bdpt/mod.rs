@@ -1,6 +1,6 @@
 //! Bidirectional path tracing: `bdpt` (Veach 1997 ch. 10, all (s,t) techniques, one light subpath
 //! per camera sample) and `lvcbpt` (light vertex cache BPT, Davidovič et al. 2014), with MIS
-//! weights from the pure functions of [`mis`] (algorithm.md §c).
+//! weights from the pure functions of [`mis`] (docs/algorithm.md §c).
 //!
 //! Techniques (s light vertices, t eye vertices, k = s+t−1 segments):
 //! * s = 0: the eye subpath hits an emitter (count 1);
@@ -49,15 +49,31 @@ pub use classic::BdptIntegrator;
 pub use lvc::LvcBptIntegrator;
 
 /// Hook for the count factor of one extra technique per (eye endpoint, light-side neighbour): the
-/// backward-culling technique n^cull_j = N_L · P(x_j, x_{j−1}) · e_j (algorithm.md §c). Both MIS
+/// backward-culling technique n^cull_j = N_L · P(x_j, x_{j−1}) · e_j (docs/algorithm.md §c). Both MIS
 /// forms include it for every regular connection technique j (2 ≤ j ≤ k−1); hit, NEE and light
 /// tracing never call it.
 pub trait ExtraCount: Send + Sync {
     /// Raw (not β-powered) extra count of the technique whose eye endpoint is `z` = x_j, with the
     /// "view" direction `view` (unit, from z toward x_{j+1}, its eye-side neighbour) and light
-    /// endpoint y = x_{j−1} in unit direction `to_y` from z at distance `dist_y`. `y_delta`: y is
-    /// delta (then the technique is invalid anyway). `y_index` = j−1, the light-subpath index of
-    /// y, when known; `None` for terms stored on eye subpaths, whose use guarantees j−1 ≥ 2.
+    /// endpoint y = x_{j−1} at position `y`. `y_delta`: y is delta (then the technique is invalid
+    /// anyway). `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
+    /// stored on eye subpaths, whose use guarantees j−1 ≥ 2. At connection time y's exact
+    /// position is known, so a hook whose count depends on it reproduces the value its own
+    /// sampling used bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    fn extra_count_at(
+        &self,
+        scene: &Scene,
+        z: &Vertex,
+        view: Vec3,
+        y: Vec3,
+        y_delta: bool,
+        y_index: Option<u32>,
+    ) -> f32;
+
+    /// As [`ExtraCount::extra_count_at`] with the light endpoint given by its unit direction
+    /// `to_y` from z and its distance `dist_y` (the records stored along subpaths).
+    #[inline]
     #[allow(clippy::too_many_arguments)]
     fn extra_count(
         &self,
@@ -68,29 +84,8 @@ pub trait ExtraCount: Send + Sync {
         dist_y: f32,
         y_delta: bool,
         y_index: Option<u32>,
-    ) -> f32;
-
-    /// As [`ExtraCount::extra_count`] with the light endpoint given by its exact position `y`
-    /// (used at connection time, where y is known: a hook whose count depends on y's position
-    /// can then reproduce the value its own sampling used bit for bit). The default reconstructs
-    /// direction and distance.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn extra_count_at(
-        &self,
-        scene: &Scene,
-        z: &Vertex,
-        view: Vec3,
-        y: Vec3,
-        y_delta: bool,
-        y_index: Option<u32>,
     ) -> f32 {
-        let d = y - z.p();
-        let dist = d.length();
-        if !(dist > 0.0) {
-            return 0.0;
-        }
-        self.extra_count(scene, z, view, d / dist, dist, y_delta, y_index)
+        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_delta, y_index)
     }
 
     /// Per-tile scratch of the hook's extra connections (statistics, buffers).
@@ -123,13 +118,12 @@ pub struct NoExtra;
 impl ExtraCount for NoExtra {
     type Scratch = ();
     #[inline]
-    fn extra_count(
+    fn extra_count_at(
         &self,
         _: &Scene,
         _: &Vertex,
         _: Vec3,
         _: Vec3,
-        _: f32,
         _: bool,
         _: Option<u32>,
     ) -> f32 {
@@ -252,6 +246,35 @@ pub(crate) fn record_aov(
         aovs[o + 3] += unweighted.x;
         aovs[o + 4] += unweighted.y;
         aovs[o + 5] += unweighted.z;
+    }
+}
+
+/// Adds the contribution `v` of technique `tech` to the sample's radiance `l` and to the
+/// statistics of its class (culled connections count as connections), unless it is not finite:
+/// then `nf` counts it for `tech` and it is dropped. Returns whether it was added (the caller
+/// then records its strategy AOV).
+#[inline]
+pub(crate) fn accumulate(
+    l: &mut Rgb,
+    stats: &mut LocalStats,
+    nf: &mut crate::integrator::NonFinite,
+    tech: crate::integrator::Technique,
+    v: Rgb,
+) -> bool {
+    use crate::integrator::Technique as T;
+    let class = match tech {
+        T::Hit => Class::Hit,
+        T::Nee => Class::Nee,
+        T::LightTrace => Class::LightTrace,
+        T::Connection | T::Culling | T::Sample | T::Aov => Class::Connect,
+    };
+    match nf.check(tech, v) {
+        Some(v) => {
+            *l += v;
+            stats.add(class, v);
+            true
+        }
+        None => false,
     }
 }
 
@@ -385,26 +408,73 @@ pub(crate) fn start_light_path(
     Some((y0, ray, beta, le.pdf_dir, false))
 }
 
+/// Appends one light subpath to `out` (its emitter endpoint y_0 at the current end, then the
+/// random walk), as `bdpt` and the light pass of `lvcbpt` trace it; nothing when no emitter
+/// starts a subpath.
+pub(crate) fn trace_light_subpath<H: ExtraCount>(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+    set: &BdptSettings,
+    hook: &H,
+    out: &mut Vec<Vertex>,
+) {
+    let Some((y0, ray, beta, pdf_dir, _)) = start_light_path(scene, sampler) else {
+        return;
+    };
+    let base = out.len();
+    out.push(y0);
+    let ws = vertex::WalkSettings {
+        mode: TransportMode::Importance,
+        max_vertices: set.light_vertices(),
+        rr_depth: set.rr_depth,
+        hook,
+    };
+    vertex::random_walk(scene, sampler, ray, beta, pdf_dir, false, out, base, &ws);
+}
+
+/// Traces the eye subpath of `cam_ray` into the cleared `eye` (camera endpoint z_0 first);
+/// returns the escape record if it leaves the scene.
+pub(crate) fn trace_eye_subpath<H: ExtraCount>(
+    scene: &Scene,
+    sampler: &mut crate::sampler::Sampler,
+    set: &BdptSettings,
+    hook: &H,
+    cam_ray: &crate::camera::CameraRay,
+    eye: &mut Vec<Vertex>,
+) -> Option<vertex::Escape> {
+    eye.clear();
+    eye.push(camera_vertex(scene));
+    let ws = vertex::WalkSettings {
+        mode: TransportMode::Radiance,
+        max_vertices: set.eye_vertices(),
+        rr_depth: set.rr_depth,
+        hook,
+    };
+    let ray = bslc_accel::Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
+    let pdf0 = scene.camera.pdf_direction(cam_ray.cos_theta);
+    vertex::random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws)
+}
+
+/// The MIS weight of NEE toward an infinite emitter, `None` for a finite one. Only the emitter
+/// hit (s = 0) also samples such paths (infinite emitters start no light subpaths), so the
+/// weight is the two-technique heuristic of their solid-angle densities; 1 for a delta
+/// direction, which no BSDF sample can hit.
+pub(crate) fn infinite_nee_weight(n: &Nee, h: Heuristic) -> Option<f32> {
+    let (pl, pb) = n.infinite?;
+    Some(if n.delta_light {
+        1.0
+    } else {
+        let (a, b) = (h.apply(pl), h.apply(pb));
+        a / (a + b)
+    })
+}
+
 /// The camera endpoint z_0 of an eye subpath.
 pub(crate) fn camera_vertex(scene: &Scene) -> Vertex {
     let cam = &scene.camera;
     Vertex {
-        its: Vertex::point(cam.origin, cam.forward),
-        wo: Vec3::ZERO,
-        beta: Rgb::ONE,
-        fwd: 1.0,
-        rev: 0.0,
-        fwd_prev: 0.0,
-        g_prev: 0.0,
-        prev_dist: 0.0,
-        prev_p: Vec3::ZERO,
-        extra: 0.0,
-        partial: 0.0,
-        nee_ratio: 1.0,
-        light: 0,
-        index: 0,
-        flags: 0,
         kind: VertexKind::Camera,
+        ..Vertex::light_endpoint(cam.origin, cam.forward, Rgb::ONE, 1.0, 0, 0)
     }
 }
 
@@ -688,7 +758,7 @@ fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
     use crate::light::LightKind;
     let light = &scene.lights[y0.light as usize];
     match &light.kind {
-        LightKind::Area { .. } => {
+        LightKind::Area(_) => {
             let c = y0.its.ng.dot(w);
             if c > 0.0 {
                 Rgb::splat(c)
@@ -704,4 +774,75 @@ fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
 #[inline]
 pub(crate) fn splat(raster: [f32; 2], value: Rgb) -> Splat {
     Splat { raster, value }
+}
+
+/// Reads the settings shared by `bdpt`, `lvcbpt` and `bslc` (see the module docs).
+pub(crate) fn bdpt_settings(
+    props: Option<&bslc_scene::Props>,
+    overrides: &crate::integrator::factory::IntegratorOverrides,
+) -> Result<BdptSettings, bslc_scene::Diagnostic> {
+    use bslc_scene::Diagnostic;
+    let mut set = BdptSettings::default();
+    if let Some(p) = props {
+        let span = |n: &str| p.property(n).map(|x| x.value_span);
+        set.max_depth = p.int_or("max_depth", -1)?.clamp(-2, i32::MAX as i64) as i32;
+        set.rr_depth = p
+            .int_or("rr_depth", 5)?
+            .clamp(i32::MIN as i64, i32::MAX as i64) as i32;
+        set.hide_emitters = p.bool_or("hide_emitters", false)?;
+        set.heuristic = match p.string("heuristic")? {
+            None | Some("balance") => Heuristic::Balance,
+            Some("power") => Heuristic::Power,
+            Some(other) => {
+                return Err(Diagnostic::error(
+                    format!("heuristic must be 'balance' or 'power', not '{other}'"),
+                    span("heuristic"),
+                ))
+            }
+        };
+        if p.bool_or("power_heuristic", false)? {
+            set.heuristic = Heuristic::Power;
+        }
+        if let Some(st) = p.string("strategy")? {
+            let parsed: Option<(u32, u32)> = st
+                .split_once(',')
+                .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+            match parsed {
+                Some((s, t)) if t >= 1 => set.strategy = Some((s, t)),
+                _ => {
+                    return Err(Diagnostic::error(
+                        format!("strategy must be 's,t' with t >= 1, not '{st}'"),
+                        span("strategy"),
+                    ))
+                }
+            }
+        }
+        set.unweighted = p.bool_or("unweighted", false)?;
+        let d = p.int_or("strategy_max_depth", 4)?;
+        if !(1..=16).contains(&d) {
+            return Err(Diagnostic::error(
+                "strategy_max_depth must be in 1..=16",
+                span("strategy_max_depth"),
+            ));
+        }
+        if p.bool_or("strategy_images", false)? {
+            set.strategy_max_depth = d as u32;
+        }
+        if set.rr_depth <= 0 {
+            return Err(Diagnostic::error(
+                "rr_depth must be positive",
+                span("rr_depth"),
+            ));
+        }
+    }
+    if let Some(d) = overrides.max_depth {
+        set.max_depth = d.clamp(-2, i32::MAX as i64) as i32;
+    }
+    if set.max_depth < -1 {
+        return Err(Diagnostic::error(
+            "max_depth must be -1 (unbounded) or >= 0",
+            props.and_then(|p| p.property("max_depth").map(|x| x.value_span)),
+        ));
+    }
+    Ok(set)
 }
