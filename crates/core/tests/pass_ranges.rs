@@ -3,26 +3,17 @@
 //! must be bit-identical to one uninterrupted render with the same seed — for every integrator,
 //! including the bidirectional ones whose light passes splat anywhere on the film.
 
-use bslc_core::build::build_scene;
+mod common;
+
 use bslc_core::film::Film;
 use bslc_core::integrator::factory::{create_integrator, AnyIntegrator, IntegratorOverrides};
 use bslc_core::integrator::{Budget, RenderControl};
-use bslc_core::{BuildOptions, LoadedScene};
+use bslc_core::LoadedScene;
 use std::sync::atomic::AtomicBool;
 
+/// The scene at w×h with its own filter (tent/gaussian included: splats cross tile borders).
 fn load(rel: &str, params: &[(&str, &str)], w: u32, h: u32) -> LoadedScene {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenes")
-        .join(rel);
-    let params: Vec<(String, String)> = params
-        .iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
-    let opts = BuildOptions {
-        strict: false,
-        resolution: Some((w, h)),
-    };
-    build_scene(&path, &params, &opts).unwrap_or_else(|e| panic!("{e}"))
+    common::scene_with_filter(rel, params, w, h, None)
 }
 
 fn integrator(s: &LoadedScene, name: &str) -> AnyIntegrator {

@@ -56,6 +56,7 @@
 //! for why only a paired comparison decides it).
 
 use bslc_core::build::build_scene;
+use bslc_core::film::Film;
 use bslc_core::integrator::factory::{
     create_integrator, AnyIntegrator, CullOverrides, IntegratorOverrides,
 };
@@ -112,16 +113,21 @@ fn read_ref(name: &str) -> Side {
     }
 }
 
-/// K independent renders through the integrator factory exactly as `--integrator NAME` builds
-/// it (the scene's max_depth 12 carries over), combined.
-fn render_runs(
+/// The film's image as f64 values.
+fn image_f64(f: &Film) -> Vec<f64> {
+    f.image().iter().map(|&v| v as f64).collect()
+}
+
+/// K renders of sdg at `alpha` (48×36) through the integrator factory with `ov` (seeds
+/// `seed0 + 7919·k`); `setup` adjusts each integrator before it renders.
+fn render_films(
     alpha: &str,
-    integrator: &str,
-    cull: CullOverrides,
+    ov: &IntegratorOverrides,
     k: u32,
     spp: u32,
     seed0: u64,
-) -> Side {
+    setup: impl Fn(&mut AnyIntegrator),
+) -> Vec<Film> {
     let params = vec![("mirror_alpha".to_string(), alpha.to_string())];
     let loaded = build_scene(
         &repo().join("scenes/sdg-mirror-caustic/scene.xml"),
@@ -132,38 +138,47 @@ fn render_runs(
         },
     )
     .unwrap_or_else(|e| panic!("{}", e.message));
+    (0..k)
+        .map(|i| {
+            let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, ov)
+                .unwrap_or_else(|e| panic!("{}", e.message));
+            setup(&mut integ);
+            integ
+                .render(
+                    &loaded.scene,
+                    Budget::Samples(spp),
+                    seed0 + 7919 * i as u64,
+                    |_| {},
+                )
+                .film
+        })
+        .collect()
+}
+
+/// K independent renders through the integrator factory exactly as `--integrator NAME` builds
+/// it (the scene's max_depth 12 carries over), combined.
+fn render_runs(
+    alpha: &str,
+    integrator: &str,
+    cull: CullOverrides,
+    k: u32,
+    spp: u32,
+    seed0: u64,
+) -> Side {
     let ov = IntegratorOverrides {
         type_name: Some(integrator.to_string()),
         cull,
         ..Default::default()
     };
-    let mut runs = Vec::new();
-    let mut film_var: Vec<f64> = Vec::new();
-    for i in 0..k {
-        let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
-            .unwrap_or_else(|e| panic!("{}", e.message));
-        let out = integ.render(
-            &loaded.scene,
-            Budget::Samples(spp),
-            seed0 + 7919 * i as u64,
-            |_| {},
-        );
-        let v = out.film.variance_of_mean();
-        if film_var.is_empty() {
-            film_var = vec![0.0; v.len()];
-        }
-        let kk = k as f64;
-        for (a, &b) in film_var.iter_mut().zip(&v) {
+    let films = render_films(alpha, &ov, k, spp, seed0, |_| {});
+    let kk = k as f64;
+    let mut film_var = vec![0.0; 3 * W * H];
+    for f in &films {
+        for (a, &b) in film_var.iter_mut().zip(&f.variance_of_mean()) {
             *a += b as f64 / (kk * kk);
         }
-        runs.push(
-            out.film
-                .image()
-                .iter()
-                .map(|&v| v as f64)
-                .collect::<Vec<_>>(),
-        );
     }
+    let runs: Vec<Vec<f64>> = films.iter().map(image_f64).collect();
     let kf = k as f64;
     let n = runs[0].len();
     let mut mean = vec![0.0; n];
@@ -176,14 +191,7 @@ fn render_runs(
         .iter()
         .map(|r| r.iter().sum::<f64>() / n as f64)
         .collect();
-    let image_mean = run_means.iter().sum::<f64>() / kf;
-    let image_se = (run_means
-        .iter()
-        .map(|x| (x - image_mean).powi(2))
-        .sum::<f64>()
-        / (kf - 1.0)
-        / kf)
-        .sqrt();
+    let (image_mean, image_se) = mean_se(&run_means);
     Side {
         mean,
         var: film_var,
@@ -425,52 +433,28 @@ fn check(reference: &str, alpha: &str, integrator: &str, k: u32, spp: u32, max_t
 // Budgets: K = 12 runs each, spp chosen so that each case takes about 2 minutes on 2 cores in
 // the dev profile. The bounds on the tolerance are the measured tolerances with headroom.
 
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn path_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "path", 12, 3072, 0.06);
+/// One long-tier test per (reference, α, integrator): K runs × spp, tolerance bound.
+macro_rules! sdg_case {
+    ($($name:ident: $reference:literal, $alpha:literal, $integrator:literal, $k:literal x $spp:literal, $tol:literal;)*) => {
+        $(
+            #[test]
+            #[ignore = "long: about 2-5 minutes"]
+            fn $name() {
+                check($reference, $alpha, $integrator, $k, $spp, $tol);
+            }
+        )*
+    };
 }
 
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn bslc_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "bslc", 12, 1536, 0.06);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn lvcbpt_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "lvcbpt", 12, 1536, 0.06);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn bdpt_alpha_1e3() {
-    check("sdg_a1e3", "0.001", "bdpt", 12, 1536, 0.06);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn path_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "path", 12, 3072, 0.08);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn bslc_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "bslc", 12, 1536, 0.08);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn lvcbpt_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "lvcbpt", 12, 1536, 0.08);
-}
-
-#[test]
-#[ignore = "long: about 2 minutes"]
-fn bdpt_alpha_1e4() {
-    check("sdg_a1e4", "0.0001", "bdpt", 12, 1536, 0.08);
+sdg_case! {
+    path_alpha_1e3: "sdg_a1e3", "0.001", "path", 12 x 3072, 0.06;
+    bslc_alpha_1e3: "sdg_a1e3", "0.001", "bslc", 12 x 1536, 0.06;
+    lvcbpt_alpha_1e3: "sdg_a1e3", "0.001", "lvcbpt", 12 x 1536, 0.06;
+    bdpt_alpha_1e3: "sdg_a1e3", "0.001", "bdpt", 12 x 1536, 0.06;
+    path_alpha_1e4: "sdg_a1e4", "0.0001", "path", 12 x 3072, 0.08;
+    bslc_alpha_1e4: "sdg_a1e4", "0.0001", "bslc", 12 x 1536, 0.08;
+    lvcbpt_alpha_1e4: "sdg_a1e4", "0.0001", "lvcbpt", 12 x 1536, 0.08;
+    bdpt_alpha_1e4: "sdg_a1e4", "0.0001", "bdpt", 12 x 1536, 0.08;
 }
 
 /// Per-run images of `technique` (K runs, seeds `seed0 + 7919·k`) of `bslc` at `alpha` with C and
@@ -484,16 +468,6 @@ fn technique_runs(
     spp: u32,
     seed0: u64,
 ) -> Vec<Vec<f64>> {
-    let params = vec![("mirror_alpha".to_string(), alpha.to_string())];
-    let loaded = build_scene(
-        &repo().join("scenes/sdg-mirror-caustic/scene.xml"),
-        &params,
-        &BuildOptions {
-            strict: false,
-            resolution: Some((W as u32, H as u32)),
-        },
-    )
-    .unwrap_or_else(|e| panic!("{}", e.message));
     let ov = IntegratorOverrides {
         type_name: Some("bslc".to_string()),
         cull: CullOverrides {
@@ -503,23 +477,13 @@ fn technique_runs(
         },
         ..Default::default()
     };
-    (0..k)
-        .map(|i| {
-            let (mut integ, _) = create_integrator(&loaded.desc, loaded.integrator, &ov)
-                .unwrap_or_else(|e| panic!("{}", e.message));
-            let AnyIntegrator::Bslc(b) = &mut integ else {
-                panic!("not bslc");
-            };
-            b.inner.light_paths = light_paths;
-            let out = integ.render(
-                &loaded.scene,
-                Budget::Samples(spp),
-                seed0 + 7919 * i as u64,
-                |_| {},
-            );
-            out.film.image().iter().map(|&v| v as f64).collect()
-        })
-        .collect()
+    let films = render_films(alpha, &ov, k, spp, seed0, |integ| {
+        let AnyIntegrator::Bslc(b) = integ else {
+            panic!("not bslc");
+        };
+        b.inner.light_paths = light_paths;
+    });
+    films.iter().map(image_f64).collect()
 }
 
 /// Mean and standard error of the mean of `x`.
