@@ -4,7 +4,7 @@
 //! point for next-event estimation and uniformly in area for emission.
 
 use super::distribution::AreaDistribution;
-use super::{LeSample, LiSample};
+use super::{Emitter, EmitterSite, LeSample, LiSample};
 use crate::plugin::{BResult, BuildCtx};
 use crate::scene::{Interaction, Scene, Shape, ShapeGeometry};
 use crate::texture::Texture;
@@ -21,11 +21,6 @@ pub struct AreaLight {
 }
 
 impl AreaLight {
-    /// Reads the emitter's own property (`radiance`); the caller attaches it to its shape.
-    pub(crate) fn radiance_from_props(ctx: &mut BuildCtx, p: &Props) -> BResult<Texture> {
-        ctx.color(p, "radiance", ColorUse::Emission, [1.0; 3])
-    }
-
     /// An area light on `shape` (computing its sampling distribution).
     pub fn new(scene_shapes: &[Shape], shape: u32, radiance: Texture) -> AreaLight {
         let dist = match &scene_shapes[shape as usize].geometry {
@@ -43,14 +38,25 @@ impl AreaLight {
             dist: Arc::new(dist),
         }
     }
+}
 
-    pub(crate) fn power(&self) -> f32 {
+impl Emitter for AreaLight {
+    /// Reads the emitter's own property (`radiance`) and attaches it to the shape it is nested in.
+    fn from_site(ctx: &mut BuildCtx, p: &Props, site: &EmitterSite) -> BResult<AreaLight> {
+        let radiance = ctx.color(p, "radiance", ColorUse::Emission, [1.0; 3])?;
+        let Some(s) = site.shape else {
+            return Err(p.error("an 'area' emitter must be nested in a shape"));
+        };
+        Ok(AreaLight::new(site.shapes, s, radiance))
+    }
+
+    fn power(&self, _disk: f32) -> f32 {
         PI * self.dist.total_area * luminance(self.radiance.mean())
     }
 
     /// Radiance emitted from a surface interaction toward direction `w`.
     #[inline]
-    pub(crate) fn emitted(&self, its: &Interaction, w: Vec3) -> Rgb {
+    fn emitted(&self, its: &Interaction, w: Vec3) -> Rgb {
         if its.frame.n.dot(w) > 0.0 {
             self.radiance.eval(its.uv)
         } else {
@@ -58,7 +64,7 @@ impl AreaLight {
         }
     }
 
-    pub(crate) fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
+    fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
         let sh = &scene.shapes[self.shape as usize];
         match &sh.geometry {
             ShapeGeometry::Sphere { center, radius } => {
@@ -113,7 +119,7 @@ impl AreaLight {
         }
     }
 
-    pub(crate) fn pdf_li(&self, scene: &Scene, p_ref: Vec3, p: Vec3, n: Vec3) -> f32 {
+    fn pdf_li(&self, scene: &Scene, p_ref: Vec3, p: Vec3, n: Vec3) -> f32 {
         let sh = &scene.shapes[self.shape as usize];
         match &sh.geometry {
             ShapeGeometry::Sphere { center, radius } => {
@@ -131,7 +137,7 @@ impl AreaLight {
         }
     }
 
-    pub(crate) fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
+    fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
         let sh = &scene.shapes[self.shape as usize];
         let (p, n, uv) = match &sh.geometry {
             ShapeGeometry::Sphere { center, radius } => {
@@ -156,10 +162,12 @@ impl AreaLight {
         })
     }
 
-    pub(crate) fn pdf_le(&self, n: Vec3, dir: Vec3) -> (f32, f32) {
+    fn pdf_le(&self, _scene: &Scene, n: Vec3, dir: Vec3) -> (f32, f32) {
         (1.0 / self.dist.total_area, n.dot(dir).max(0.0) * INV_PI)
     }
+}
 
+impl AreaLight {
     /// Uniform point on a mesh emitter: (position, shading-side normal, uv).
     fn sample_mesh_point(&self, scene: &Scene, u: Vec2) -> Option<(Vec3, Vec3, Vec2)> {
         let sh = &scene.shapes[self.shape as usize];

@@ -2,7 +2,7 @@
 //! `to_world`). A delta direction: emission starts on the disk of the scene's bounding sphere
 //! facing the light ([`super::distant_origin`]).
 
-use super::{distant_origin, distant_pdf_pos, LeSample, LiSample};
+use super::{distant_origin, distant_pdf_pos, Emitter, EmitterSite, LeSample, LiSample};
 use crate::plugin::{rgb, BResult, BuildCtx};
 use crate::scene::Scene;
 use bslc_math::{luminance, Rgb, Vec2, Vec3};
@@ -15,15 +15,14 @@ pub struct DirectionalLight {
     pub irradiance: Rgb,
 }
 
-impl DirectionalLight {
-    pub(crate) fn from_props(
-        _ctx: &mut BuildCtx,
-        p: &Props,
-        to_world: &glam::DMat4,
-    ) -> BResult<DirectionalLight> {
+impl Emitter for DirectionalLight {
+    const DELTA_DIRECTION: bool = true;
+    const INFINITE: bool = true;
+
+    fn from_site(_ctx: &mut BuildCtx, p: &Props, site: &EmitterSite) -> BResult<DirectionalLight> {
         let d = match p.vector("direction")? {
             Some(d) => d,
-            None => to_world.transform_vector3(glam::DVec3::Z),
+            None => site.to_world.transform_vector3(glam::DVec3::Z),
         };
         if !(d.length() > 0.0) {
             return Err(Diagnostic::error(
@@ -39,12 +38,11 @@ impl DirectionalLight {
         })
     }
 
-    /// `disk`: the area of the scene's bounding disk, π r².
-    pub(crate) fn power(&self, disk: f32) -> f32 {
+    fn power(&self, disk: f32) -> f32 {
         disk * luminance(self.irradiance)
     }
 
-    pub(crate) fn sample_li(&self, scene: &Scene, p_ref: Vec3) -> Option<LiSample> {
+    fn sample_li(&self, scene: &Scene, p_ref: Vec3, _u: Vec2) -> Option<LiSample> {
         let wi = -self.dir;
         let far = 2.0 * scene.bounds_radius;
         Some(LiSample {
@@ -59,7 +57,7 @@ impl DirectionalLight {
         })
     }
 
-    pub(crate) fn sample_le(&self, scene: &Scene, u_pos: Vec2) -> Option<LeSample> {
+    fn sample_le(&self, scene: &Scene, u_pos: Vec2, _u_dir: Vec2) -> Option<LeSample> {
         Some(LeSample {
             p: distant_origin(scene, self.dir, u_pos),
             n: self.dir,
@@ -72,7 +70,7 @@ impl DirectionalLight {
         })
     }
 
-    pub(crate) fn pdf_le(&self, scene: &Scene) -> (f32, f32) {
+    fn pdf_le(&self, scene: &Scene, _n: Vec3, _dir: Vec3) -> (f32, f32) {
         (distant_pdf_pos(scene), 1.0)
     }
 }

@@ -5,7 +5,7 @@
 //! one for next-event estimation and emission, so both use the same density.
 
 use super::distribution::Distribution2D;
-use super::{distant_origin, distant_pdf_pos, LeSample, LiSample};
+use super::{distant_origin, distant_pdf_pos, Emitter, EmitterSite, LeSample, LiSample};
 use crate::plugin::{BResult, BuildCtx};
 use crate::scene::Scene;
 use crate::texture::{load_bitmap, Texture, UvTransform, WrapMode};
@@ -141,12 +141,11 @@ pub struct EnvmapLight {
     pub scale: f32,
 }
 
-impl EnvmapLight {
-    pub(crate) fn from_props(
-        _ctx: &mut BuildCtx,
-        p: &Props,
-        to_world: &glam::DMat4,
-    ) -> BResult<EnvmapLight> {
+impl Emitter for EnvmapLight {
+    const INFINITE: bool = true;
+    const ENVIRONMENT: bool = true;
+
+    fn from_site(_ctx: &mut BuildCtx, p: &Props, site: &EmitterSite) -> BResult<EnvmapLight> {
         let desc = p.scene();
         let file = p.string_required("filename")?;
         let span = p.property("filename").map(|x| x.value_span);
@@ -165,7 +164,7 @@ impl EnvmapLight {
             to_uv: UvTransform::IDENTITY,
         };
         let scale = p.float_or("scale", 1.0)? as f32;
-        let m = glam::Mat3::from_mat4(to_world.as_mat4());
+        let m = glam::Mat3::from_mat4(site.to_world.as_mat4());
         let to_world3 = orthonormalize(m);
         Ok(EnvmapLight {
             map: Arc::new(EnvMap::new(tex, w, h)),
@@ -175,18 +174,17 @@ impl EnvmapLight {
         })
     }
 
-    /// `disk`: the area of the scene's bounding disk, π r².
-    pub(crate) fn power(&self, disk: f32) -> f32 {
+    fn power(&self, disk: f32) -> f32 {
         4.0 * PI * disk * luminance(self.map.mean) * self.scale
     }
 
     /// Radiance arriving from world direction `w` (toward the environment).
     #[inline]
-    pub(crate) fn radiance(&self, w: Vec3) -> Rgb {
+    fn environment_radiance(&self, w: Vec3) -> Rgb {
         self.map.eval(env_uv(self.to_local * w)) * self.scale
     }
 
-    pub(crate) fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
+    fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
         let (wi, uv, pdf) = self.map.sample_direction(&self.to_world, u)?;
         let far = 2.0 * scene.bounds_radius;
         Some(LiSample {
@@ -201,12 +199,12 @@ impl EnvmapLight {
         })
     }
 
-    pub(crate) fn pdf_li(&self, p_ref: Vec3, p: Vec3) -> f32 {
+    fn pdf_li(&self, _scene: &Scene, p_ref: Vec3, p: Vec3, _n: Vec3) -> f32 {
         let w = (p - p_ref).normalize_or_zero();
         self.map.pdf(self.to_local * w)
     }
 
-    pub(crate) fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
+    fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
         let (w, uv, pdf_dir) = self.map.sample_direction(&self.to_world, u_dir)?;
         let dir = -w;
         Some(LeSample {
@@ -221,7 +219,7 @@ impl EnvmapLight {
         })
     }
 
-    pub(crate) fn pdf_le(&self, scene: &Scene, dir: Vec3) -> (f32, f32) {
+    fn pdf_le(&self, scene: &Scene, _n: Vec3, dir: Vec3) -> (f32, f32) {
         (distant_pdf_pos(scene), self.map.pdf(self.to_local * -dir))
     }
 }

@@ -16,8 +16,13 @@
 //!
 //! One file per emitter plugin, each reading its own properties (`from_props`) and evaluating
 //! itself: [`area`], [`point`], [`spot`], [`directional`], [`constant`], [`envmap`]. [`EMITTERS`]
-//! maps the XML `type=` names to them; adding an emitter means a file, a [`LightKind`] variant
-//! with its arms in the dispatch below, and a registry entry. [`distribution`] holds the one CDF
+//! maps the XML `type=` names to them.
+//!
+//! **Adding an emitter**: write `light/<name>.rs` with its type and an `impl Emitter` (its
+//! properties in `from_site`, its sampling and densities; the defaults cover what a non-area,
+//! non-environment emitter does not have), add `pub mod <name>; pub use <name>::<Type>;` here, and
+//! one line `"<xml name>" => <Variant>(<Type>),` in the `emitter_plugins!` list below: the
+//! [`LightKind`] variant, its dispatch and the registry entry are generated from that list. [`distribution`] holds the one CDF
 //! inversion that triangle, texel and light selection share; [`selection`] picks lights.
 
 pub mod area;
@@ -42,17 +47,6 @@ use crate::plugin::{BResult, BuildCtx, Registry};
 use crate::scene::{Interaction, Scene, Shape};
 use bslc_math::{warp, Frame, Rgb, Vec2, Vec3, PI};
 use bslc_scene::{Diagnostic, ObjectId, Props};
-
-/// The kinds of emitter, one per plugin.
-#[derive(Clone, Debug)]
-pub enum LightKind {
-    Area(AreaLight),
-    Point(PointLight),
-    Spot(SpotLight),
-    Directional(DirectionalLight),
-    Constant(ConstantLight),
-    Envmap(EnvmapLight),
-}
 
 /// An emitter of the scene.
 #[derive(Clone, Debug)]
@@ -110,54 +104,127 @@ pub(crate) struct EmitterSite<'s> {
 /// Reads an emitter's properties into its [`LightKind`].
 pub(crate) type EmitterCtor = fn(&mut BuildCtx, &Props, &EmitterSite) -> BResult<LightKind>;
 
-/// The emitter plugins, by XML `type=` name (the order of the "supported: …" list).
-pub(crate) static EMITTERS: Registry<EmitterCtor> = Registry::new(
-    "emitter",
-    &[
-        ("area", |ctx, p, site| {
-            let radiance = AreaLight::radiance_from_props(ctx, p)?;
-            let Some(s) = site.shape else {
-                return Err(p.error("an 'area' emitter must be nested in a shape"));
-            };
-            Ok(LightKind::Area(AreaLight::new(site.shapes, s, radiance)))
-        }),
-        ("point", |ctx, p, site| {
-            Ok(LightKind::Point(PointLight::from_props(
-                ctx,
-                p,
-                &site.to_world,
-            )?))
-        }),
-        ("spot", |ctx, p, site| {
-            Ok(LightKind::Spot(SpotLight::from_props(
-                ctx,
-                p,
-                &site.to_world,
-            )?))
-        }),
-        ("directional", |ctx, p, site| {
-            Ok(LightKind::Directional(DirectionalLight::from_props(
-                ctx,
-                p,
-                &site.to_world,
-            )?))
-        }),
-        ("constant", |ctx, p, site| {
-            Ok(LightKind::Constant(ConstantLight::from_props(
-                ctx,
-                p,
-                &site.to_world,
-            )?))
-        }),
-        ("envmap", |ctx, p, site| {
-            Ok(LightKind::Envmap(EnvmapLight::from_props(
-                ctx,
-                p,
-                &site.to_world,
-            )?))
-        }),
-    ],
-);
+/// What every emitter plugin implements (in its own file). [`LightKind`] forwards each method to
+/// the variant's implementation by a `match` (enum dispatch: no `dyn`, so calls inline).
+pub(crate) trait Emitter: Sized {
+    /// Delta position (point-like): never hit by rays, emission pdf counts only directions.
+    const DELTA_POSITION: bool = false;
+    /// Delta direction (directional): never hit by rays.
+    const DELTA_DIRECTION: bool = false;
+    /// "At infinity" (directional, constant, envmap).
+    const INFINITE: bool = false;
+    /// Hit by escaping rays ([`Emitter::environment_radiance`]).
+    const ENVIRONMENT: bool = false;
+
+    /// Reads the plugin's own properties; `site` is where it is declared.
+    fn from_site(ctx: &mut BuildCtx, p: &Props, site: &EmitterSite) -> BResult<Self>;
+
+    /// Approximate emitted power; `disk` is the area of the scene's bounding disk, π r².
+    fn power(&self, disk: f32) -> f32;
+
+    /// Radiance emitted from a surface interaction toward `w` (area emitters).
+    #[inline]
+    fn emitted(&self, _its: &Interaction, _w: Vec3) -> Rgb {
+        Rgb::ZERO
+    }
+
+    /// Radiance arriving from direction `w` (environment emitters).
+    #[inline]
+    fn environment_radiance(&self, _w: Vec3) -> Rgb {
+        Rgb::ZERO
+    }
+
+    /// See [`Light::sample_li`].
+    fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample>;
+
+    /// See [`Light::pdf_li`]; 0 for delta emitters, which are never hit.
+    #[inline]
+    fn pdf_li(&self, _scene: &Scene, _p_ref: Vec3, _p: Vec3, _n: Vec3) -> f32 {
+        0.0
+    }
+
+    /// See [`Light::sample_le`].
+    fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample>;
+
+    /// See [`Light::pdf_le`].
+    fn pdf_le(&self, scene: &Scene, n: Vec3, dir: Vec3) -> (f32, f32);
+}
+
+/// Generates, from the one list of plugins, the [`LightKind`] enum, its dispatch to [`Emitter`]
+/// and the [`EMITTERS`] registry.
+macro_rules! emitter_plugins {
+    ($($name:literal => $Variant:ident($Ty:ident)),* $(,)?) => {
+        /// The kinds of emitter, one per plugin.
+        #[derive(Clone, Debug)]
+        pub enum LightKind {
+            $($Variant($Ty)),*
+        }
+
+        /// The emitter plugins, by XML `type=` name (the order of the "supported: …" list).
+        pub(crate) static EMITTERS: Registry<EmitterCtor> = Registry::new(
+            "emitter",
+            &[$(($name, |ctx, p, site| Ok(LightKind::$Variant($Ty::from_site(ctx, p, site)?)))),*],
+        );
+
+        impl LightKind {
+            #[inline]
+            fn delta_position(&self) -> bool {
+                match self { $(LightKind::$Variant(_) => <$Ty as Emitter>::DELTA_POSITION),* }
+            }
+            #[inline]
+            fn delta_direction(&self) -> bool {
+                match self { $(LightKind::$Variant(_) => <$Ty as Emitter>::DELTA_DIRECTION),* }
+            }
+            #[inline]
+            fn infinite(&self) -> bool {
+                match self { $(LightKind::$Variant(_) => <$Ty as Emitter>::INFINITE),* }
+            }
+            #[inline]
+            fn environment(&self) -> bool {
+                match self { $(LightKind::$Variant(_) => <$Ty as Emitter>::ENVIRONMENT),* }
+            }
+            #[inline]
+            fn power(&self, disk: f32) -> f32 {
+                match self { $(LightKind::$Variant(l) => l.power(disk)),* }
+            }
+            #[inline]
+            fn emitted(&self, its: &Interaction, w: Vec3) -> Rgb {
+                match self { $(LightKind::$Variant(l) => l.emitted(its, w)),* }
+            }
+            #[inline]
+            fn environment_radiance(&self, w: Vec3) -> Rgb {
+                match self { $(LightKind::$Variant(l) => l.environment_radiance(w)),* }
+            }
+            #[inline]
+            fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
+                match self { $(LightKind::$Variant(l) => l.sample_li(scene, p_ref, u)),* }
+            }
+            #[inline]
+            fn pdf_li(&self, scene: &Scene, p_ref: Vec3, p: Vec3, n: Vec3) -> f32 {
+                match self { $(LightKind::$Variant(l) => l.pdf_li(scene, p_ref, p, n)),* }
+            }
+            #[inline]
+            fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
+                match self { $(LightKind::$Variant(l) => l.sample_le(scene, u_pos, u_dir)),* }
+            }
+            #[inline]
+            fn pdf_le(&self, scene: &Scene, n: Vec3, dir: Vec3) -> (f32, f32) {
+                match self { $(LightKind::$Variant(l) => l.pdf_le(scene, n, dir)),* }
+            }
+        }
+    };
+}
+
+// The emitter plugins: XML `type=` name => variant (type, in its own file). Adding an emitter is
+// a file implementing [`Emitter`], its `pub mod`/`pub use` above, and one line here.
+emitter_plugins! {
+    "area" => Area(AreaLight),
+    "point" => Point(PointLight),
+    "spot" => Spot(SpotLight),
+    "directional" => Directional(DirectionalLight),
+    "constant" => Constant(ConstantLight),
+    "envmap" => Envmap(EnvmapLight),
+}
 
 /// Builds the emitter `id`. An `area` emitter must be nested in a shape (`shape`, already in
 /// `shapes`); every other kind must not be.
@@ -252,11 +319,11 @@ impl Light {
     }
 
     pub fn is_delta_position(&self) -> bool {
-        matches!(self.kind, LightKind::Point(_) | LightKind::Spot(_))
+        self.kind.delta_position()
     }
 
     pub fn is_delta_direction(&self) -> bool {
-        matches!(self.kind, LightKind::Directional(_))
+        self.kind.delta_direction()
     }
 
     /// Delta lights cannot be hit by rays.
@@ -266,96 +333,51 @@ impl Light {
 
     /// Distant lights (directional, constant, envmap) are "at infinity".
     pub fn is_infinite(&self) -> bool {
-        matches!(
-            self.kind,
-            LightKind::Directional(_) | LightKind::Constant(_) | LightKind::Envmap(_)
-        )
+        self.kind.infinite()
     }
 
     /// Environment lights can be hit by escaping rays.
     pub fn is_environment(&self) -> bool {
-        matches!(self.kind, LightKind::Constant(_) | LightKind::Envmap(_))
+        self.kind.environment()
     }
 
     /// Approximate emitted power (for light selection; any positive heuristic is unbiased).
     pub fn power(&self, scene_radius: f32) -> f32 {
         let disk = PI * scene_radius * scene_radius;
-        match &self.kind {
-            LightKind::Area(l) => l.power(),
-            LightKind::Point(l) => l.power(),
-            LightKind::Spot(l) => l.power(),
-            LightKind::Directional(l) => l.power(disk),
-            LightKind::Constant(l) => l.power(disk),
-            LightKind::Envmap(l) => l.power(disk),
-        }
-        .max(0.0)
+        self.kind.power(disk).max(0.0)
     }
 
     /// Radiance emitted from a surface interaction toward direction `w` (area lights only).
     #[inline]
     pub fn emitted(&self, its: &Interaction, w: Vec3) -> Rgb {
-        match &self.kind {
-            LightKind::Area(l) => l.emitted(its, w),
-            _ => Rgb::ZERO,
-        }
+        self.kind.emitted(its, w)
     }
 
     /// Radiance arriving from direction `w` (toward the environment) for environment lights.
     #[inline]
     pub fn environment_radiance(&self, w: Vec3) -> Rgb {
-        match &self.kind {
-            LightKind::Constant(l) => l.radiance,
-            LightKind::Envmap(l) => l.radiance(w),
-            _ => Rgb::ZERO,
-        }
+        self.kind.environment_radiance(w)
     }
 
     /// Incident sampling from reference point `p_ref`.
     pub fn sample_li(&self, scene: &Scene, p_ref: Vec3, u: Vec2) -> Option<LiSample> {
-        match &self.kind {
-            LightKind::Area(l) => l.sample_li(scene, p_ref, u),
-            LightKind::Point(l) => l.sample_li(p_ref),
-            LightKind::Spot(l) => l.sample_li(p_ref),
-            LightKind::Directional(l) => l.sample_li(scene, p_ref),
-            LightKind::Constant(l) => l.sample_li(scene, p_ref, u),
-            LightKind::Envmap(l) => l.sample_li(scene, p_ref, u),
-        }
+        self.kind.sample_li(scene, p_ref, u)
     }
 
     /// Solid-angle density of [`Light::sample_li`] from `p_ref` producing the light point `p`
     /// with normal `n` (area lights), or direction `w` (environment lights; pass `p = p_ref + w`).
     pub fn pdf_li(&self, scene: &Scene, p_ref: Vec3, p: Vec3, n: Vec3) -> f32 {
-        match &self.kind {
-            LightKind::Area(l) => l.pdf_li(scene, p_ref, p, n),
-            LightKind::Constant(_) => warp::UNIFORM_SPHERE_PDF,
-            LightKind::Envmap(l) => l.pdf_li(p_ref, p),
-            // Delta lights are never hit.
-            LightKind::Point(_) | LightKind::Spot(_) | LightKind::Directional(_) => 0.0,
-        }
+        self.kind.pdf_li(scene, p_ref, p, n)
     }
 
     /// Emission sampling with two 2-D uniforms (position, direction).
     pub fn sample_le(&self, scene: &Scene, u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
-        match &self.kind {
-            LightKind::Area(l) => l.sample_le(scene, u_pos, u_dir),
-            LightKind::Point(l) => l.sample_le(u_dir),
-            LightKind::Spot(l) => l.sample_le(u_dir),
-            LightKind::Directional(l) => l.sample_le(scene, u_pos),
-            LightKind::Constant(l) => l.sample_le(scene, u_pos, u_dir),
-            LightKind::Envmap(l) => l.sample_le(scene, u_pos, u_dir),
-        }
+        self.kind.sample_le(scene, u_pos, u_dir)
     }
 
     /// Densities (area, solid angle) of [`Light::sample_le`] producing point `p` with normal `n`
     /// and direction `dir` (away from the light).
     pub fn pdf_le(&self, scene: &Scene, n: Vec3, dir: Vec3) -> (f32, f32) {
-        match &self.kind {
-            LightKind::Area(l) => l.pdf_le(n, dir),
-            LightKind::Point(l) => l.pdf_le(),
-            LightKind::Spot(l) => l.pdf_le(dir),
-            LightKind::Directional(l) => l.pdf_le(scene),
-            LightKind::Constant(l) => l.pdf_le(scene),
-            LightKind::Envmap(l) => l.pdf_le(scene, dir),
-        }
+        self.kind.pdf_le(scene, n, dir)
     }
 }

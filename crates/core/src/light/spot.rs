@@ -2,8 +2,9 @@
 //! falloff: full `intensity` inside `beam_width` (default ¾ of the cutoff), falling linearly in
 //! angle to zero at `cutoff_angle` (default 20°). Emission samples the cone uniformly.
 
-use super::{point_li, LeSample, LiSample};
+use super::{point_li, Emitter, EmitterSite, LeSample, LiSample};
 use crate::plugin::{rgb, BResult, BuildCtx};
+use crate::scene::Scene;
 use bslc_math::{luminance, warp, Frame, Rgb, Vec2, Vec3, PI};
 use bslc_scene::{ColorUse, Diagnostic, Props};
 
@@ -18,12 +19,10 @@ pub struct SpotLight {
     pub cos_beam: f32,
 }
 
-impl SpotLight {
-    pub(crate) fn from_props(
-        _ctx: &mut BuildCtx,
-        p: &Props,
-        to_world: &glam::DMat4,
-    ) -> BResult<SpotLight> {
+impl Emitter for SpotLight {
+    const DELTA_POSITION: bool = true;
+
+    fn from_site(_ctx: &mut BuildCtx, p: &Props, site: &EmitterSite) -> BResult<SpotLight> {
         if p.has("texture") {
             return Err(p.error("unsupported: textured spot lights ('texture' parameter)"));
         }
@@ -35,8 +34,9 @@ impl SpotLight {
                 Some(p.object().span),
             ));
         }
-        let pos = to_world.transform_point3(glam::DVec3::ZERO).as_vec3();
-        let axis = to_world
+        let pos = site.to_world.transform_point3(glam::DVec3::ZERO).as_vec3();
+        let axis = site
+            .to_world
             .transform_vector3(glam::DVec3::Z)
             .normalize()
             .as_vec3();
@@ -54,30 +54,19 @@ impl SpotLight {
         })
     }
 
-    /// Mitsuba's angular falloff at cos θ from the axis.
-    #[inline]
-    fn falloff(&self, cos_t: f32) -> f32 {
-        if cos_t <= self.cos_cutoff {
-            return 0.0;
-        }
-        if cos_t >= self.cos_beam {
-            return 1.0;
-        }
-        ((self.cutoff - cos_t.clamp(-1.0, 1.0).acos()) / (self.cutoff - self.beam)).clamp(0.0, 1.0)
-    }
-
-    pub(crate) fn power(&self) -> f32 {
+    fn power(&self, _disk: f32) -> f32 {
         2.0 * PI * (1.0 - 0.5 * (self.cos_cutoff + self.cos_beam)) * luminance(self.intensity)
     }
 
-    pub(crate) fn sample_li(&self, p_ref: Vec3) -> Option<LiSample> {
+    #[inline]
+    fn sample_li(&self, _scene: &Scene, p_ref: Vec3, _u: Vec2) -> Option<LiSample> {
         point_li(self.position, p_ref, |wi, d2| {
             let f = self.falloff(self.frame.n.dot(-wi));
             (f != 0.0).then(|| self.intensity * (f / d2))
         })
     }
 
-    pub(crate) fn sample_le(&self, u_dir: Vec2) -> Option<LeSample> {
+    fn sample_le(&self, _scene: &Scene, _u_pos: Vec2, u_dir: Vec2) -> Option<LeSample> {
         let local = warp::square_to_uniform_cone(u_dir.x, u_dir.y, self.cos_cutoff);
         let dir = self.frame.to_world(local);
         let f = self.falloff(local.z);
@@ -93,7 +82,7 @@ impl SpotLight {
         })
     }
 
-    pub(crate) fn pdf_le(&self, dir: Vec3) -> (f32, f32) {
+    fn pdf_le(&self, _scene: &Scene, _n: Vec3, dir: Vec3) -> (f32, f32) {
         (
             1.0,
             if self.frame.n.dot(dir) > self.cos_cutoff {
@@ -102,5 +91,19 @@ impl SpotLight {
                 0.0
             },
         )
+    }
+}
+
+impl SpotLight {
+    /// Mitsuba's angular falloff at cos θ from the axis.
+    #[inline]
+    fn falloff(&self, cos_t: f32) -> f32 {
+        if cos_t <= self.cos_cutoff {
+            return 0.0;
+        }
+        if cos_t >= self.cos_beam {
+            return 1.0;
+        }
+        ((self.cutoff - cos_t.clamp(-1.0, 1.0).acos()) / (self.cutoff - self.beam)).clamp(0.0, 1.0)
     }
 }
