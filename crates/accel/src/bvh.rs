@@ -44,6 +44,29 @@ use crate::prim::{intersect_sphere, intersect_triangle, Sphere, TriRay};
 use crate::simd::{prefetch, F4};
 use glam::Vec3;
 
+/// The body of a public query: `miss` for an empty tree or a non-finite ray, else the AVX
+/// variant for the tree's (pairs, prefetch) settings when the CPU has AVX, else the SSE one.
+macro_rules! query_isa {
+    ($self:ident, $ray:ident, $miss:expr, $avx:ident, $sse:ident) => {{
+        if $self.nodes.is_empty() || !($ray.o.is_finite() && $ray.d.is_finite()) {
+            return $miss;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if $self.avx {
+            // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
+            return unsafe {
+                match ($self.pairs, $self.prefetch) {
+                    (true, true) => $self.$avx::<true, true>($ray),
+                    (true, false) => $self.$avx::<true, false>($ray),
+                    (false, true) => $self.$avx::<false, true>($ray),
+                    (false, false) => $self.$avx::<false, false>($ray),
+                }
+            };
+        }
+        $self.$sse($ray)
+    }};
+}
+
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
 /// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
 macro_rules! closest_loop {
@@ -825,22 +848,7 @@ impl GeometryBvh {
 
     /// Closest hit with `0 < t < ray.tmax`.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        if self.nodes.is_empty() || !(ray.o.is_finite() && ray.d.is_finite()) {
-            return None;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if self.avx {
-            // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
-            return unsafe {
-                match (self.pairs, self.prefetch) {
-                    (true, true) => self.intersect_avx::<true, true>(ray),
-                    (true, false) => self.intersect_avx::<true, false>(ray),
-                    (false, true) => self.intersect_avx::<false, true>(ray),
-                    (false, false) => self.intersect_avx::<false, false>(ray),
-                }
-            };
-        }
-        self.intersect_sse(ray)
+        query_isa!(self, ray, None, intersect_avx, intersect_sse)
     }
 
     fn intersect_sse(&self, ray: &Ray) -> Option<Hit> {
@@ -859,22 +867,7 @@ impl GeometryBvh {
 
     /// True when any primitive is hit with `0 < t < ray.tmax`.
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.nodes.is_empty() || !(ray.o.is_finite() && ray.d.is_finite()) {
-            return false;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if self.avx {
-            // SAFETY: `avx` is set only when `is_x86_feature_detected!("avx")` held at build time.
-            return unsafe {
-                match (self.pairs, self.prefetch) {
-                    (true, true) => self.occluded_avx::<true, true>(ray),
-                    (true, false) => self.occluded_avx::<true, false>(ray),
-                    (false, true) => self.occluded_avx::<false, true>(ray),
-                    (false, false) => self.occluded_avx::<false, false>(ray),
-                }
-            };
-        }
-        self.occluded_sse(ray)
+        query_isa!(self, ray, false, occluded_avx, occluded_sse)
     }
 
     fn occluded_sse(&self, ray: &Ray) -> bool {

@@ -231,17 +231,7 @@ impl BxdfModel for RoughDielectric {
             }
             (wi, BsdfFlags::GLOSSY_TRANSMISSION, fr.eta_it)
         };
-        let (f, pdf) = self.eval_pdf(wo, wi, mode);
-        if !(pdf > 0.0) || !pdf.is_finite() {
-            return None;
-        }
-        Some(BsdfSample {
-            wi,
-            f,
-            pdf,
-            lobe,
-            eta,
-        })
+        BsdfSample::from_eval_pdf(wi, self.eval_pdf(wo, wi, mode), lobe, eta)
     }
 }
 

@@ -177,6 +177,27 @@ pub struct BsdfSample {
 }
 
 impl BsdfSample {
+    /// The sample of a non-delta lobe from its `(f, pdf)`; None when the pdf is not positive and
+    /// finite (the sample cannot be weighted).
+    #[inline]
+    pub(crate) fn from_eval_pdf(
+        wi: Vec3,
+        (f, pdf): (Rgb, f32),
+        lobe: BsdfFlags,
+        eta: f32,
+    ) -> Option<BsdfSample> {
+        if !(pdf > 0.0) || !pdf.is_finite() {
+            return None;
+        }
+        Some(BsdfSample {
+            wi,
+            f,
+            pdf,
+            lobe,
+            eta,
+        })
+    }
+
     /// Monte Carlo weight `f · |cos| / pdf`, with `cos_wi` the cosine to use (local: `wi.z`).
     #[inline]
     pub fn weight(&self, cos_wi: f32) -> Rgb {

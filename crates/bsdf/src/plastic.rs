@@ -410,16 +410,6 @@ impl BxdfModel for RoughPlastic {
         if wi.z <= 0.0 {
             return None;
         }
-        let (f, pdf) = self.eval_pdf(wo, wi);
-        if !(pdf > 0.0) || !pdf.is_finite() {
-            return None;
-        }
-        Some(BsdfSample {
-            wi,
-            f,
-            pdf,
-            lobe,
-            eta: 1.0,
-        })
+        BsdfSample::from_eval_pdf(wi, self.eval_pdf(wo, wi), lobe, 1.0)
     }
 }

@@ -23,41 +23,33 @@ fn sphere_ok(alpha: f32, theta: f32) -> bool {
 fn conductor_reports(samples: usize) -> Vec<Chi2Report> {
     let mut reps = Vec::new();
     for ty in [MicrofacetType::Ggx, MicrofacetType::Beckmann] {
-        for &a in &ALPHAS {
-            for &t in &THETAS {
-                let b = rough_conductor(ty, a, a, true);
-                let wo = dir(t, PHI_O);
-                let name = format!("rc-{ty:?}-a{a}-t{t}");
-                reps.extend(chi2_case(
-                    &name,
-                    &b,
-                    wo,
-                    TransportMode::Radiance,
-                    &[Vec3::new(-wo.x, -wo.y, wo.z)],
-                    sphere_ok(a, t),
-                    samples,
-                ));
-            }
-        }
-        // Anisotropic and classic (non-visible) sampling.
-        for (au, av, vis) in [
+        // Isotropic visible-normal sampling, then anisotropic and classic (non-visible) sampling:
+        // (alpha_u, alpha_v, sample_visible, name part, whether the sphere check applies).
+        let isotropic = ALPHAS.iter().map(|&a| (a, a, true, format!("a{a}"), true));
+        let others = [
             (0.05, 0.3, true),
             (1e-3, 1e-2, true),
             (0.3, 0.05, false),
             (0.1, 0.1, false),
             (0.5, 0.5, false),
-        ] {
+        ]
+        .into_iter()
+        .map(|(au, av, vis)| {
+            let name = format!("a{au}x{av}-vis{vis}");
+            (au, av, vis, name, f32::min(au, av) >= 0.05)
+        });
+        for (au, av, vis, part, sphere) in isotropic.chain(others) {
             for &t in &THETAS {
                 let b = rough_conductor(ty, au, av, vis);
                 let wo = dir(t, PHI_O);
-                let name = format!("rc-{ty:?}-a{au}x{av}-vis{vis}-t{t}");
+                let name = format!("rc-{ty:?}-{part}-t{t}");
                 reps.extend(chi2_case(
                     &name,
                     &b,
                     wo,
                     TransportMode::Radiance,
                     &[Vec3::new(-wo.x, -wo.y, wo.z)],
-                    sphere_ok(au.min(av), t) && au.min(av) >= 0.05,
+                    sphere_ok(au.min(av), t) && sphere,
                     samples,
                 ));
             }

@@ -296,37 +296,6 @@ trait Records {
         scalars: &mut [f64],
         want_list: Option<usize>,
         list: &mut Vec<f64>,
-    ) -> Result<(), RecErr>;
-    fn location(&self, element: &'static str, index: usize) -> Location;
-    fn remaining(&self) -> usize;
-}
-
-struct Binary<'a> {
-    data: &'a [u8],
-    pos: usize,
-    big_endian: bool,
-}
-
-impl Binary<'_> {
-    #[inline]
-    fn value(&mut self, s: Scalar) -> Result<f64, RecErr> {
-        let v = self
-            .data
-            .get(self.pos..)
-            .and_then(|b| s.read(b, self.big_endian))
-            .ok_or(RecErr::Truncated)?;
-        self.pos += s.size();
-        Ok(v)
-    }
-}
-
-impl Records for Binary<'_> {
-    fn record(
-        &mut self,
-        props: &[Property],
-        scalars: &mut [f64],
-        want_list: Option<usize>,
-        list: &mut Vec<f64>,
     ) -> Result<(), RecErr> {
         for (k, p) in props.iter().enumerate() {
             match p.kind {
@@ -339,15 +308,52 @@ impl Records for Binary<'_> {
                             list.push(self.value(item)?);
                         }
                     } else {
-                        let skip = n.checked_mul(item.size()).ok_or(RecErr::Truncated)?;
-                        if self.data.len() - self.pos < skip {
-                            return Err(RecErr::Truncated);
-                        }
-                        self.pos += skip;
+                        self.skip_list(n, item)?;
                     }
                 }
             }
         }
+        Ok(())
+    }
+    /// Reads one value of type `s`.
+    fn value(&mut self, s: Scalar) -> Result<f64, RecErr>;
+    /// Passes over a list of `n` items of type `item` that is not wanted.
+    fn skip_list(&mut self, n: usize, item: Scalar) -> Result<(), RecErr>;
+    fn location(&self, element: &'static str, index: usize) -> Location;
+    fn remaining(&self) -> usize;
+}
+
+struct Binary<'a> {
+    data: &'a [u8],
+    pos: usize,
+    big_endian: bool,
+}
+
+impl Binary<'_> {
+    #[inline]
+    fn read_value(&mut self, s: Scalar) -> Result<f64, RecErr> {
+        let v = self
+            .data
+            .get(self.pos..)
+            .and_then(|b| s.read(b, self.big_endian))
+            .ok_or(RecErr::Truncated)?;
+        self.pos += s.size();
+        Ok(v)
+    }
+}
+
+impl Records for Binary<'_> {
+    #[inline]
+    fn value(&mut self, s: Scalar) -> Result<f64, RecErr> {
+        self.read_value(s)
+    }
+
+    fn skip_list(&mut self, n: usize, item: Scalar) -> Result<(), RecErr> {
+        let skip = n.checked_mul(item.size()).ok_or(RecErr::Truncated)?;
+        if self.data.len() - self.pos < skip {
+            return Err(RecErr::Truncated);
+        }
+        self.pos += skip;
         Ok(())
     }
 
@@ -389,7 +395,7 @@ impl Ascii<'_> {
         (start < self.pos).then(|| &self.data[start..self.pos])
     }
 
-    fn value(&mut self, s: Scalar) -> Result<f64, RecErr> {
+    fn read_value(&mut self, s: Scalar) -> Result<f64, RecErr> {
         let t = self.token().ok_or(RecErr::Truncated)?;
         let v: f64 = std::str::from_utf8(t)
             .ok()
@@ -408,29 +414,14 @@ impl Ascii<'_> {
 }
 
 impl Records for Ascii<'_> {
-    fn record(
-        &mut self,
-        props: &[Property],
-        scalars: &mut [f64],
-        want_list: Option<usize>,
-        list: &mut Vec<f64>,
-    ) -> Result<(), RecErr> {
-        for (k, p) in props.iter().enumerate() {
-            match p.kind {
-                Kind::Scalar(s) => scalars[k] = self.value(s)?,
-                Kind::List { count, item } => {
-                    let n = list_count(self.value(count)?)?;
-                    if want_list == Some(k) {
-                        list.clear();
-                    }
-                    for _ in 0..n {
-                        let v = self.value(item)?;
-                        if want_list == Some(k) {
-                            list.push(v);
-                        }
-                    }
-                }
-            }
+    fn value(&mut self, s: Scalar) -> Result<f64, RecErr> {
+        self.read_value(s)
+    }
+
+    /// ASCII lists are read through (each item must still parse).
+    fn skip_list(&mut self, n: usize, item: Scalar) -> Result<(), RecErr> {
+        for _ in 0..n {
+            self.value(item)?;
         }
         Ok(())
     }
@@ -750,13 +741,10 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<Mesh, MeshError> {
     for el in &header.elements {
         // Each element gets a fresh view of the data from the current position; binary fast
         // paths advance `pos` themselves, the record readers advance their own cursor.
-        let (used, result) = match header.format {
-            Format::Binary { big_endian } => {
-                let mut src = Binary {
-                    data,
-                    pos,
-                    big_endian,
-                };
+        // `run!(reader)`: the element read with that record reader, (the reader's end, result).
+        macro_rules! run {
+            ($src:expr) => {{
+                let mut src = $src;
                 let r = process(
                     path,
                     el,
@@ -769,23 +757,18 @@ pub fn parse_ply(path: &Path, bytes: &[u8]) -> Result<Mesh, MeshError> {
                     &mut tris,
                 );
                 (src.pos, r)
-            }
+            }};
+        }
+        let (used, result) = match header.format {
+            Format::Binary { big_endian } => run!(Binary {
+                data,
+                pos,
+                big_endian,
+            }),
             Format::Ascii => {
                 // Line numbers continue across elements.
                 let line = ascii_line_at(data, header.data_start, pos, header.lines);
-                let mut src = Ascii { data, pos, line };
-                let r = process(
-                    path,
-                    el,
-                    &mut src,
-                    header.format,
-                    data,
-                    &mut pos,
-                    vertex_count,
-                    &mut verts,
-                    &mut tris,
-                );
-                (src.pos, r)
+                run!(Ascii { data, pos, line })
             }
         };
         result?;

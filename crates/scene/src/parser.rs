@@ -846,6 +846,9 @@ impl Parser {
         start_tag: Span,
     ) -> PResult<Property> {
         let span = element_span(node, file);
+        let check = |allowed: &[&str], required: &[&str]| {
+            check_attrs(node, tag, attrs, allowed, required, start_tag)
+        };
         let name_of = |attrs: &[Attr]| -> PResult<String> {
             get(attrs, "name")
                 .map(|a| a.value.clone())
@@ -853,14 +856,7 @@ impl Parser {
         };
         let (name, value, value_span) = match tag {
             "integer" | "float" | "boolean" | "string" => {
-                check_attrs(
-                    node,
-                    tag,
-                    attrs,
-                    &["name", "value"],
-                    &["name", "value"],
-                    start_tag,
-                )?;
+                check(&["name", "value"], &["name", "value"])?;
                 let name = name_of(attrs)?;
                 let v = get(attrs, "value").ok_or_else(|| missing("value", tag, start_tag))?;
                 let s = v.value.as_str();
@@ -902,14 +898,7 @@ impl Parser {
                 (name, value, v.value_span)
             }
             "point" | "vector" => {
-                check_attrs(
-                    node,
-                    tag,
-                    attrs,
-                    &["name", "value", "x", "y", "z"],
-                    &["name"],
-                    start_tag,
-                )?;
+                check(&["name", "value", "x", "y", "z"], &["name"])?;
                 let name = name_of(attrs)?;
                 let (v, vspan) = vec3_attr(tag, attrs, start_tag, None)?;
                 let value = if tag == "point" {
@@ -920,14 +909,7 @@ impl Parser {
                 (name, value, vspan)
             }
             "rgb" => {
-                check_attrs(
-                    node,
-                    tag,
-                    attrs,
-                    &["name", "value"],
-                    &["name", "value"],
-                    start_tag,
-                )?;
+                check(&["name", "value"], &["name", "value"])?;
                 let name = name_of(attrs)?;
                 let v = get(attrs, "value").ok_or_else(|| missing("value", tag, start_tag))?;
                 let c = floats(&v.value, v.value_span, "rgb")?;
@@ -944,14 +926,7 @@ impl Parser {
                 (name, Value::Rgb(rgb), v.value_span)
             }
             "spectrum" => {
-                check_attrs(
-                    node,
-                    tag,
-                    attrs,
-                    &["name", "value", "filename"],
-                    &["name"],
-                    start_tag,
-                )?;
+                check(&["name", "value", "filename"], &["name"])?;
                 let name = name_of(attrs)?;
                 match (get(attrs, "value"), get(attrs, "filename")) {
                     (Some(v), None) => {
@@ -991,7 +966,7 @@ impl Parser {
             }
             _ => {
                 // "transform"
-                check_attrs(node, tag, attrs, &["name"], &["name"], start_tag)?;
+                check(&["name"], &["name"])?;
                 let name = name_of(attrs)?;
                 let m = self.transform_children(node, file)?;
                 (name, Value::Transform(m), start_tag)
@@ -1012,38 +987,20 @@ impl Parser {
             let start_tag = start_tag_span(child, file);
             let attrs = self.attrs(child, file)?;
             no_element_children(child, tag, file)?;
+            let check = |allowed: &[&str], required: &[&str]| {
+                check_attrs(child, tag, &attrs, allowed, required, start_tag)
+            };
             let t = match tag {
                 "translate" => {
-                    check_attrs(
-                        child,
-                        tag,
-                        &attrs,
-                        &["value", "x", "y", "z"],
-                        &[],
-                        start_tag,
-                    )?;
+                    check(&["value", "x", "y", "z"], &[])?;
                     transform::translate(vec3_attr(tag, &attrs, start_tag, Some(0.0))?.0)
                 }
                 "scale" => {
-                    check_attrs(
-                        child,
-                        tag,
-                        &attrs,
-                        &["value", "x", "y", "z"],
-                        &[],
-                        start_tag,
-                    )?;
+                    check(&["value", "x", "y", "z"], &[])?;
                     transform::scale(vec3_attr(tag, &attrs, start_tag, Some(1.0))?.0)
                 }
                 "rotate" => {
-                    check_attrs(
-                        child,
-                        tag,
-                        &attrs,
-                        &["value", "x", "y", "z", "angle"],
-                        &["angle"],
-                        start_tag,
-                    )?;
+                    check(&["value", "x", "y", "z", "angle"], &["angle"])?;
                     let (axis, aspan) = vec3_attr(tag, &attrs, start_tag, Some(0.0))?;
                     if axis == DVec3::ZERO {
                         return Err(Diagnostic::error(
@@ -1061,14 +1018,7 @@ impl Parser {
                     transform::rotate(axis, angle)
                 }
                 "lookat" => {
-                    check_attrs(
-                        child,
-                        tag,
-                        &attrs,
-                        &["origin", "target", "up"],
-                        &["origin", "target"],
-                        start_tag,
-                    )?;
+                    check(&["origin", "target", "up"], &["origin", "target"])?;
                     let vec = |n: &str| -> PResult<Option<DVec3>> {
                         match get(&attrs, n) {
                             None => Ok(None),
@@ -1098,7 +1048,7 @@ impl Parser {
                     })?
                 }
                 "matrix" => {
-                    check_attrs(child, tag, &attrs, &["value"], &["value"], start_tag)?;
+                    check(&["value"], &["value"])?;
                     let a = get(&attrs, "value").ok_or_else(|| missing("value", tag, start_tag))?;
                     let f = floats(&a.value, a.value_span, tag)?;
                     transform::from_row_major(&f).ok_or_else(|| {

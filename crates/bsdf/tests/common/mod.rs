@@ -4,7 +4,9 @@
 
 use bslc_bsdf::*;
 use bslc_math::{DVec3, Pcg32, Vec3};
-use bslc_testkit::chi2::{self, Chi2Config, Chi2Report, Polar, SphereDomain, TangentDomain};
+use bslc_testkit::chi2::{
+    self, Chi2Config, Chi2Report, Domain, Polar, SphereDomain, TangentDomain,
+};
 
 pub const MODES: [TransportMode; 2] = [TransportMode::Radiance, TransportMode::Importance];
 
@@ -147,38 +149,29 @@ pub fn chi2_case(
 ) -> Vec<Chi2Report> {
     let mut out = Vec::new();
     let pdf = |w: Vec3| b.pdf(wo, w, mode) as f64;
-    if sphere {
-        // Row-aligned jumps of the density are integrated exactly by splitting the rows there.
-        let dom = SphereDomain::new(Polar::Theta, 48, 96).with_z_breaks(&density_z_breaks(b, wo));
+    let mut run = |part: String, dom: &dyn Domain, seed: u64, quad_n: usize| {
         let cfg = Chi2Config {
             samples,
-            seed: 11,
-            quad_n: 16,
+            seed,
+            quad_n,
             min_expected: 5.0,
         };
         out.push(chi2::run(
-            &format!("{name}-sphere"),
-            &dom,
+            &format!("{name}-{part}"),
+            dom,
             &cfg,
             sampler(b, wo, mode),
             pdf,
         ));
+    };
+    if sphere {
+        // Row-aligned jumps of the density are integrated exactly by splitting the rows there.
+        let dom = SphereDomain::new(Polar::Theta, 48, 96).with_z_breaks(&density_z_breaks(b, wo));
+        run("sphere".into(), &dom, 11, 16);
     }
     for (i, axis) in axes.iter().enumerate() {
         if let Some(dom) = zoom_domain(b, wo, mode, *axis, 24) {
-            let cfg = Chi2Config {
-                samples,
-                seed: 12 + i as u64,
-                quad_n: 12,
-                min_expected: 5.0,
-            };
-            out.push(chi2::run(
-                &format!("{name}-zoom{i}"),
-                &dom,
-                &cfg,
-                sampler(b, wo, mode),
-                pdf,
-            ));
+            run(format!("zoom{i}"), &dom, 12 + i as u64, 12);
         }
     }
     out

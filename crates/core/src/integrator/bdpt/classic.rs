@@ -198,19 +198,10 @@ impl Integrator for BdptIntegrator {
             let t = i + 1;
             stats.eye_vertices += 1;
             // s = 0: emitter hit.
-            if let Some(pol) = set.policy(0, t) {
-                if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
-                    let w = if pol {
-                        let ov = Overrides::hit(&hit);
-                        self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
-                    } else {
-                        1.0
-                    };
-                    if accumulate(&mut l, stats, nf, Technique::Hit, hit.contrib * w) {
-                        record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
-                    }
-                }
-            }
+            add_emitter_hit(scene, set, eye, i, &mut l, stats, nf, ctx.aovs, |hit| {
+                let ov = Overrides::hit(hit);
+                self.weight(&[], &eye[..=i], ov, hit.nee_ratio, n_l, mis, counts)
+            });
             if z.delta() {
                 continue;
             }

@@ -469,18 +469,8 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             let t = i + 1;
             stats.eye_vertices += 1;
             if all {
-                if let Some(pol) = set.policy(0, t) {
-                    if let Some(hit) = hit_emitter(scene, &z, &eye[i - 1]) {
-                        let w = if pol {
-                            self.hit_weight(scene, eye, i, &hit, &c)
-                        } else {
-                            1.0
-                        };
-                        if accumulate(&mut l, stats, nf, Technique::Hit, hit.contrib * w) {
-                            record_aov(set, ctx.aovs, 0, t, hit.contrib, w);
-                        }
-                    }
-                }
+                let w = |hit: &Hit| self.hit_weight(scene, eye, i, hit, &c);
+                add_emitter_hit(scene, set, eye, i, &mut l, stats, nf, ctx.aovs, w);
             }
             if z.delta() {
                 continue;

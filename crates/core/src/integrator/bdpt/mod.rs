@@ -643,6 +643,40 @@ pub(crate) fn nee_from_sample(
     })
 }
 
+/// The s = 0 technique at eye vertex `eye[i]` (t = i + 1 eye vertices): the emitter hit there,
+/// weighted by `weight` when the strategy settings weigh it, added to `l` (and its AOV).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn add_emitter_hit(
+    scene: &Scene,
+    set: &BdptSettings,
+    eye: &[Vertex],
+    i: usize,
+    l: &mut Rgb,
+    stats: &mut LocalStats,
+    nf: &mut crate::integrator::NonFinite,
+    aovs: &mut [f32],
+    weight: impl FnOnce(&Hit) -> f32,
+) {
+    let t = i + 1;
+    let Some(pol) = set.policy(0, t) else {
+        return;
+    };
+    let Some(hit) = hit_emitter(scene, &eye[i], &eye[i - 1]) else {
+        return;
+    };
+    let w = if pol { weight(&hit) } else { 1.0 };
+    if accumulate(
+        l,
+        stats,
+        nf,
+        crate::integrator::Technique::Hit,
+        hit.contrib * w,
+    ) {
+        record_aov(set, aovs, 0, t, hit.contrib, w);
+    }
+}
+
 /// Emitter hit at eye vertex `z` (surface with an area emitter), predecessor `zp`.
 pub(crate) struct Hit {
     pub contrib: Rgb,
