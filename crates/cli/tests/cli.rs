@@ -36,6 +36,22 @@ fn run(dir: &Path, args: &[&str]) -> Run {
     }
 }
 
+/// Renders scene.xml in `dir` with `integrator` and `args` over an existing good image.
+fn render_over_good(dir: &Path, integrator: &str, args: &[&str]) -> Run {
+    std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
+    let mut all = vec![
+        "render",
+        "scene.xml",
+        "-o",
+        "good.exr",
+        "--quiet",
+        "--integrator",
+        integrator,
+    ];
+    all.extend_from_slice(args);
+    run(dir, &all)
+}
+
 /// Renders `xml` (written as scene.xml) over an existing good image and checks the failure.
 fn expect_bad(
     name: &str,
@@ -50,18 +66,7 @@ fn expect_bad(
     for (f, data) in extra_files {
         std::fs::write(dir.join(f), data).unwrap();
     }
-    std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
-    let mut all = vec![
-        "render",
-        "scene.xml",
-        "-o",
-        "good.exr",
-        "--quiet",
-        "--integrator",
-        "ao",
-    ];
-    all.extend_from_slice(args);
-    let r = run(&dir, &all);
+    let r = render_over_good(&dir, "ao", args);
     assert_eq!(
         r.code, 2,
         "{name}: exit code {} (stderr: {})",
@@ -368,20 +373,7 @@ fn culling_options_are_checked() {
         (&["--cull-rng", "pcg"][..], "rng must be semi_stratified"),
         (&["--technique", "cull"][..], "technique must be mis"),
     ] {
-        std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
-        let mut all = vec![
-            "render",
-            "scene.xml",
-            "-o",
-            "good.exr",
-            "--quiet",
-            "--integrator",
-            "bslc",
-            "--spp",
-            "1",
-        ];
-        all.extend_from_slice(args);
-        let r = run(&dir, &all);
+        let r = render_over_good(&dir, "bslc", &[&["--spp", "1"][..], args].concat());
         assert_eq!(r.code, 2, "{args:?}: exit {} ({})", r.code, r.stderr);
         assert!(r.stderr.contains(needle), "{args:?}: {}", r.stderr);
         assert!(!r.stderr.contains("panicked"), "{args:?}: {}", r.stderr);

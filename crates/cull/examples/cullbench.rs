@@ -86,6 +86,20 @@ fn calibrate(pts: &[Vec3], lobes: &[EyeLobe], target: f64) -> f32 {
 
 /// C with mean accepted count ≈ `target` measured with the culling query itself (the accepted set
 /// is monotone in C for fixed keys, so bisection in log C is well defined).
+/// The C giving 16 accepted vertices per query (calibrated on 300 lobes) and `nq` benchmark lobes,
+/// for the points `pts` of size index `k`.
+fn calibrated_lobes(
+    bvh: &CullBvh,
+    pts: &[Vec3],
+    alpha: f32,
+    nq: usize,
+    k: u64,
+) -> (f32, Vec<EyeLobe>) {
+    let cal = queries(pts, alpha, 300, 50 + k);
+    let c = calibrate_cull(bvh, &cal, 16.0);
+    (c, queries(pts, alpha, nq, 1 + k))
+}
+
 fn calibrate_cull(bvh: &CullBvh, lobes: &[EyeLobe], target: f64) -> f32 {
     let (mut lo, mut hi) = (-12.0f64, 12.0f64);
     for _ in 0..26 {
@@ -308,10 +322,7 @@ fn scaling(
     for &alpha in alphas {
         let mut first = None;
         for (k, &n) in sizes.iter().enumerate() {
-            let pts = &base[..n];
-            let cal = queries(pts, alpha, 300, 50 + k as u64);
-            let c = calibrate_cull(&bvhs[k], &cal, 16.0);
-            let lobes = queries(pts, alpha, nq, 1 + k as u64);
+            let (c, lobes) = calibrated_lobes(&bvhs[k], &base[..n], alpha, nq, k as u64);
             let mut r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
             for _ in 1..reps {
                 let r2 = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
@@ -444,10 +455,7 @@ fn main() {
     for &alpha in &alphas {
         let mut first = None;
         for (k, &n) in sizes.iter().enumerate() {
-            let pts = &base[..n];
-            let cal = queries(pts, alpha, 300, 50 + k as u64);
-            let c = calibrate_cull(&bvhs[k], &cal, 16.0);
-            let lobes = queries(pts, alpha, nq, 1 + k as u64);
+            let (c, lobes) = calibrated_lobes(&bvhs[k], &base[..n], alpha, nq, k as u64);
             let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
             let (ideal, sum_p, nacc) = ideal_boxes(&bvhs[k], &lobes, c, 200);
             println!(
