@@ -120,9 +120,7 @@ fn nan_reflectance_is_counted_in_culled_connections() {
     assert_eq!(render_checked(&s, &mut bslc(), 4).total(), 0);
     let floor = s.scene.materials.iter_mut().find(|m| m.name == "FloorBSDF");
     match floor.map(|m| &mut m.model) {
-        Some(MaterialModel::Diffuse { reflectance }) => {
-            *reflectance = Texture::Constant(Rgb::splat(f32::NAN))
-        }
+        Some(MaterialModel::Diffuse(d)) => d.reflectance = Texture::Constant(Rgb::splat(f32::NAN)),
         _ => panic!("no diffuse FloorBSDF"),
     }
     let mut b = bslc();

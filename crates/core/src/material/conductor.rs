@@ -2,33 +2,84 @@
 //! `material` (default "none", a perfect mirror), times `specular_reflectance`; the rough one
 //! with a microfacet `distribution` and `alpha` or `alpha_u`/`alpha_v`.
 
-use super::{alphas, distribution, MaterialModel};
+use super::{alphas, distribution, BsdfPlugin, Scalar};
 use crate::plugin::{rgb, BResult, BuildCtx};
-use bslc_math::Vec3;
+use crate::texture::Texture;
+use bslc_bsdf::{BsdfModel, Conductor, MicrofacetType, RoughConductor};
+use bslc_math::{Rgb, Vec2, Vec3};
 use bslc_scene::{ColorUse, Diagnostic, Props};
 
-pub(crate) fn conductor(ctx: &mut BuildCtx, p: &Props) -> BResult<MaterialModel> {
-    let (eta, k) = conductor_ior(p)?;
-    Ok(MaterialModel::Conductor {
-        eta,
-        k,
-        specular: ctx.color(p, "specular_reflectance", ColorUse::Reflectance, [1.0; 3])?,
-    })
+#[derive(Clone, Debug)]
+pub struct ConductorMaterial {
+    pub eta: Rgb,
+    pub k: Rgb,
+    pub specular: Texture,
 }
 
-pub(crate) fn roughconductor(ctx: &mut BuildCtx, p: &Props) -> BResult<MaterialModel> {
-    let distribution = distribution(p)?;
-    let (alpha_u, alpha_v) = alphas(ctx, p)?;
-    let (eta, k) = conductor_ior(p)?;
-    Ok(MaterialModel::RoughConductor {
-        distribution,
-        alpha_u,
-        alpha_v,
-        eta,
-        k,
-        specular: ctx.color(p, "specular_reflectance", ColorUse::Reflectance, [1.0; 3])?,
-        sample_visible: p.bool_or("sample_visible", true)?,
-    })
+impl BsdfPlugin for ConductorMaterial {
+    fn from_props(ctx: &mut BuildCtx, p: &Props) -> BResult<Self> {
+        let (eta, k) = conductor_ior(p)?;
+        Ok(ConductorMaterial {
+            eta,
+            k,
+            specular: ctx.color(p, "specular_reflectance", ColorUse::Reflectance, [1.0; 3])?,
+        })
+    }
+
+    #[inline]
+    fn bsdf(&self, uv: Vec2) -> BsdfModel {
+        Conductor::new(self.eta, self.k, self.specular.eval(uv)).into()
+    }
+
+    fn albedo(&self, uv: Vec2) -> Rgb {
+        self.specular.eval(uv)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RoughConductorMaterial {
+    pub distribution: MicrofacetType,
+    pub alpha_u: Scalar,
+    pub alpha_v: Scalar,
+    pub eta: Rgb,
+    pub k: Rgb,
+    pub specular: Texture,
+    pub sample_visible: bool,
+}
+
+impl BsdfPlugin for RoughConductorMaterial {
+    fn from_props(ctx: &mut BuildCtx, p: &Props) -> BResult<Self> {
+        let distribution = distribution(p)?;
+        let (alpha_u, alpha_v) = alphas(ctx, p)?;
+        let (eta, k) = conductor_ior(p)?;
+        Ok(RoughConductorMaterial {
+            distribution,
+            alpha_u,
+            alpha_v,
+            eta,
+            k,
+            specular: ctx.color(p, "specular_reflectance", ColorUse::Reflectance, [1.0; 3])?,
+            sample_visible: p.bool_or("sample_visible", true)?,
+        })
+    }
+
+    #[inline]
+    fn bsdf(&self, uv: Vec2) -> BsdfModel {
+        RoughConductor::new(
+            self.distribution,
+            self.alpha_u.eval(uv),
+            self.alpha_v.eval(uv),
+            self.eta,
+            self.k,
+            self.specular.eval(uv),
+            self.sample_visible,
+        )
+        .into()
+    }
+
+    fn albedo(&self, uv: Vec2) -> Rgb {
+        self.specular.eval(uv)
+    }
 }
 
 /// (eta, k) of a conductor: explicit values or a `material` preset (default "none").

@@ -8,6 +8,13 @@
 //!
 //! One file per BSDF plugin reads its properties ([`diffuse`], [`conductor`], [`dielectric`],
 //! [`plastic`], [`twosided`]); [`BSDFS`] maps the XML names to them.
+//!
+//! **Adding a BSDF**: write `material/<name>.rs` with its type and an `impl BsdfPlugin` (its
+//! properties in `from_props`, its `bslc-bsdf` model at a hit in `bsdf`, `albedo`, and
+//! `TRANSMISSIVE` if `twosided` must refuse it), add `pub mod <name>; pub use <name>::<Type>;`
+//! here, and one line `"<xml name>" => <Variant>(<Type>),` in the `bsdf_plugins!` list below: the
+//! [`MaterialModel`] variant, its dispatch and the [`BSDFS`] entry are generated from it. (The
+//! model itself, if new, is a file of `bslc-bsdf`.)
 
 pub mod conductor;
 pub mod dielectric;
@@ -15,12 +22,16 @@ pub mod diffuse;
 pub mod plastic;
 pub mod twosided;
 
+pub use conductor::{ConductorMaterial, RoughConductorMaterial};
+pub use dielectric::{
+    DielectricMaterial, RoughDielectricMaterial, SmoothDielectric, ThinDielectricMaterial,
+};
+pub use diffuse::DiffuseMaterial;
+pub use plastic::{PlasticMaterial, RoughPlasticMaterial};
+
 use crate::plugin::{BResult, BuildCtx, Registry};
 use crate::texture::Texture;
-use bslc_bsdf::{
-    Bsdf, BsdfModel, Conductor, Dielectric, Diffuse, MicrofacetType, Plastic, RoughConductor,
-    RoughDielectric, RoughPlastic, RoughPlasticLut, ThinDielectric,
-};
+use bslc_bsdf::{Bsdf, BsdfModel, MicrofacetType};
 use bslc_math::{luminance, Rgb, Vec2};
 use bslc_scene::{Diagnostic, FloatOrTexture, ObjectId, Props};
 
@@ -41,62 +52,65 @@ impl Scalar {
     }
 }
 
-/// The BSDF model of a material with unevaluated (textured) parameters.
-#[derive(Clone, Debug)]
-pub enum MaterialModel {
-    Diffuse {
-        reflectance: Texture,
-    },
-    Conductor {
-        eta: Rgb,
-        k: Rgb,
-        specular: Texture,
-    },
-    RoughConductor {
-        distribution: MicrofacetType,
-        alpha_u: Scalar,
-        alpha_v: Scalar,
-        eta: Rgb,
-        k: Rgb,
-        specular: Texture,
-        sample_visible: bool,
-    },
-    Dielectric {
-        int_ior: f32,
-        ext_ior: f32,
-        specular_r: Texture,
-        specular_t: Texture,
-    },
-    RoughDielectric {
-        distribution: MicrofacetType,
-        alpha_u: Scalar,
-        alpha_v: Scalar,
-        int_ior: f32,
-        ext_ior: f32,
-        specular_r: Texture,
-        specular_t: Texture,
-        sample_visible: bool,
-    },
-    ThinDielectric {
-        int_ior: f32,
-        ext_ior: f32,
-        specular_r: Texture,
-        specular_t: Texture,
-    },
-    Plastic {
-        diffuse: Texture,
-        specular: Texture,
-        int_ior: f32,
-        ext_ior: f32,
-        nonlinear: bool,
-    },
-    RoughPlastic {
-        lut: Box<RoughPlasticLut>,
-        diffuse: Texture,
-        specular: Texture,
-        nonlinear: bool,
-        sample_visible: bool,
-    },
+/// What every BSDF plugin implements (in its own file): its properties, and its `bslc-bsdf`
+/// model at a hit. [`MaterialModel`] forwards to the variant's implementation by a `match`.
+pub(crate) trait BsdfPlugin: Sized {
+    /// Transmits light (so it cannot be nested in `twosided`).
+    const TRANSMISSIVE: bool = false;
+    /// Reads the plugin's properties.
+    fn from_props(ctx: &mut BuildCtx, p: &Props) -> BResult<Self>;
+    /// The model with its textures evaluated at `uv`.
+    fn bsdf(&self, uv: Vec2) -> BsdfModel;
+    /// An albedo estimate for the AOV (diffuse or specular reflectance at uv).
+    fn albedo(&self, uv: Vec2) -> Rgb;
+}
+
+/// Generates, from the one list of plugins, the [`MaterialModel`] enum, its dispatch to
+/// [`BsdfPlugin`] and the [`BSDFS`] registry (`twosided`, which wraps a model, last).
+macro_rules! bsdf_plugins {
+    ($($name:literal => $Variant:ident($Ty:ty)),* $(,)?) => {
+        /// The BSDF model of a material with unevaluated (textured) parameters.
+        #[derive(Clone, Debug)]
+        pub enum MaterialModel {
+            $($Variant($Ty)),*
+        }
+
+        /// The BSDF plugins, by XML `type=` name (`twosided` last: the list of BSDFs it may wrap
+        /// is this one without it).
+        pub(crate) static BSDFS: Registry<BsdfCtor> = Registry::new(
+            "bsdf",
+            &[
+                $(($name, |ctx, p| Ok(MaterialModel::$Variant(<$Ty>::from_props(ctx, p)?))),)*
+                ("twosided", twosided::from_props),
+            ],
+        );
+
+        impl MaterialModel {
+            #[inline]
+            fn bsdf(&self, uv: Vec2) -> BsdfModel {
+                match self { $(MaterialModel::$Variant(m) => m.bsdf(uv)),* }
+            }
+            fn albedo(&self, uv: Vec2) -> Rgb {
+                match self { $(MaterialModel::$Variant(m) => m.albedo(uv)),* }
+            }
+            pub(crate) fn transmissive(&self) -> bool {
+                match self { $(MaterialModel::$Variant(_) => <$Ty as BsdfPlugin>::TRANSMISSIVE),* }
+            }
+        }
+    };
+}
+
+// The BSDF plugins: XML `type=` name => variant (type, in its own file). Adding a BSDF is a file
+// implementing [`BsdfPlugin`], its `pub mod`/`pub use` above, and one line here.
+bsdf_plugins! {
+    "diffuse" => Diffuse(DiffuseMaterial),
+    "conductor" => Conductor(ConductorMaterial),
+    "roughconductor" => RoughConductor(RoughConductorMaterial),
+    "dielectric" => Dielectric(DielectricMaterial),
+    "roughdielectric" => RoughDielectric(RoughDielectricMaterial),
+    "thindielectric" => ThinDielectric(ThinDielectricMaterial),
+    "plastic" => Plastic(PlasticMaterial),
+    "roughplastic" => RoughPlastic(RoughPlasticMaterial),
 }
 
 /// A material of the scene.
@@ -115,9 +129,9 @@ impl Material {
     /// Mitsuba's default BSDF (diffuse, reflectance 0.5).
     pub fn default_diffuse() -> Material {
         Material {
-            model: MaterialModel::Diffuse {
+            model: MaterialModel::Diffuse(DiffuseMaterial {
                 reflectance: Texture::Constant(Rgb::splat(0.5)),
-            },
+            }),
             type_name: "diffuse".into(),
             twosided: false,
             name: "default".into(),
@@ -127,133 +141,20 @@ impl Material {
     /// The BSDF at texture coordinates `uv`.
     #[inline]
     pub fn bsdf(&self, uv: Vec2) -> Bsdf {
-        let model: BsdfModel = match &self.model {
-            MaterialModel::Diffuse { reflectance } => Diffuse::new(reflectance.eval(uv)).into(),
-            MaterialModel::Conductor { eta, k, specular } => {
-                Conductor::new(*eta, *k, specular.eval(uv)).into()
-            }
-            MaterialModel::RoughConductor {
-                distribution,
-                alpha_u,
-                alpha_v,
-                eta,
-                k,
-                specular,
-                sample_visible,
-            } => RoughConductor::new(
-                *distribution,
-                alpha_u.eval(uv),
-                alpha_v.eval(uv),
-                *eta,
-                *k,
-                specular.eval(uv),
-                *sample_visible,
-            )
-            .into(),
-            MaterialModel::Dielectric {
-                int_ior,
-                ext_ior,
-                specular_r,
-                specular_t,
-            } => {
-                Dielectric::new(*int_ior, *ext_ior, specular_r.eval(uv), specular_t.eval(uv)).into()
-            }
-            MaterialModel::RoughDielectric {
-                distribution,
-                alpha_u,
-                alpha_v,
-                int_ior,
-                ext_ior,
-                specular_r,
-                specular_t,
-                sample_visible,
-            } => RoughDielectric::new(
-                *distribution,
-                alpha_u.eval(uv),
-                alpha_v.eval(uv),
-                *int_ior,
-                *ext_ior,
-                specular_r.eval(uv),
-                specular_t.eval(uv),
-                *sample_visible,
-            )
-            .into(),
-            MaterialModel::ThinDielectric {
-                int_ior,
-                ext_ior,
-                specular_r,
-                specular_t,
-            } => ThinDielectric::new(*int_ior, *ext_ior, specular_r.eval(uv), specular_t.eval(uv))
-                .into(),
-            MaterialModel::Plastic {
-                diffuse,
-                specular,
-                int_ior,
-                ext_ior,
-                nonlinear,
-            } => Plastic::new(
-                diffuse.eval(uv),
-                specular.eval(uv),
-                *int_ior,
-                *ext_ior,
-                *nonlinear,
-            )
-            .into(),
-            MaterialModel::RoughPlastic {
-                lut,
-                diffuse,
-                specular,
-                nonlinear,
-                sample_visible,
-            } => RoughPlastic::new(
-                lut,
-                diffuse.eval(uv),
-                specular.eval(uv),
-                *nonlinear,
-                *sample_visible,
-            )
-            .into(),
-        };
         Bsdf {
-            model,
+            model: self.model.bsdf(uv),
             two_sided: self.twosided,
         }
     }
 
     /// An albedo estimate for the AOV (diffuse or specular reflectance at uv).
     pub fn albedo(&self, uv: Vec2) -> Rgb {
-        match &self.model {
-            MaterialModel::Diffuse { reflectance } => reflectance.eval(uv),
-            MaterialModel::Conductor { specular, .. }
-            | MaterialModel::RoughConductor { specular, .. } => specular.eval(uv),
-            MaterialModel::Dielectric { specular_t, .. }
-            | MaterialModel::RoughDielectric { specular_t, .. }
-            | MaterialModel::ThinDielectric { specular_t, .. } => specular_t.eval(uv),
-            MaterialModel::Plastic { diffuse, .. }
-            | MaterialModel::RoughPlastic { diffuse, .. } => diffuse.eval(uv),
-        }
+        self.model.albedo(uv)
     }
 }
 
 /// Reads a BSDF's properties into its model.
 pub(crate) type BsdfCtor = fn(&mut BuildCtx, &Props) -> BResult<MaterialModel>;
-
-/// The BSDF plugins, by XML `type=` name (`twosided` last: the list of BSDFs it may wrap is this
-/// one without it).
-pub(crate) static BSDFS: Registry<BsdfCtor> = Registry::new(
-    "bsdf",
-    &[
-        ("diffuse", diffuse::from_props),
-        ("conductor", conductor::conductor),
-        ("roughconductor", conductor::roughconductor),
-        ("dielectric", dielectric::dielectric),
-        ("roughdielectric", dielectric::roughdielectric),
-        ("thindielectric", dielectric::thindielectric),
-        ("plastic", plastic::plastic),
-        ("roughplastic", plastic::roughplastic),
-        ("twosided", twosided::from_props),
-    ],
-);
 
 /// Builds the material of BSDF object `id` (unwrapping `twosided`).
 pub(crate) fn build_material(ctx: &mut BuildCtx, id: ObjectId) -> BResult<Material> {

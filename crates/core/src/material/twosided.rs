@@ -38,12 +38,7 @@ pub(crate) fn inner(ctx: &mut BuildCtx, id: ObjectId) -> BResult<ObjectId> {
 
 /// Checks the nested model of the `twosided` object `id`.
 pub(crate) fn check(ctx: &BuildCtx, id: ObjectId, model: &MaterialModel) -> BResult<()> {
-    if matches!(
-        model,
-        MaterialModel::Dielectric { .. }
-            | MaterialModel::RoughDielectric { .. }
-            | MaterialModel::ThinDielectric { .. }
-    ) {
+    if model.transmissive() {
         return Err(Diagnostic::error(
             "twosided: BSDFs with transmission cannot be nested",
             Some(ctx.desc.object(id).span),
