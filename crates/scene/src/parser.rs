@@ -262,6 +262,16 @@ impl Parser {
                 }
             }
         }
+        let check_root = || {
+            check_attrs(
+                root,
+                tag,
+                &attrs,
+                &["version", "type", "id", "name"],
+                &[],
+                start_tag,
+            )
+        };
         match include {
             None => {
                 if tag != "scene" {
@@ -271,14 +281,7 @@ impl Parser {
                     ));
                     return None;
                 }
-                if let Err(d) = check_attrs(
-                    root,
-                    tag,
-                    &attrs,
-                    &["version", "type", "id", "name"],
-                    &[],
-                    start_tag,
-                ) {
+                if let Err(d) = check_root() {
                     self.error(d);
                 }
                 let id = ObjectId(self.objects.len() as u32);
@@ -309,14 +312,7 @@ impl Parser {
             }
             Some((outer, name)) => {
                 if tag == "scene" {
-                    if let Err(d) = check_attrs(
-                        root,
-                        tag,
-                        &attrs,
-                        &["version", "type", "id", "name"],
-                        &[],
-                        start_tag,
-                    ) {
+                    if let Err(d) = check_root() {
                         self.error(d);
                     }
                     let ctx = Ctx {
