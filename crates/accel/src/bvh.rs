@@ -698,6 +698,17 @@ fn tri_ok(positions: &[Vec3], t: &[u32; 3]) -> Option<[Vec3; 3]> {
 }
 
 impl GeometryBvh {
+    /// Bytes of the BVH's own arrays (nodes, leaves, triangle packets, spheres): what it keeps
+    /// alive after the build, for memory estimates.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.nodes.capacity() * size_of::<Node8>()
+            + self.leaves.capacity() * size_of::<Leaf>()
+            + self.packets.capacity() * size_of::<TriPacket>()
+            + self.spheres.capacity() * size_of::<Sphere>()
+            + self.sphere_ids.capacity() * size_of::<u32>()
+    }
+
     /// Builds the BVH (parallel on the current rayon pool).
     pub fn build(positions: &[Vec3], triangles: &[[u32; 3]], spheres: &[Sphere]) -> GeometryBvh {
         Self::build_with(positions, triangles, spheres, &Self::default_config())

@@ -1,20 +1,32 @@
 //! The `bslc` command line: `render` a Mitsuba 3 scene to EXR/PNG/PFM, print `info` about it, or
 //! `compare` images against a reference (relMSE and friends, see [`compare`]).
 //!
-//! Exit codes: 0 success, 2 bad input (scene errors, invalid arguments, unwritable output), 1 any
-//! other failure. Output images are written atomically, so a failed run never truncates an
-//! existing good image.
+//! Exit codes: 0 success, 2 bad input (scene errors, invalid arguments, unwritable output, a render
+//! over the memory limit), 1 any other failure, 130 / 143 after SIGINT / SIGTERM. Output images are
+//! written atomically, so a failed run never truncates an existing good image.
+//!
+//! Long renders: the first SIGINT or SIGTERM abandons the pass in flight (within one 16×16 tile
+//! or light-path chunk), writes the image of the passes completed (its `spp` metadata says how
+//! many, `interrupted` says why) and exits with 130 / 143; a second signal exits at once without
+//! writing. `--checkpoint FILE` saves the exact render state every `--checkpoint-every` seconds
+//! and on interrupt ([`checkpoint`]); `--resume FILE` continues it bit-identically. Before
+//! rendering, the peak memory is estimated (`bslc_core::memory`) and an over-budget render is
+//! refused ([`memory`]).
 
+mod checkpoint;
 mod compare;
+mod memory;
 
 use bslc_core::integrator::factory::{create_integrator, CullOverrides, IntegratorOverrides};
-use bslc_core::integrator::{Budget, Progress};
+use bslc_core::integrator::{Budget, NonFinite, Progress, RenderControl, NON_FINITE_KEY};
 use bslc_core::{build_scene, BuildOptions};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(
@@ -39,8 +51,6 @@ enum Command {
 
 #[derive(Args)]
 struct SceneArgs {
-    /// Mitsuba 3 XML scene file.
-    scene: PathBuf,
     /// Scene parameter override, as Mitsuba's `-D name=value` (repeatable).
     #[arg(short = 'D', value_name = "NAME=VALUE")]
     define: Vec<String>,
@@ -54,6 +64,9 @@ struct SceneArgs {
 
 #[derive(Args)]
 struct RenderArgs {
+    /// Mitsuba 3 XML scene file (optional with --resume: the checkpoint's scene).
+    #[arg(required_unless_present = "resume")]
+    scene_file: Option<PathBuf>,
     #[command(flatten)]
     scene: SceneArgs,
     /// Output image (.exr, .png or .pfm).
@@ -111,10 +124,36 @@ struct RenderArgs {
     /// estimate the same image by two estimators; XML `technique`).
     #[arg(long, value_name = "T", help_heading = "Culling (bslc)")]
     technique: Option<String>,
+    /// Save the render state to FILE every --checkpoint-every seconds and on interrupt (resume
+    /// it with --resume FILE).
+    #[arg(long, value_name = "FILE", help_heading = "Long renders")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds between checkpoints.
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 60.0,
+        help_heading = "Long renders"
+    )]
+    checkpoint_every: f64,
+    /// Continue the render saved in FILE (its scene and options; --spp/--time set a new total,
+    /// any other option given must match the checkpoint's). Checkpoints go on to FILE.
+    #[arg(long, value_name = "FILE", help_heading = "Long renders")]
+    resume: Option<PathBuf>,
+    /// lvcbpt / bslc: light paths per pass N_L (default: the pixel count; XML `light_paths`).
+    /// The light cache's memory is proportional to it.
+    #[arg(long, value_name = "N", help_heading = "Long renders")]
+    light_paths: Option<u32>,
+    /// Refuse to render when the estimated peak memory exceeds SIZE (bytes, or with K/M/G/T,
+    /// powers of 1024). Default: 90 % of the memory available now (cgroup limit included).
+    #[arg(long, value_name = "SIZE", help_heading = "Long renders")]
+    max_memory: Option<String>,
 }
 
 #[derive(Args)]
 struct InfoArgs {
+    /// Mitsuba 3 XML scene file.
+    scene_file: PathBuf,
     #[command(flatten)]
     scene: SceneArgs,
 }
@@ -133,16 +172,28 @@ fn bad_input(message: impl Into<String>) -> Failure {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
     let result = match cli.command {
-        Command::Render(a) => render(a),
+        Command::Render(a) => {
+            let sub = matches
+                .subcommand_matches("render")
+                .cloned()
+                .unwrap_or_default();
+            render(a, &sub)
+        }
         Command::Info(a) => info(a),
         Command::Compare(a) => compare::compare(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("{}", f.message.trim_end());
+            if !f.message.is_empty() {
+                eprintln!("{}", f.message.trim_end());
+            }
             ExitCode::from(f.code)
         }
     }
@@ -159,7 +210,7 @@ fn parse_defines(defs: &[String]) -> Result<Vec<(String, String)>, Failure> {
         .collect()
 }
 
-fn load(a: &SceneArgs, quiet: bool) -> Result<bslc_core::LoadedScene, Failure> {
+fn load(scene: &Path, a: &SceneArgs, quiet: bool) -> Result<bslc_core::LoadedScene, Failure> {
     let params = parse_defines(&a.define)?;
     let resolution = match &a.res {
         None => None,
@@ -178,7 +229,7 @@ fn load(a: &SceneArgs, quiet: bool) -> Result<bslc_core::LoadedScene, Failure> {
         }
     };
     let loaded = build_scene(
-        &a.scene,
+        scene,
         &params,
         &BuildOptions {
             strict: a.strict,
@@ -231,8 +282,233 @@ fn check_output(path: &Path) -> Result<(), Failure> {
     }
 }
 
-fn render(a: RenderArgs) -> Result<(), Failure> {
+/// Render options in canonical form, keyed by clap argument id: what a checkpoint records and a
+/// resume compares. `""` stands for an absent option or an unset flag.
+fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
+    fn opt<T: ToString>(v: &Option<T>) -> String {
+        v.as_ref().map(|x| x.to_string()).unwrap_or_default()
+    }
+    fn flag(b: bool) -> String {
+        if b {
+            "true".into()
+        } else {
+            String::new()
+        }
+    }
+    let scene = a
+        .scene_file
+        .as_deref()
+        .map(|p| checkpoint::absolute(p).display().to_string())
+        .unwrap_or_default();
+    vec![
+        ("scene_file", scene),
+        ("define", a.scene.define.join("\n")),
+        ("strict", flag(a.scene.strict)),
+        ("res", opt(&a.scene.res)),
+        ("integrator", opt(&a.integrator)),
+        ("spp", opt(&a.spp)),
+        ("time", opt(&a.time)),
+        ("seed", a.seed.to_string()),
+        ("max_depth", opt(&a.max_depth)),
+        ("aovs", flag(a.aovs)),
+        ("cull_c", opt(&a.cull_c)),
+        ("alpha_max", opt(&a.alpha_max)),
+        ("cull_rng", opt(&a.cull_rng)),
+        ("no_culling", flag(a.no_culling)),
+        ("technique", opt(&a.technique)),
+        ("light_paths", opt(&a.light_paths)),
+        ("output", a.output.display().to_string()),
+        ("exposure", a.exposure.to_string()),
+        ("variance", flag(a.variance)),
+    ]
+}
+
+/// Options a resume may change: the total budget and how the result is written.
+const RESUMABLE_CHANGES: &[&str] = &["spp", "time", "output", "exposure", "variance"];
+
+/// The command line of a checkpoint's options (the inverse of [`canonical_options`]).
+fn options_to_argv(options: &[(String, String)]) -> Vec<String> {
+    let mut argv = vec!["bslc".to_string(), "render".to_string()];
+    for (id, v) in options {
+        if v.is_empty() {
+            continue;
+        }
+        match id.as_str() {
+            "scene_file" => argv.push(v.clone()),
+            "define" => {
+                for d in v.split('\n') {
+                    argv.push("-D".into());
+                    argv.push(d.to_string());
+                }
+            }
+            "strict" | "aovs" | "no_culling" | "variance" => {
+                argv.push(format!("--{}", id.replace('_', "-")))
+            }
+            _ => {
+                // `=` keeps values that start with '-' (a negative exposure) attached.
+                argv.push(format!("--{}={v}", id.replace('_', "-")));
+            }
+        }
+    }
+    argv
+}
+
+/// The arguments of `bslc render --resume FILE ...`: the checkpoint's options, with the budget and
+/// output options the command gives; any other option given must match the checkpoint.
+fn resume_args(
+    current: RenderArgs,
+    matches: &clap::ArgMatches,
+    ckpt: &checkpoint::Checkpoint,
+    ckpt_path: &Path,
+) -> Result<RenderArgs, Failure> {
+    let saved_argv = options_to_argv(&ckpt.options);
+    let saved = match Cli::try_parse_from(&saved_argv) {
+        Ok(Cli {
+            command: Command::Render(r),
+        }) => r,
+        _ => {
+            return Err(bad_input(format!(
+                "error: checkpoint '{}': its options do not parse: {}",
+                ckpt_path.display(),
+                saved_argv.join(" ")
+            )))
+        }
+    };
+    let given = |id: &str| {
+        matches!(
+            matches.value_source(id),
+            Some(clap::parser::ValueSource::CommandLine)
+        )
+    };
+    let now = canonical_options(&current);
+    for (id, value) in &now {
+        if !given(id) || RESUMABLE_CHANGES.contains(id) {
+            continue;
+        }
+        let old = ckpt.option(id).unwrap_or("");
+        if old != value {
+            let show = |v: &str| {
+                if v.is_empty() {
+                    "(not set)".to_string()
+                } else {
+                    format!("'{}'", v.replace('\n', " "))
+                }
+            };
+            let name = if *id == "scene_file" {
+                "the scene file".to_string()
+            } else {
+                format!("--{}", id.replace('_', "-"))
+            };
+            return Err(bad_input(format!(
+                "error: cannot resume '{}': {name} differs: the checkpoint has {}, this command gives {}",
+                ckpt_path.display(),
+                show(old),
+                show(value)
+            )));
+        }
+    }
+    let mut a = saved;
+    if given("spp") || given("time") {
+        a.spp = current.spp;
+        a.time = current.time;
+    }
+    if given("output") {
+        a.output = current.output;
+    }
+    if given("exposure") {
+        a.exposure = current.exposure;
+    }
+    a.variance |= current.variance;
+    a.threads = current.threads;
+    a.quiet = current.quiet;
+    a.checkpoint_every = current.checkpoint_every;
+    a.max_memory = current.max_memory;
+    a.checkpoint = Some(
+        current
+            .checkpoint
+            .unwrap_or_else(|| ckpt_path.to_path_buf()),
+    );
+    a.resume = current.resume;
+    Ok(a)
+}
+
+/// SIGINT / SIGTERM handling: the first signal sets `cancel` (the render abandons its pass and
+/// the image is written), a second one exits at once with the signal's code without writing.
+struct Interrupts {
+    cancel: Arc<AtomicBool>,
+    /// The first signal's exit code (130 SIGINT, 143 SIGTERM), 0 while none came.
+    code: Arc<AtomicUsize>,
+}
+
+fn install_interrupts() -> Result<Interrupts, Failure> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let cancel = Arc::new(AtomicBool::new(false));
+    let code = Arc::new(AtomicUsize::new(0));
+    let fail = |e: std::io::Error| Failure {
+        code: 1,
+        message: format!("error: cannot install signal handlers: {e}"),
+    };
+    for (sig, exit) in [(SIGINT, 130usize), (SIGTERM, 143)] {
+        // Registered first, so it sees the flag as the previous signal left it: set = second.
+        signal_hook::flag::register_conditional_shutdown(sig, exit as i32, Arc::clone(&cancel))
+            .map_err(fail)?;
+        // The code is stored before the flag is set, so whoever sees the flag sees a code.
+        let c = Arc::clone(&code);
+        // SAFETY: the action only does an atomic compare-exchange, which is async-signal-safe.
+        unsafe {
+            signal_hook::low_level::register(sig, move || {
+                let _ = c.compare_exchange(0, exit, Ordering::SeqCst, Ordering::SeqCst);
+            })
+        }
+        .map_err(fail)?;
+        signal_hook::flag::register(sig, Arc::clone(&cancel)).map_err(fail)?;
+    }
+    Ok(Interrupts { cancel, code })
+}
+
+fn signal_name(code: usize) -> &'static str {
+    if code == 143 {
+        "SIGTERM"
+    } else {
+        "SIGINT"
+    }
+}
+
+fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
+    let rss_start = memory::current_rss();
+    // Handlers first: an interrupt while the scene loads must not kill the process either.
+    let interrupts = install_interrupts()?;
+    let (a, resumed) = match a.resume.clone() {
+        Some(path) => {
+            let ckpt = checkpoint::Checkpoint::read(&path)
+                .map_err(|e| bad_input(format!("error: {e}")))?;
+            (resume_args(a, matches, &ckpt, &path)?, Some(ckpt))
+        }
+        None => (a, None),
+    };
+    let scene_file = a
+        .scene_file
+        .clone()
+        .ok_or_else(|| bad_input("error: no scene file given"))?;
     check_output(&a.output)?;
+    if let Some(c) = &a.checkpoint {
+        if c.extension().is_some_and(|e| {
+            matches!(
+                e.to_ascii_lowercase().to_str(),
+                Some("exr" | "png" | "pfm" | "xml")
+            )
+        }) {
+            return Err(bad_input(format!(
+                "error: --checkpoint '{}' looks like an image or a scene; use another name (e.g. render.bslck)",
+                c.display()
+            )));
+        }
+    }
+    if !(a.checkpoint_every > 0.0 && a.checkpoint_every.is_finite()) {
+        return Err(bad_input(
+            "error: --checkpoint-every must be a positive number of seconds",
+        ));
+    }
     if let Some(t) = a.threads {
         if t == 0 {
             return Err(bad_input("error: --threads must be at least 1"));
@@ -255,7 +531,22 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
             ));
         }
     }
-    let loaded = load(&a.scene, a.quiet)?;
+    let max_memory = match &a.max_memory {
+        Some(s) => Some(
+            memory::parse_size(s).map_err(|e| bad_input(format!("error: --max-memory: {e}")))?,
+        ),
+        None => None,
+    };
+    let loaded = load(&scene_file, &a.scene, a.quiet)?;
+    let files = checkpoint::scene_files(&loaded.desc);
+    if let (Some(ckpt), Some(path)) = (&resumed, &a.resume) {
+        if let Some(d) = checkpoint::file_difference(&ckpt.files, &files) {
+            return Err(bad_input(format!(
+                "error: cannot resume '{}': {d}",
+                path.display()
+            )));
+        }
+    }
     let overrides = IntegratorOverrides {
         type_name: a.integrator.clone(),
         max_depth: a.max_depth,
@@ -276,20 +567,84 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
         }
     }
     let scene = &loaded.scene;
-    let budget = match (a.spp, a.time) {
-        (_, Some(t)) => Budget::Time(Duration::from_secs_f64(t), None),
-        (Some(n), None) => Budget::Samples(n),
-        (None, None) => Budget::Samples(scene.spp),
+    if let Some(n) = a.light_paths {
+        if !integrator.set_light_paths(n) {
+            return Err(bad_input(format!(
+                "error: --light-paths applies to lvcbpt and bslc, not to {}",
+                integrator.name()
+            )));
+        }
+    }
+    let mut estimate =
+        bslc_core::memory::estimate(scene, &integrator, a.seed, a.checkpoint.is_some());
+    if let Some(b) = rss_start {
+        estimate.add("program (measured at start)", b);
+    }
+    // Loading may have peaked higher than the render will (parse buffers, BVH build).
+    let estimated_peak = estimate.total().max(memory::peak_rss().unwrap_or(0));
+    let limit = match max_memory {
+        Some(m) => Some((m, "--max-memory")),
+        None => {
+            memory::default_limit().map(|m| (m, "the default limit (90 % of the available memory)"))
+        }
     };
+    if let Some((limit, what)) = limit {
+        if estimated_peak > limit {
+            let lvc_default = a.light_paths.is_none() && estimate.light_paths == estimate.pixels;
+            return Err(bad_input(format!(
+                "error: the render needs about {} of memory, more than {what} of {}\n{}",
+                memory::show(estimated_peak),
+                memory::show(limit),
+                memory::report(
+                    &estimate,
+                    limit,
+                    (scene.camera.width, scene.camera.height),
+                    lvc_default
+                )
+            )));
+        }
+    }
+    // The film to continue and where it stands.
+    let (mut film, mut next_pass, elapsed_before, mut non_finite) = match resumed {
+        Some(c) => {
+            let f = &c.film;
+            let (w, h) = (scene.camera.width, scene.camera.height);
+            if f.width != w
+                || f.height != h
+                || f.filter != scene.filter
+                || f.aov_names != integrator.aov_names()
+            {
+                return Err(bad_input(format!(
+                    "error: cannot resume: the checkpoint's film ({}x{}, {:?}, AOVs {:?}) does not match this render ({w}x{h}, {:?}, AOVs {:?})",
+                    f.width, f.height, f.filter, f.aov_names, scene.filter, integrator.aov_names()
+                )));
+            }
+            if c.seed != a.seed {
+                return Err(bad_input(
+                    "error: cannot resume: the checkpoint's seed differs",
+                ));
+            }
+            (Some(c.film), c.next_pass, c.elapsed, c.non_finite)
+        }
+        None => (None, 0, 0.0, NonFinite::default()),
+    };
+    // Total budget of the render, counted from its first pass.
+    let total_passes = match (a.spp, a.time) {
+        (_, Some(_)) => None,
+        (Some(n), None) => Some(n),
+        (None, None) => Some(scene.spp),
+    };
+    let time_total = a.time.map(Duration::from_secs_f64);
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
-        let (len, template) = match budget {
-            Budget::Samples(n) => (
+        let (len, template) = match (total_passes, time_total) {
+            (Some(n), _) => (
                 n as u64,
                 "{elapsed_precise} [{bar:40}] {pos}/{len} spp  {msg}  ETA {eta}",
             ),
-            Budget::Time(t, _) => (t.as_millis() as u64, "{elapsed_precise} [{bar:40}] {msg}"),
+            (None, Some(t)) => (t.as_millis() as u64, "{elapsed_precise} [{bar:40}] {msg}"),
+            (None, None) => (0, "{elapsed_precise} {msg}"),
         };
         let b = ProgressBar::new(len);
         b.set_style(
@@ -297,24 +652,175 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
                 .progress_chars("=> "),
         );
+        if next_pass > 0 {
+            b.set_position(next_pass as u64);
+            b.println(format!(
+                "resuming at {next_pass} spp ({:.1} s rendered before)",
+                elapsed_before
+            ));
+        }
         b
     };
-    let out = integrator.render(scene, budget, a.seed, |p: &Progress| {
-        let secs = p.elapsed.as_secs_f64().max(1e-9);
-        let rays = bslc_core::integrator::rays_traced();
-        let msg = format!(
-            "{} spp  {:.2} Mrays/s",
-            p.passes_done,
-            rays as f64 / secs / 1e6
+    // Tell the user at once that the signal was seen (the pass in flight may take a moment).
+    let watcher_stop = Arc::new(AtomicBool::new(false));
+    let watcher = {
+        let (bar, cancel, code, stop) = (
+            bar.clone(),
+            Arc::clone(&interrupts.cancel),
+            Arc::clone(&interrupts.code),
+            Arc::clone(&watcher_stop),
         );
-        match p.time_budget {
-            Some(t) => bar.set_position((p.elapsed.as_millis() as u64).min(t.as_millis() as u64)),
-            None => bar.set_position(p.passes_done as u64),
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                if cancel.load(Ordering::Relaxed) {
+                    bar.set_message(format!(
+                        "{}: finishing, then writing the image (again to quit at once, no image)",
+                        signal_name(code.load(Ordering::SeqCst))
+                    ));
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        })
+    };
+    let ckpt_options: Vec<(String, String)> = canonical_options(&a)
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+    let start = Instant::now();
+    let mut statistics = Vec::new();
+    let mut interrupted = false;
+    let mut passes_this_run = 0u32;
+    loop {
+        let elapsed_total = elapsed_before + start.elapsed().as_secs_f64();
+        // What is left of the whole render's budget.
+        let (left_passes, left_time) = match (total_passes, time_total) {
+            (Some(n), _) => (Some(n.saturating_sub(next_pass)), None),
+            (None, Some(t)) => (None, Some((t.as_secs_f64() - elapsed_total).max(0.0))),
+            (None, None) => (Some(0), None),
+        };
+        if left_passes == Some(0) || (left_time.is_some_and(|t| t <= 0.0) && passes_this_run > 0) {
+            break;
         }
-        bar.set_message(msg);
-    });
-    bar.finish_and_clear();
-    let film = &out.film;
+        let budget = match (&a.checkpoint, left_passes, left_time) {
+            (None, Some(n), _) => Budget::Samples(n),
+            (None, None, Some(t)) => Budget::Time(Duration::from_secs_f64(t), None),
+            (Some(_), n, t) => Budget::Time(
+                Duration::from_secs_f64(t.unwrap_or(f64::INFINITY).min(a.checkpoint_every)),
+                n,
+            ),
+            (None, None, None) => break,
+        };
+        let run_start = start.elapsed();
+        let out = integrator.render_with(
+            scene,
+            budget,
+            a.seed,
+            RenderControl {
+                first_pass: next_pass,
+                film: film.take(),
+                cancel: Some(&interrupts.cancel),
+            },
+            |p: &Progress| {
+                let secs = (run_start + p.elapsed).as_secs_f64().max(1e-9);
+                let rays = bslc_core::integrator::rays_traced();
+                if !interrupts.cancel.load(Ordering::Relaxed) {
+                    bar.set_message(format!(
+                        "{} spp  {:.2} Mrays/s",
+                        p.passes_done,
+                        rays as f64 / secs / 1e6
+                    ));
+                }
+                match time_total {
+                    Some(t) => bar.set_position(
+                        ((elapsed_before + secs) * 1e3).min(t.as_millis() as f64) as u64,
+                    ),
+                    None => bar.set_position(p.passes_done as u64),
+                }
+            },
+        );
+        next_pass = out.next_pass;
+        passes_this_run += out.passes;
+        non_finite.merge(&out.non_finite);
+        statistics = out.statistics;
+        interrupted = out.interrupted;
+        let film_now = out.film;
+        if let Some(path) = &a.checkpoint {
+            let c = checkpoint::Checkpoint {
+                options: ckpt_options.clone(),
+                files: files.clone(),
+                seed: a.seed,
+                next_pass,
+                elapsed: elapsed_before + start.elapsed().as_secs_f64(),
+                non_finite,
+                film: film_now,
+            };
+            if let Err(e) = c.write(path) {
+                bar.println(format!("warning: {e}"));
+            }
+            film = Some(c.film);
+        } else {
+            film = Some(film_now);
+        }
+        if interrupted {
+            break;
+        }
+    }
+    watcher_stop.store(true, Ordering::Relaxed);
+    let _ = watcher.join();
+    let film = match film {
+        Some(f) => f,
+        None => bslc_core::film::Film::new(
+            scene.camera.width,
+            scene.camera.height,
+            scene.filter,
+            integrator.aov_names(),
+        ),
+    };
+    let elapsed = elapsed_before + start.elapsed().as_secs_f64();
+    let signal = signal_name(interrupts.code.load(Ordering::SeqCst));
+    if interrupted {
+        bar.abandon_with_message(format!(
+            "{signal}: stopped after {} spp{}",
+            film.passes,
+            if film.passes > 0 {
+                "; writing the image"
+            } else {
+                ""
+            }
+        ));
+    } else {
+        bar.finish_and_clear();
+    }
+    // Whole-render statistics: the non-finite line counts every pass, resumed ones included.
+    for (k, v) in statistics.iter_mut() {
+        if k == NON_FINITE_KEY {
+            *v = non_finite.summary();
+        }
+    }
+    let exit = |interrupted: bool| -> Result<(), Failure> {
+        if interrupted {
+            Err(Failure {
+                code: interrupts.code.load(Ordering::SeqCst).clamp(1, 255) as u8,
+                message: String::new(),
+            })
+        } else {
+            Ok(())
+        }
+    };
+    if film.passes == 0 {
+        // Nothing rendered yet: an all-black image would only clobber a previous output.
+        if !a.quiet {
+            eprintln!(
+                "{signal}: interrupted before the first pass finished; no image written{}",
+                a.checkpoint
+                    .as_ref()
+                    .map(|c| format!(" (checkpoint: {})", c.display()))
+                    .unwrap_or_default()
+            );
+        }
+        return exit(interrupted);
+    }
     let mut image =
         bslc_imageio::Image::rgb(film.width as usize, film.height as usize, film.image());
     if a.variance {
@@ -337,39 +843,65 @@ fn render(a: RenderArgs) -> Result<(), Failure> {
         }
         k += count;
     }
-    let meta = vec![
+    let mut meta = vec![
         ("integrator".to_string(), integrator.name().to_string()),
-        ("spp".to_string(), out.passes.to_string()),
-        (
-            "render_time".to_string(),
-            format!("{:.3}", out.elapsed.as_secs_f64()),
-        ),
+        ("spp".to_string(), film.passes.to_string()),
+        ("render_time".to_string(), format!("{elapsed:.3}")),
         ("seed".to_string(), a.seed.to_string()),
-        ("scene".to_string(), a.scene.scene.display().to_string()),
+        ("scene".to_string(), scene_file.display().to_string()),
         (
             "renderer".to_string(),
             format!("bslc {}", env!("CARGO_PKG_VERSION")),
         ),
     ];
+    if interrupted {
+        meta.push((
+            "interrupted".to_string(),
+            format!("{signal} after {} spp", film.passes),
+        ));
+    }
+    if let Some(ms) = std::env::var("BSLC_TEST_DELAY_BEFORE_WRITE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        // Test hook (tests/long_renders.rs): holds the process between the end of the render and
+        // the image write, so that a second signal there is tested deterministically.
+        std::thread::sleep(Duration::from_millis(ms));
+    }
     bslc_imageio::write_image(&a.output, &image, &meta, a.exposure)
         .map_err(|e| bad_input(format!("error: cannot write '{}': {e}", a.output.display())))?;
     if !a.quiet {
         eprintln!(
-            "rendered {} spp with {} in {:.2} s -> {}",
-            out.passes,
+            "{} {} spp with {} in {:.2} s -> {}",
+            if interrupted {
+                "interrupted:"
+            } else {
+                "rendered"
+            },
+            film.passes,
             integrator.name(),
-            out.elapsed.as_secs_f64(),
+            elapsed,
             a.output.display()
         );
-        for (k, v) in &out.statistics {
+        if let Some(c) = &a.checkpoint {
+            eprintln!("  checkpoint: {} (resume with --resume)", c.display());
+        }
+        eprintln!(
+            "  memory: estimated peak {}, measured peak {}",
+            memory::show(estimated_peak),
+            memory::peak_rss()
+                .map(memory::show)
+                .unwrap_or_else(|| "unknown".into())
+        );
+        for (k, v) in &statistics {
             eprintln!("  {k}: {v}");
         }
     }
-    Ok(())
+    exit(interrupted)
 }
 
 fn info(a: InfoArgs) -> Result<(), Failure> {
-    let loaded = load(&a.scene, false)?;
+    let loaded = load(&a.scene_file, &a.scene, false)?;
     let s = &loaded.scene;
     let tris: usize = s
         .shapes
@@ -384,7 +916,7 @@ fn info(a: InfoArgs) -> Result<(), Failure> {
         .iter()
         .filter(|sh| matches!(sh.geometry, bslc_core::scene::ShapeGeometry::Sphere { .. }))
         .count();
-    println!("scene: {}", a.scene.scene.display());
+    println!("scene: {}", a.scene_file.display());
     println!(
         "resolution: {}x{}  spp: {}  filter: {:?}",
         s.camera.width, s.camera.height, s.spp, s.filter

@@ -20,6 +20,7 @@ pub mod film;
 pub mod integrator;
 pub mod light;
 pub mod material;
+pub mod memory;
 pub mod sampler;
 pub mod scene;
 pub mod texture;

@@ -92,8 +92,8 @@ where
     Ok(())
 }
 
-/// Writes a whole in-memory buffer atomically.
-pub(crate) fn write_bytes_atomic(target: &Path, bytes: &[u8]) -> Result<(), ImageError> {
+/// Writes a whole in-memory buffer atomically (also used for render checkpoints).
+pub fn write_bytes_atomic(target: &Path, bytes: &[u8]) -> Result<(), ImageError> {
     write_atomic(target, |w| {
         w.write_all(bytes)
             .map_err(|e| ImageError::io(target, "write failed", &e))

@@ -19,6 +19,7 @@ mod exr_io;
 mod ldr;
 mod pfm;
 
+pub use atomic::write_bytes_atomic;
 pub use color::{linear_to_srgb, srgb_to_linear};
 pub use error::{ImageError, ImageErrorKind};
 pub use exr_io::{read_exr, read_exr_with_metadata, write_exr, write_exr_with, ExrCompression};

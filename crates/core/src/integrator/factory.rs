@@ -229,6 +229,17 @@ pub fn create_integrator(
 }
 
 impl AnyIntegrator {
+    /// Sets N_L, the light paths per pass, of the cache-based integrators (`lvcbpt`, `bslc`;
+    /// 0: the pixel count). Returns false (and changes nothing) for the others.
+    pub fn set_light_paths(&mut self, n: u32) -> bool {
+        match self {
+            AnyIntegrator::Lvc(i) => i.light_paths = n,
+            AnyIntegrator::Bslc(b) => b.inner.light_paths = n,
+            _ => return false,
+        }
+        true
+    }
+
     pub fn name(&self) -> &'static str {
         use super::Integrator;
         match self {

@@ -140,6 +140,19 @@ pub trait Integrator: Send + Sync {
         Vec::new()
     }
 
+    /// [`Integrator::begin_pass`] that gives up (returning None, with the integrator's per-pass
+    /// state as before the call) once `cancel` returns true: integrators whose light pass is long
+    /// (N_L light paths) override it so that an interrupt is answered within a fraction of a pass.
+    fn begin_pass_cancellable(
+        &mut self,
+        scene: &Scene,
+        seed: u64,
+        pass: u32,
+        _cancel: &(dyn Fn() -> bool + Sync),
+    ) -> Option<Vec<Splat>> {
+        Some(self.begin_pass(scene, seed, pass))
+    }
+
     /// Number of light paths N_L whose splats a pass's splat buffer holds (the splat sum is
     /// divided by it). Integrators that trace one light path per camera sample return the pixel
     /// count; integrators that do not splat may return anything positive.
@@ -317,7 +330,12 @@ pub fn render_with<I: Integrator>(
             break;
         }
         let pass = control.first_pass + done;
-        let mut light_splats = integrator.begin_pass(scene, seed, pass);
+        let Some(mut light_splats) =
+            integrator.begin_pass_cancellable(scene, seed, pass, &cancelled)
+        else {
+            interrupted = true;
+            break;
+        };
         drop_non_finite_splats(&mut light_splats, &mut non_finite);
         let integ: &I = integrator;
         let results: Vec<(SampleBuffer, Vec<Splat>, NonFinite)> = tiles

@@ -395,6 +395,17 @@ impl Integrator for BslcIntegrator {
     }
 
     fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
+        self.begin_pass_cancellable(scene, seed, pass, &|| false)
+            .unwrap_or_default()
+    }
+
+    fn begin_pass_cancellable(
+        &mut self,
+        scene: &Scene,
+        seed: u64,
+        pass: u32,
+        cancel: &(dyn Fn() -> bool + Sync),
+    ) -> Option<Vec<Splat>> {
         // N_L must be known by the hook before the light walk evaluates its counts; the same
         // conversion as lvc's (usize → f64 → f32).
         let n_l = self.inner.light_paths_per_pass(scene) as usize;
@@ -402,7 +413,9 @@ impl Integrator for BslcIntegrator {
         self.inner.hook.pass_key = hash_u64(&[seed, BSLC_TAG, pass as u64]);
         self.inner.hook.disabled = false;
         let lt_share_before = self.light_trace_sum();
-        let mut splats = self.inner.begin_pass(scene, seed, pass);
+        let mut splats = self
+            .inner
+            .begin_pass_cancellable(scene, seed, pass, cancel)?;
         let t0 = Instant::now();
         let built = self.build_bvh(pass);
         self.passes += 1;
@@ -426,7 +439,7 @@ impl Integrator for BslcIntegrator {
                 splats = self.inner.begin_pass(scene, seed, pass);
             }
         }
-        splats
+        Some(splats)
     }
 
     fn li(

@@ -123,6 +123,29 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         }
     }
 
+    /// Mean vertices per light path of pass 0 over its first `paths` light paths: (all vertices,
+    /// cached ones, non-delta ones that may splat). A pilot for memory estimates: the light cache
+    /// of a pass holds about N_L times the cached mean.
+    pub fn pilot_light_vertices(&self, scene: &Scene, seed: u64, paths: usize) -> (f64, f64, f64) {
+        let mut verts = Vec::new();
+        let (mut all, mut cached, mut splat) = (0usize, 0usize, 0usize);
+        for i in 0..paths {
+            verts.clear();
+            self.trace_light_path(scene, seed, 0, i, &mut verts);
+            all += verts.len();
+            cached += verts
+                .iter()
+                .filter(|v| v.kind == VertexKind::Surface && v.flags & DELTA == 0)
+                .count();
+            splat += verts
+                .iter()
+                .filter(|v| !(v.kind == VertexKind::Surface && v.delta()))
+                .count();
+        }
+        let n = paths.max(1) as f64;
+        (all as f64 / n, cached as f64 / n, splat as f64 / n)
+    }
+
     /// Traces light path `i` of a pass into `out` (all its vertices, y_0 first).
     fn trace_light_path(
         &self,
@@ -364,6 +387,19 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
     }
 
     fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
+        self.begin_pass_cancellable(scene, seed, pass, &|| false)
+            .unwrap_or_default()
+    }
+
+    /// The light pass; None, with the pass state untouched, once `cancel` is set while the light
+    /// paths are traced (the longest part).
+    fn begin_pass_cancellable(
+        &mut self,
+        scene: &Scene,
+        seed: u64,
+        pass: u32,
+        cancel: &(dyn Fn() -> bool + Sync),
+    ) -> Option<Vec<Splat>> {
         let t0 = Instant::now();
         if let Some(s) = self.state.eye_start.take() {
             self.state.eye_time += t0.duration_since(s);
@@ -379,6 +415,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 let mut verts = Vec::new();
                 let mut offsets = Vec::with_capacity(end - start + 1);
                 offsets.push(0u32);
+                if cancel() {
+                    // The pass is abandoned below: skip the work.
+                    return (verts, offsets);
+                }
                 for i in start..end {
                     this.trace_light_path(scene, seed, pass, i, &mut verts);
                     offsets.push(verts.len() as u32);
@@ -386,6 +426,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 (verts, offsets)
             })
             .collect();
+        if cancel() {
+            // Nothing of the pass state has changed yet (only the eye-time bookkeeping).
+            return None;
+        }
         let t1 = Instant::now();
         // Counts of the pass.
         let cacheable = |v: &Vertex| v.kind == VertexKind::Surface && v.flags & DELTA == 0;
@@ -472,7 +516,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             g.class_sum[Class::LightTrace as usize] += lt_sum;
         }
         self.state.eye_start = Some(Instant::now());
-        splats
+        Some(splats)
     }
 
     fn li(
