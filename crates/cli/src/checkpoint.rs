@@ -54,14 +54,15 @@ pub fn content_hash(bytes: &[u8]) -> String {
 }
 
 /// Content hashes of the scene's XML sources and of every file a `filename` property refers to
-/// (meshes, textures), in load order.
+/// (meshes, textures), in load order, by absolute path (the same files however the scene was
+/// named on the command line).
 pub fn scene_files(desc: &bslc_scene::SceneDesc) -> Vec<(String, String)> {
     let mut out: Vec<(String, String)> = Vec::new();
     for i in 0..desc.sources.len() {
         let id = bslc_scene::FileId(i as u32);
         if let Some(f) = desc.sources.file(id) {
             out.push((
-                f.path.display().to_string(),
+                absolute(&f.path).display().to_string(),
                 content_hash(f.text.as_bytes()),
             ));
         }
@@ -70,7 +71,7 @@ pub fn scene_files(desc: &bslc_scene::SceneDesc) -> Vec<(String, String)> {
         for p in &obj.props {
             if let (true, bslc_scene::Value::String(rel)) = (p.name == "filename", &p.value) {
                 if let Some(path) = desc.resolve_path(p.value_span, rel) {
-                    let key = path.display().to_string();
+                    let key = absolute(&path).display().to_string();
                     if out.iter().any(|(k, _)| *k == key) {
                         continue;
                     }

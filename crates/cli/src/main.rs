@@ -396,6 +396,8 @@ fn resume_args(
             };
             let name = if *id == "scene_file" {
                 "the scene file".to_string()
+            } else if *id == "define" {
+                "-D".to_string()
             } else {
                 format!("--{}", id.replace('_', "-"))
             };
@@ -874,9 +876,9 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
         eprintln!(
             "{} {} spp with {} in {:.2} s -> {}",
             if interrupted {
-                "interrupted:"
+                format!("interrupted by {signal}:")
             } else {
-                "rendered"
+                "rendered".to_string()
             },
             film.passes,
             integrator.name(),

@@ -114,14 +114,15 @@ pub fn report(
         out.push_str(&format!("    {:>10}  {what}\n", show(*bytes)));
     }
     let mut hints = Vec::new();
-    if let Some(n) = e.light_paths_that_fit(limit) {
+    // 5 % margin: the measured parts of the estimate (the program) vary a little between runs.
+    if let Some(n) = e.light_paths_that_fit(limit / 20 * 19) {
         hints.push(format!(
             "fewer light paths per pass: --light-paths {n} (now {}) fits",
             e.light_paths
         ));
     }
-    if let Some(f) = e.pixel_fraction_that_fits(limit, lvc_defaults_to_pixels) {
-        let s = f.sqrt() * 0.98;
+    if let Some(f) = e.pixel_fraction_that_fits(limit / 20 * 19, lvc_defaults_to_pixels) {
+        let s = f.sqrt();
         let (w, h) = (
             ((res.0 as f64 * s) as u32).max(1),
             ((res.1 as f64 * s) as u32).max(1),
