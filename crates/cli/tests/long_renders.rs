@@ -363,3 +363,68 @@ fn memory_limit_refuses_with_a_fitting_option() {
     assert_eq!(rc, 0, "--light-paths {n} should fit: {stderr}");
     assert!(dir.join("out.exr").exists());
 }
+
+/// "1.5 MiB" → bytes.
+fn parse_shown(s: &str) -> f64 {
+    let mut it = s.split_whitespace();
+    let v: f64 = it.next().unwrap().parse().unwrap();
+    let unit = match it.next().unwrap() {
+        "GiB" => 1024.0 * 1024.0 * 1024.0,
+        "MiB" => 1024.0 * 1024.0,
+        "KiB" => 1024.0,
+        _ => 1.0,
+    };
+    v * unit
+}
+
+/// The memory estimate is within 25 % of the measured peak (VmHWM) on three scenes whose peaks
+/// are dominated by different terms: the light vertex cache and traced subpaths (lvcbpt), the
+/// same with the culling BVH (bslc), and the film with the pass buffers (path, large image).
+/// Two passes each: the second light pass runs with the film resident, as in any long render.
+#[test]
+#[ignore = "long: memory estimate vs measured peak, three renders, ~25 s on 2 busy cores"]
+fn memory_estimate_matches_the_measured_peak() {
+    if !Path::new("/proc/self/status").exists() {
+        eprintln!("skipped: no /proc to measure the peak");
+        return;
+    }
+    let dir = scratch("estimate");
+    let scene = cbox();
+    let s = scene.to_str().unwrap();
+    for (integrator, res) in [
+        ("lvcbpt", "320x320"),
+        ("bslc", "256x256"),
+        ("path", "768x768"),
+    ] {
+        let (rc, stderr, _) = wait(spawn(
+            &dir,
+            &[
+                "render",
+                s,
+                "--integrator",
+                integrator,
+                "--res",
+                res,
+                "--spp",
+                "2",
+                "-o",
+                "out.exr",
+            ],
+        ));
+        assert_eq!(rc, 0, "{stderr}");
+        let line = stderr
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("memory: estimated peak "))
+            .unwrap_or_else(|| panic!("no memory line:\n{stderr}"));
+        let (est, measured) = line.split_once(", measured peak ").unwrap();
+        let (est, measured) = (parse_shown(est), parse_shown(measured));
+        let ratio = est / measured;
+        eprintln!(
+            "{integrator} {res}: estimate {est:.0} B, measured {measured:.0} B, ratio {ratio:.3}"
+        );
+        assert!(
+            (0.75..=1.25).contains(&ratio),
+            "{integrator} {res}: estimate {est} vs measured peak {measured} (ratio {ratio:.3})"
+        );
+    }
+}

@@ -1,7 +1,8 @@
 //! Peak-memory estimate of a render, made before rendering so that an over-budget render can be
 //! refused with a useful message instead of being killed by the OS half-way.
 //!
-//! What is counted, each as a named term ([`MemoryEstimate::terms`]):
+//! What is counted (the total is the sum of the named terms, [`MemoryEstimate::terms`]; the
+//! phases of a pass that never overlap count once, the largest; see [`estimate`]):
 //! * the scene: mesh arrays (exact, from the loaded meshes) and the geometry BVH (exact);
 //! * the film: the exact fixed-point totals (16 bytes per value), the pass accumulator, the
 //!   splat buffer, and the tile buffers of one pass, which the driver keeps until the pass is
@@ -37,6 +38,8 @@ pub struct MemoryEstimate {
     /// Bytes per pixel of the film terms: how the total changes with the resolution.
     pub per_pixel: f64,
     pub pixels: u64,
+    /// Mean light-path length of the pilot, for the report.
+    pub light_pass_detail: String,
 }
 
 impl MemoryEstimate {
@@ -113,12 +116,19 @@ fn border(filter: &Filter) -> u64 {
 
 /// Estimates the peak memory of rendering `scene` with `integrator` (see the module docs).
 /// `checkpoint`: a checkpoint is written (it copies the film state once more).
+///
+/// The peak is the memory alive throughout (scene, film, light cache, culling BVH) plus the
+/// largest of three phases that never overlap: a pass's light pass (traced subpaths and their
+/// splats, alive together with the cache built from them), its eye pass (pass accumulator,
+/// splat buffer, tile buffers, and the light splats kept until the merge) and the output
+/// (image conversion, checkpoint copy).
 pub fn estimate(
     scene: &Scene,
     integrator: &AnyIntegrator,
     seed: u64,
     checkpoint: bool,
 ) -> MemoryEstimate {
+    use crate::integrator::Integrator;
     use std::mem::size_of;
     let mut e = MemoryEstimate::default();
     e.add("meshes", mesh_bytes(scene));
@@ -128,29 +138,22 @@ pub fn estimate(
     let aovs = integrator.aov_names().len() as u64;
     let stride = 4 + aovs;
     let b = border(&scene.filter);
-    // Film: totals (stride values), splat totals, two moments (3 each), 16-byte fixed point.
-    let film = 16 * (stride + 9) * n;
+    let splats = !matches!(integrator, AnyIntegrator::Ao(_) | AnyIntegrator::Path(_));
+    // Film: totals (stride values), two moments (3 each), splat totals (3; never touched, so
+    // never resident, without splats), 16-byte fixed point.
+    let film = 16 * (stride + 6 + if splats { 3 } else { 0 }) * n;
     e.add("film (exact totals)", film);
+    let mut per_pixel = film as f64;
+    // Eye pass: the pass accumulator, the splat buffer and every tile buffer of the pass (16×16
+    // tiles with their filter border, all kept until the merge).
     let pass_buf = 8 * stride * (w + 2 * b) * (h + 2 * b);
     let splat_buf = 8 * 3 * n;
-    // Tile buffers of one pass: each 16×16 tile with its border, all kept until the merge.
     let (tx, ty) = (w.div_ceil(16), h.div_ceil(16));
     let tiles = 8 * stride * (tx * (16 + 2 * b)) * (ty * (16 + 2 * b));
-    e.add(
-        "pass buffers (accumulator, splats, tiles)",
-        pass_buf + splat_buf + tiles,
-    );
-    // Writing: the RGB image (and AOVs) as f32, the encoder's copy.
-    let out = 2 * 4 * (3 + aovs) * n;
-    e.add("output image", out);
-    let mut per_pixel = (film + pass_buf + splat_buf + tiles + out) as f64 / n.max(1) as f64;
-    if checkpoint {
-        e.add("checkpoint copy of the film", film + 4096);
-        per_pixel += film as f64 / n.max(1) as f64;
-    }
-    e.per_pixel = per_pixel;
+    let eye_pass = pass_buf + splat_buf + tiles;
+    // Output: the image as f32 and the encoder's copy; a checkpoint's serialized film.
+    let output = 2 * 4 * (3 + aovs) * n + if checkpoint { film } else { 0 };
     e.pixels = n;
-    use crate::integrator::Integrator;
     let lvc = match integrator {
         AnyIntegrator::Lvc(i) => Some((
             i.pilot_light_vertices(scene, seed, PILOT_PATHS),
@@ -162,40 +165,75 @@ pub fn estimate(
         )),
         _ => None,
     };
-    if let Some(((all, cached, splats), n_l)) = lvc {
+    let mut light_pass = 0u64;
+    let mut light_splats = 0u64;
+    if let Some(((all, cached, splat), n_l)) = lvc {
         let v = size_of::<Vertex>() as f64;
-        // Per-chunk vectors grow by doubling: on average ~1.5× their length is allocated.
-        let traced = 1.5 * all * v;
+        let nl = n_l as f64;
+        let traced = all * v;
         let cache = cached * v;
-        let splat = 1.5 * splats * size_of::<Splat>() as f64;
-        let mut per_path = traced + cache + splat;
-        e.add(
-            format!("light subpaths of a pass ({all:.2} vertices per path × N_L = {n_l})"),
-            (traced * n_l as f64) as u64,
-        );
+        let sp = splat * size_of::<Splat>() as f64;
         e.add(
             format!(
-                "light vertex cache ({cached:.2} cached vertices per path × {} B)",
+                "light vertex cache ({cached:.2} cached vertices per path × {} B × N_L = {n_l})",
                 size_of::<Vertex>()
             ),
-            (cache * n_l as f64) as u64,
+            (cache * nl) as u64,
         );
-        e.add(
-            "light-tracing splats of a pass",
-            (splat * n_l as f64) as u64,
-        );
+        let mut per_path = cache;
         if matches!(integrator, AnyIntegrator::Bslc(_)) {
-            // Points, ξ and index map (24 B), build boxes and references (~56 B), stored
-            // vertices (16 B) and inner nodes (≤ 56 B per 2 leaves of ≤ 4): ~120 B per vertex.
-            let cull = 120.0 * cached;
-            per_path += cull;
-            e.add(
-                "culling BVH (per cached vertex)",
-                (cull * n_l as f64) as u64,
-            );
+            // Kept between passes: points, ξ and index map (20 B), stored vertices (16 B),
+            // inner nodes (56 B per ~2 leaves of ≤ 4 vertices: ~14 B) per cached vertex.
+            let cull = 50.0 * cached;
+            // The build's own arrays, ~190 B per vertex: boxes (24 B), build references
+            // (40 B), binary nodes and indices (~30 B), topology and build nodes (~30 B), the
+            // new stored vertices and nodes (~30 B) while the previous pass's BVH (~36 B) is
+            // still alive. They come after the light pass's buffers are freed and partly reuse
+            // that memory: measured over runs, the peak grows by 70-165 B per vertex (it depends
+            // on which threads' malloc arenas held the freed buffers); 120 B is counted.
+            let build = 120.0 * cached;
+            per_path += cull + build;
+            e.add("culling BVH", (cull * nl) as u64);
+            e.add("culling BVH build (per pass)", (build * nl) as u64);
         }
+        light_pass = ((traced + sp) * nl) as u64;
+        light_splats = (sp * nl) as u64;
+        // The phase terms scale with N_L as well (the larger phase is taken below).
+        per_path += traced + sp;
         e.per_light_path = per_path;
         e.light_paths = n_l;
+        e.light_pass_detail = format!("{all:.2} vertices per light path");
     }
+    let eye_pass = eye_pass + light_splats;
+    let phases = [
+        (
+            format!(
+                "light pass: traced light subpaths ({}) and splats",
+                e.light_pass_detail
+            ),
+            light_pass,
+        ),
+        (
+            "eye pass: accumulator, splat and tile buffers".to_string(),
+            eye_pass,
+        ),
+        (
+            format!(
+                "output: image{}",
+                if checkpoint { " and checkpoint" } else { "" }
+            ),
+            output,
+        ),
+    ];
+    let (name, bytes) = phases.into_iter().max_by_key(|p| p.1).unwrap_or_default();
+    per_pixel += if light_pass >= eye_pass.max(output) {
+        0.0
+    } else if eye_pass >= output {
+        (pass_buf + splat_buf + tiles) as f64
+    } else {
+        output as f64
+    } / 1.0;
+    e.add(format!("largest phase, {name}"), bytes);
+    e.per_pixel = per_pixel / n.max(1) as f64;
     e
 }
