@@ -133,3 +133,26 @@ fn nan_reflectance_is_counted_in_culled_connections() {
     }
     assert_eq!(nf.get(Technique::Sample), 0, "{nf:?}");
 }
+
+/// A NaN-producing BSDF value (the white diffuse walls' reflectance) in the Cornell box: every
+/// integrator counts it at the techniques whose paths go through a wall, and the image stays
+/// finite (`render_checked`).
+#[test]
+fn nan_bsdf_value_is_counted_by_every_integrator() {
+    let mut s = scene(CBOX, &[], 16, 16);
+    let white = s.scene.materials.iter_mut().find(|m| m.name == "white");
+    match white.map(|m| &mut m.model) {
+        Some(MaterialModel::Diffuse { reflectance }) => {
+            *reflectance = Texture::Constant(Rgb::splat(f32::NAN))
+        }
+        _ => panic!("no diffuse 'white' BSDF"),
+    }
+    integrators_check(&s, |name, nf| {
+        // The eye path's first wall hit: NEE through the NaN BSDF value.
+        assert!(nf.get(Technique::Nee) > 0, "{name}: {nf:?}");
+        if name != "path" {
+            assert!(nf.get(Technique::Connection) > 0, "{name}: {nf:?}");
+        }
+        assert_eq!(nf.get(Technique::Sample), 0, "{name}: {nf:?}");
+    });
+}
