@@ -42,7 +42,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Render a scene.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Print what a scene contains (after loading and validation).
     Info(InfoArgs),
     /// Compare images against a reference: MSE, relMSE, robust relMSE, mean ratios.
@@ -183,7 +183,7 @@ fn main() -> ExitCode {
                 .subcommand_matches("render")
                 .cloned()
                 .unwrap_or_default();
-            render(a, &sub)
+            render(*a, &sub)
         }
         Command::Info(a) => info(a),
         Command::Compare(a) => compare::compare(a),
@@ -365,7 +365,7 @@ fn resume_args(
     let saved = match Cli::try_parse_from(&saved_argv) {
         Ok(Cli {
             command: Command::Render(r),
-        }) => r,
+        }) => *r,
         _ => {
             return Err(bad_input(format!(
                 "error: checkpoint '{}': its options do not parse: {}",

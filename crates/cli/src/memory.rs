@@ -23,7 +23,7 @@ pub fn parse_size(s: &str) -> Result<u64, String> {
         _ => return Err(format!("unknown size unit in '{s}' (use K, M, G or T)")),
     };
     let bytes = value * scale;
-    if !(bytes >= 1.0 && bytes < 1.8e19) {
+    if !(1.0..1.8e19).contains(&bytes) {
         return Err(format!("size out of range: '{s}'"));
     }
     Ok(bytes as u64)

@@ -54,7 +54,7 @@ impl MemoryEstimate {
     /// The terms, largest first.
     pub fn sorted(&self) -> Vec<(String, u64)> {
         let mut t = self.terms.clone();
-        t.sort_by(|a, b| b.1.cmp(&a.1));
+        t.sort_by_key(|x| std::cmp::Reverse(x.1));
         t
     }
 
@@ -226,13 +226,14 @@ pub fn estimate(
         ),
     ];
     let (name, bytes) = phases.into_iter().max_by_key(|p| p.1).unwrap_or_default();
+    // The phase's per-pixel part (the light pass scales with N_L instead).
     per_pixel += if light_pass >= eye_pass.max(output) {
         0.0
     } else if eye_pass >= output {
         (pass_buf + splat_buf + tiles) as f64
     } else {
         output as f64
-    } / 1.0;
+    };
     e.add(format!("largest phase, {name}"), bytes);
     e.per_pixel = per_pixel / n.max(1) as f64;
     e
