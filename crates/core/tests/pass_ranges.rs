@@ -157,3 +157,51 @@ fn a_set_cancel_flag_stops_before_the_next_pass_and_keeps_whole_passes() {
         "the interrupted film holds exactly passes 0..3"
     );
 }
+
+/// A light pass abandoned half-way (`begin_pass_cancellable` cancelled after a few light-path
+/// chunks) returns None and leaves the integrator as it was: continuing the render with the same
+/// integrator object gives exactly the passes of a fresh one.
+#[test]
+fn an_abandoned_light_pass_leaves_the_integrator_unchanged() {
+    use bslc_core::integrator::Integrator;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    // 64×48 = 3072 light paths per pass: 12 chunks of 256, so the cancel lands mid-pass.
+    let s = load("sdg-mirror-caustic/scene.xml", &[], 64, 48);
+    for name in ["lvcbpt", "bslc"] {
+        let mut integ = integrator(&s, name);
+        // Pass 0 rendered first, so that the abandoned pass 1 has a previous cache to keep.
+        let first = integ.render_with(
+            &s.scene,
+            Budget::Samples(1),
+            9,
+            RenderControl::default(),
+            |_| {},
+        );
+        let calls = AtomicUsize::new(0);
+        let cancel = || calls.fetch_add(1, Ordering::Relaxed) >= 3;
+        let abandoned = match &mut integ {
+            AnyIntegrator::Lvc(i) => i.begin_pass_cancellable(&s.scene, 9, 1, &cancel),
+            AnyIntegrator::Bslc(b) => b.begin_pass_cancellable(&s.scene, 9, 1, &cancel),
+            _ => unreachable!(),
+        };
+        assert!(
+            abandoned.is_none(),
+            "{name}: the cancelled light pass finished"
+        );
+        assert!(
+            calls.load(Ordering::Relaxed) > 3,
+            "{name}: cancel not polled per chunk"
+        );
+        let control = RenderControl {
+            first_pass: 1,
+            film: Some(first.film),
+            ..Default::default()
+        };
+        let out = integ.render_with(&s.scene, Budget::Samples(2), 9, control, |_| {});
+        let whole = range(&s, name, 0, 3, 9);
+        assert!(
+            bits(&out.film.image()) == bits(&whole.image()) && out.film == whole,
+            "{name}: the render after an abandoned light pass differs"
+        );
+    }
+}
