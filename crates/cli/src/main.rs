@@ -656,10 +656,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
         );
         if next_pass > 0 {
             b.set_position(next_pass as u64);
-            b.println(format!(
-                "resuming at {next_pass} spp ({:.1} s rendered before)",
-                elapsed_before
-            ));
+            eprintln!("resuming at {next_pass} spp ({elapsed_before:.1} s rendered before)");
         }
         b
     };
@@ -692,7 +689,6 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
     let start = Instant::now();
     let mut statistics = Vec::new();
     let mut interrupted = false;
-    let mut passes_this_run = 0u32;
     loop {
         let elapsed_total = elapsed_before + start.elapsed().as_secs_f64();
         // What is left of the whole render's budget.
@@ -701,7 +697,9 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
             (None, Some(t)) => (None, Some((t.as_secs_f64() - elapsed_total).max(0.0))),
             (None, None) => (Some(0), None),
         };
-        if left_passes == Some(0) || (left_time.is_some_and(|t| t <= 0.0) && passes_this_run > 0) {
+        // A time budget renders at least one pass, unless a resumed render already has some.
+        let time_used = left_time.is_some_and(|t| t <= 0.0) && next_pass > 0;
+        if left_passes == Some(0) || time_used {
             break;
         }
         let budget = match (&a.checkpoint, left_passes, left_time) {
@@ -742,7 +740,6 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
             },
         );
         next_pass = out.next_pass;
-        passes_this_run += out.passes;
         non_finite.merge(&out.non_finite);
         statistics = out.statistics;
         interrupted = out.interrupted;
