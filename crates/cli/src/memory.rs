@@ -111,7 +111,7 @@ pub fn report(
 ) -> String {
     let mut out = String::from("  main terms of the estimate:\n");
     for (what, bytes) in e.sorted().iter().take(6) {
-        out.push_str(&format!("    {:>10}  {what}\n", show(*bytes)));
+        out.push_str(&format!("    {:>11}  {what}\n", show(*bytes)));
     }
     let mut hints = Vec::new();
     // 5 % margin: the measured parts of the estimate (the program) vary a little between runs.
