@@ -121,8 +121,7 @@ def log(*a):
 def find_bslc():
     if os.environ.get("BSLC"):
         return os.environ["BSLC"]
-    dirs = [os.environ.get("CARGO_TARGET_DIR", ""), os.path.join(ROOT, "target"),
-            "/work/target-validate"]
+    dirs = [os.environ.get("CARGO_TARGET_DIR", ""), os.path.join(ROOT, "target")]
     for d in dirs:
         for prof in ("release", "debug"):
             p = os.path.join(d, prof, "bslc")
