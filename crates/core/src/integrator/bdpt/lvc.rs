@@ -388,6 +388,10 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     this.trace_light_path(scene, seed, pass, i, &mut verts);
                     offsets.push(verts.len() as u32);
                 }
+                // Every chunk's buffer stays alive until the cache is built: without this, the
+                // doubling growth leaves up to as much unused capacity as data in each of them
+                // (the memory estimate counts the vertices, not the slack).
+                verts.shrink_to_fit();
                 (verts, offsets)
             })
             .collect();
