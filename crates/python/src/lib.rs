@@ -607,15 +607,7 @@ fn compare<'py>(
 /// Names of the non-finite counters of the render info, in order.
 #[pyfunction]
 fn non_finite_names() -> Vec<&'static str> {
-    vec![
-        "hit",
-        "nee",
-        "connection",
-        "culling",
-        "light tracing",
-        "sample total",
-        "aov",
-    ]
+    bslc_core::integrator::TECHNIQUE_NAMES.to_vec()
 }
 
 #[pymodule]

@@ -59,7 +59,8 @@ pub enum Technique {
     Aov = 6,
 }
 
-const TECHNIQUE_NAMES: [&str; 7] = [
+/// Names of the non-finite counters, in [`Technique`] order (also the Python package's).
+pub const TECHNIQUE_NAMES: [&str; 7] = [
     "hit",
     "nee",
     "connection",
