@@ -102,9 +102,23 @@ struct RenderArgs {
     /// Write AOVs (albedo, normal, depth) as extra EXR channels (path integrator).
     #[arg(long)]
     aovs: bool,
-    /// bslc: the C of the culling probability P = min(C·q/d², 1), scene units² (XML `c`).
-    #[arg(long = "cull-c", value_name = "C", help_heading = "Culling (bslc)")]
+    /// bslc: an absolute C of the culling probability P = min(C·q/d², 1), scene units² (XML `c`;
+    /// reproduces the talk; replaces the default relative C).
+    #[arg(
+        long = "cull-c",
+        value_name = "C",
+        help_heading = "Culling (bslc)",
+        conflicts_with = "cull_c_rel"
+    )]
     cull_c: Option<f64>,
+    /// bslc: C relative to the squared radius of the scene's bounding sphere, C = c_rel·R² (XML
+    /// `c_rel`; the default form, scale-free).
+    #[arg(
+        long = "cull-c-rel",
+        value_name = "C_REL",
+        help_heading = "Culling (bslc)"
+    )]
+    cull_c_rel: Option<f64>,
     /// bslc: largest GGX α of a culling-eligible (glossy) eye vertex (XML `alpha_max`).
     #[arg(long, value_name = "ALPHA", help_heading = "Culling (bslc)")]
     alpha_max: Option<f64>,
@@ -312,6 +326,7 @@ fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
         ("max_depth", opt(&a.max_depth)),
         ("aovs", flag(a.aovs)),
         ("cull_c", opt(&a.cull_c)),
+        ("cull_c_rel", opt(&a.cull_c_rel)),
         ("alpha_max", opt(&a.alpha_max)),
         ("cull_rng", opt(&a.cull_rng)),
         ("no_culling", flag(a.no_culling)),
@@ -555,6 +570,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
         aovs: a.aovs,
         cull: CullOverrides {
             c: a.cull_c,
+            c_rel: a.cull_c_rel,
             alpha_max: a.alpha_max,
             rng: a.cull_rng.clone(),
             culling: a.no_culling.then_some(false),

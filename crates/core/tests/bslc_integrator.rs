@@ -4,7 +4,7 @@
 //! `lvcbpt` on a diffuse-only scene (no eligible vertex ⇒ same random streams, same weights);
 //! culled vs unculled traversal bit-identical (same accepted sets); 1 vs 2 threads bit-identical.
 
-use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
+use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullC, CullHook};
 use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::Integrator;
 use bslc_core::BuildOptions;
@@ -58,7 +58,7 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
     let mut b = bslc(
         8,
         BslcOptions {
-            c: 1.0,
+            c: CullC::Absolute(1.0),
             ..Default::default()
         },
     );
@@ -83,7 +83,7 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
         0,
         0,
         CullHook::new(BslcOptions {
-            c: 1.0,
+            c: CullC::Absolute(1.0),
             ..Default::default()
         }),
     ));
@@ -103,7 +103,7 @@ fn cull_only_matches_regular_connections_in_its_class() {
     use bslc_core::integrator::bdpt::lvc::Techniques;
     let s = scene(SDG, &[("mirror_alpha", "0.1")], 24, 18);
     let opts = BslcOptions {
-        c: 16.0,
+        c: CullC::Absolute(16.0),
         ..Default::default()
     };
     let mut regular = bslc(8, opts);
@@ -146,7 +146,7 @@ fn cull_only_matches_regular_connections_in_its_class() {
 fn failed_culling_builds_render_as_lvcbpt() {
     let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
     let opts = BslcOptions {
-        c: 1.0,
+        c: CullC::Absolute(1.0),
         ..Default::default()
     };
     let reference = run(&s, &mut lvc(8), 16, 3).0;
@@ -183,7 +183,7 @@ fn failed_culling_builds_render_as_lvcbpt() {
 fn failed_pass_between_working_passes_is_an_lvcbpt_pass() {
     let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
     let opts = BslcOptions {
-        c: 1.0,
+        c: CullC::Absolute(1.0),
         ..Default::default()
     };
     let seed = 4;
@@ -245,7 +245,7 @@ fn culled_equals_unculled() {
     ] {
         let opts = BslcOptions {
             rng,
-            c: 1.0,
+            c: CullC::Absolute(1.0),
             ..Default::default()
         };
         let mut on = bslc(8, opts);
@@ -276,7 +276,7 @@ fn bslc_bit_identical_on_one_and_two_threads() {
     let s = scene(SDG, &[("mirror_alpha", "0.01")], 40, 24);
     // C = 1: culling accepts vertices at this small N_L (the default 2⁻⁸ hardly would).
     let opts = BslcOptions {
-        c: 1.0,
+        c: CullC::Absolute(1.0),
         ..Default::default()
     };
     let mut i1 = bslc(8, opts);
@@ -330,7 +330,7 @@ fn bslc_options_from_xml() {
         Ok((AnyIntegrator::Bslc(b), warnings)) => {
             let o = b.inner.hook.opts;
             assert_eq!(warnings, 0);
-            assert_eq!(o.c, 0.5);
+            assert_eq!(o.c, CullC::Absolute(0.5));
             assert_eq!(o.alpha_max, 0.2);
             assert_eq!(o.rng, RandomVariant::NonStratifiedF64);
             assert!(!o.culling);
@@ -343,10 +343,20 @@ fn bslc_options_from_xml() {
         Ok(_) => panic!("not a bslc integrator"),
         Err(e) => panic!("{e}"),
     }
+    match bslc_from_xml(r#"<float name="c_rel" value="0.25"/>"#) {
+        Ok((AnyIntegrator::Bslc(b), warnings)) => {
+            assert_eq!(warnings, 0);
+            assert_eq!(b.inner.hook.opts.c, CullC::Relative(0.25));
+        }
+        _ => panic!("c_rel"),
+    }
     match bslc_from_xml("") {
         Ok((AnyIntegrator::Bslc(b), _)) => {
             let o = b.inner.hook.opts;
-            assert_eq!(o.c, bslc_core::integrator::bdpt::bslc::DEFAULT_C);
+            assert_eq!(
+                o.c,
+                CullC::Relative(bslc_core::integrator::bdpt::bslc::DEFAULT_C_REL)
+            );
             assert_eq!(o.rng, RandomVariant::SemiStratified);
             assert!(o.culling);
         }
@@ -355,9 +365,113 @@ fn bslc_options_from_xml() {
     for bad in [
         r#"<string name="rng" value="pcg"/>"#,
         r#"<float name="c" value="-1"/>"#,
+        r#"<float name="c_rel" value="0"/>"#,
+        r#"<float name="c_rel" value="inf"/>"#,
+        r#"<float name="c" value="1"/><float name="c_rel" value="1"/>"#,
         r#"<float name="alpha_max" value="0"/>"#,
         r#"<string name="technique" value="cull"/>"#,
     ] {
         assert!(bslc_from_xml(bad).is_err(), "{bad} accepted");
     }
+}
+
+/// Culling statistics and image of one `bslc` render: (glossy eye vertices, nodes visited and
+/// accepted vertices per glossy vertex, the absolute C used, (image, variance of the mean)).
+fn cull_run(
+    s: &bslc_core::LoadedScene,
+    c: CullC,
+    spp: u32,
+) -> (u64, f64, f64, f32, (Vec<f32>, Vec<f32>)) {
+    let mut b = bslc(
+        8,
+        BslcOptions {
+            c,
+            ..Default::default()
+        },
+    );
+    let img = run(s, &mut b, spp, 3);
+    let t = b.cull_totals();
+    let per = |x: u64| x as f64 / t.traversals.max(1) as f64;
+    (
+        t.traversals,
+        per(t.cull.nodes_visited),
+        per(t.cull.accepted),
+        b.inner.hook.c_abs(),
+        img,
+    )
+}
+
+/// Scale-free C (docs/culling.md, "Scale-free C"): sdg-mirror-caustic modelled in millimetres
+/// (scenes/test/sdg_scaled, every length ×1000, same radiance) renders with the default relative
+/// C the same culling statistics and image mean as in metres, and the default reproduces the
+/// tuned absolute C = 2⁻⁸ on sdg. The same seed gives the same random streams, so the two renders
+/// differ only by float rounding of the scaled geometry: the statistics are asserted within
+/// 0.5 % (observed: identical traversal counts, per-vertex statistics within 0.11 %, every pixel
+/// within 1e-4 relative) and the means
+/// within 3 standard errors of their difference (treating the renders as independent, which
+/// only loosens the bound). Control: with the absolute C the accepted count changes by > 10×.
+#[test]
+fn bslc_scale_free_c_sdg_x1000() {
+    let params = [("mirror_alpha", "0.01")];
+    let m = scene(SDG, &params, 24, 18);
+    let mm = scene("test/sdg_scaled/scene_x1000.xml", &params, 24, 18);
+    let r_ratio = mm.scene.bounds_radius / m.scene.bounds_radius;
+    assert!((r_ratio / 1000.0 - 1.0).abs() < 1e-5, "R ratio {r_ratio}");
+    // The default, and 64 times more culling (P below 1 on more of the lobe).
+    let default = BslcOptions::default().c;
+    let CullC::Relative(c_rel) = default else {
+        panic!("the default C is not relative: {default}");
+    };
+    let mut acc_default = 0.0;
+    for rel in [default, CullC::Relative(64.0 * c_rel)] {
+        let (n_m, nodes_m, acc_m, c_m, img_m) = cull_run(&m, rel, 32);
+        let (n_mm, nodes_mm, acc_mm, c_mm, img_mm) = cull_run(&mm, rel, 32);
+        eprintln!(
+            "{rel}: m: R² {} C {c_m} traversals {n_m} nodes {nodes_m:.4} accepted {acc_m:.5}",
+            m.scene.bounds_radius * m.scene.bounds_radius
+        );
+        eprintln!("{rel}: mm: C {c_mm} traversals {n_mm} nodes {nodes_mm:.4} accepted {acc_mm:.5}");
+        if rel == default {
+            // The default is the tuned C on sdg.
+            let tuned = bslc_core::integrator::bdpt::bslc::DEFAULT_C;
+            assert!(
+                (c_m / tuned - 1.0).abs() < 1e-5,
+                "C on sdg {c_m} vs {tuned}"
+            );
+            acc_default = acc_m;
+        }
+        assert!(
+            acc_m * n_m as f64 > 50.0,
+            "culling inactive: {acc_m} accepted per glossy vertex"
+        );
+        let close = |a: f64, b: f64| (a / b - 1.0).abs() <= 5e-3;
+        assert!(close(n_m as f64, n_mm as f64), "traversals {n_m} vs {n_mm}");
+        assert!(close(nodes_m, nodes_mm), "nodes {nodes_m} vs {nodes_mm}");
+        assert!(close(acc_m, acc_mm), "accepted {acc_m} vs {acc_mm}");
+        let sum = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>();
+        let (mean_m, mean_mm) = (sum(&img_m.0), sum(&img_mm.0));
+        let se = (sum(&img_m.1) + sum(&img_mm.1)).sqrt();
+        let max_pixel = img_m
+            .0
+            .iter()
+            .zip(&img_mm.0)
+            .map(|(a, b)| ((a - b).abs() / a.abs().max(1e-3)) as f64)
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{rel}: image sums {mean_m} vs {mean_mm}, s.e. of the difference {se}, largest \
+             pixel difference {max_pixel:.2e} (relative)"
+        );
+        assert!(
+            (mean_m - mean_mm).abs() <= 3.0 * se,
+            "means {mean_m} vs {mean_mm} (s.e. {se})"
+        );
+    }
+    // Control: the absolute C of the metre scene is 10⁶ times too small in millimetres.
+    let c_m = default.resolve(m.scene.bounds_radius);
+    let (_, _, acc_abs, _, _) = cull_run(&mm, CullC::Absolute(c_m), 16);
+    eprintln!("mm with absolute C {c_m}: accepted {acc_abs:.5}");
+    assert!(
+        acc_abs * 10.0 < acc_default,
+        "absolute C not scale-dependent? {acc_abs} vs {acc_default}"
+    );
 }

@@ -10,7 +10,7 @@
 //! widens the spread of the pass fraction, which the 1 % allowance covers at these sizes.
 
 use bslc_core::film::Filter;
-use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
+use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullC, CullHook};
 use bslc_core::integrator::bdpt::mis::Heuristic;
 use bslc_core::integrator::bdpt::{
     BdptIntegrator, BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra,
@@ -49,7 +49,7 @@ fn bslc(max_depth: i32) -> BslcIntegrator {
         // C = 1 (as bslc_integrator.rs): culling accepts about half a vertex per glossy eye
         // vertex, so its connections carry a large share of the caustic.
         CullHook::new(BslcOptions {
-            c: 1.0,
+            c: CullC::Absolute(1.0),
             ..Default::default()
         }),
     ))

@@ -3,7 +3,7 @@
 //! reflectance seen through the sdg near-mirror (`bslc`'s culled connections carry it), injected
 //! into the loaded scene; the unmodified scenes report none.
 
-use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
+use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullC, CullHook};
 use bslc_core::integrator::bdpt::NoExtra;
 use bslc_core::integrator::bdpt::{BdptIntegrator, BdptSettings, BslcIntegrator, LvcBptIntegrator};
 use bslc_core::integrator::path::PathIntegrator;
@@ -112,7 +112,7 @@ fn nan_reflectance_is_counted_in_culled_connections() {
             0,
             0,
             CullHook::new(BslcOptions {
-                c: 1.0,
+                c: CullC::Absolute(1.0),
                 ..Default::default()
             }),
         ))

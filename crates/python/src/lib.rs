@@ -160,7 +160,7 @@ impl NativeScene {
     /// from this thread with the GIL held.
     #[pyo3(signature = (
         integrator=None, spp=None, time=None, seed=0, threads=None, max_depth=None, aovs=false,
-        c=None, alpha_max=None, rng=None, culling=None, technique=None, first_pass=0,
+        c=None, c_rel=None, alpha_max=None, rng=None, culling=None, technique=None, first_pass=0,
         progress=None
     ))]
     fn render<'py>(
@@ -174,6 +174,7 @@ impl NativeScene {
         max_depth: Option<i64>,
         aovs: bool,
         c: Option<f64>,
+        c_rel: Option<f64>,
         alpha_max: Option<f64>,
         rng: Option<String>,
         culling: Option<bool>,
@@ -214,6 +215,7 @@ impl NativeScene {
             aovs,
             cull: CullOverrides {
                 c,
+                c_rel,
                 alpha_max,
                 rng,
                 culling,

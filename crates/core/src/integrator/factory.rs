@@ -40,7 +40,10 @@ pub struct IntegratorOverrides {
 /// are parsed and checked like the XML properties of the same name.
 #[derive(Clone, Debug, Default)]
 pub struct CullOverrides {
+    /// Absolute C (`--cull-c`, XML `c`).
     pub c: Option<f64>,
+    /// C relative to the squared bounding-sphere radius (`--cull-c-rel`, XML `c_rel`).
+    pub c_rel: Option<f64>,
     pub alpha_max: Option<f64>,
     pub rng: Option<String>,
     pub culling: Option<bool>,
@@ -51,6 +54,7 @@ impl CullOverrides {
     /// Whether any option is set.
     pub fn any(&self) -> bool {
         self.c.is_some()
+            || self.c_rel.is_some()
             || self.alpha_max.is_some()
             || self.rng.is_some()
             || self.culling.is_some()

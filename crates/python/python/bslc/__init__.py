@@ -46,7 +46,7 @@ __version__ = _native.VERSION
 #: of the ``bslc`` integrator, as the command line's ``--cull-c`` ... flags). Every other
 #: integrator property is read from the scene's ``<integrator>`` (parametrise it with ``$name``
 #: and pass the value to :func:`load`).
-INTEGRATOR_OPTIONS = ("c", "alpha_max", "rng", "culling", "technique")
+INTEGRATOR_OPTIONS = ("c", "c_rel", "alpha_max", "rng", "culling", "technique")
 
 ProgressArg = Union[None, bool, Callable[[int, Optional[int], float], Any]]
 
@@ -270,7 +270,8 @@ class Scene:
             time = float(time)
             if spp is not None:
                 raise ValueError("give spp or time, not both")
-        for name, kind in (("c", (int, float)), ("alpha_max", (int, float)), ("rng", str),
+        for name, kind in (("c", (int, float)), ("c_rel", (int, float)),
+                           ("alpha_max", (int, float)), ("rng", str),
                            ("culling", bool), ("technique", str)):
             v = options.get(name)
             if v is not None and (not isinstance(v, kind) or (kind != bool and isinstance(v, bool))):
@@ -282,6 +283,7 @@ class Scene:
                 max_depth=max_depth, aovs=bool(aovs), first_pass=first_pass,
                 progress=bar if bar.active() else None,
                 c=None if options.get("c") is None else float(options["c"]),
+                c_rel=None if options.get("c_rel") is None else float(options["c_rel"]),
                 alpha_max=None if options.get("alpha_max") is None else float(options["alpha_max"]),
                 rng=options.get("rng"), culling=options.get("culling"),
                 technique=options.get("technique"),

@@ -39,11 +39,16 @@
 //! estimator with its value; the genuine failures above are all-or-nothing in practice (≥ 2³¹
 //! points, or no memory), and the statistics line says how many passes failed.
 //!
-//! Options (XML properties of `<integrator type="bslc">`, besides all of `lvcbpt`): `c` (float, the
-//! C of P = min(C q/d², 1), in scene units², absolute — not normalised by N_L; default
-//! [`DEFAULT_C`]), `alpha_max` (float, default 0.15), `rng` ("semi_stratified" default | "f32" |
-//! "f64" | "precomputed"), `culling` (bool, default true; false visits every node: same accepted
-//! set, for verification).
+//! Options (XML properties of `<integrator type="bslc">`, besides all of `lvcbpt`): `c_rel`
+//! (float, the scale-free culling parameter: C = `c_rel`·R² with R the radius of the scene's
+//! bounding sphere; default [`DEFAULT_C_REL`]) or `c` (float, an absolute C in scene units², to
+//! reproduce the talk; at most one of the two), `alpha_max` (float, default 0.15), `rng`
+//! ("semi_stratified" default | "f32" | "f64" | "precomputed"), `culling` (bool, default true;
+//! false visits every node: same accepted set, for verification). Neither form of C is normalised
+//! by N_L. Why C is relative to R² (docs/culling.md, "Scale-free C"): P = min(C·q/d², 1) has q
+//! dimensionless and d² in units², so an absolute C makes the culling depend on the unit the scene
+//! is modelled in; with C ∝ R², scaling the geometry by s scales C and d² by s² and leaves every P
+//! (so every accepted set, count and statistic) unchanged.
 
 use super::lvc::Techniques;
 use super::lvc::{LvcBptIntegrator, LvcScratch};
@@ -60,24 +65,61 @@ use bslc_scene::{Diagnostic, Props};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Default C of the culling probability (scene units²): 2⁻⁸, chosen by the equal-time sweep in
-/// docs/culling.md (sdg-mirror-caustic, 400×300, 30 s, C = 2⁻¹⁶ … 64 at α = 1e-2, 1e-3, 1e-4): within
-/// 5 % of the lowest caustic-crop relMSE at every α (the lowest at 1e-2). Because P = min(C·q/d², 1)
+/// Absolute C of the culling probability (scene units²) that the default [`DEFAULT_C_REL`]
+/// reproduces on sdg-mirror-caustic: 2⁻⁸, chosen by the equal-time sweep in docs/culling.md
+/// (sdg-mirror-caustic, 400×300, 30 s, C = 2⁻¹⁶ … 64 at α = 1e-2, 1e-3, 1e-4): within 5 % of the
+/// lowest caustic-crop relMSE at every α (the lowest at 1e-2). Because P = min(C·q/d², 1)
 /// saturates at 1 where the GGX lobe is strong, even this small C gathers the lobe core of a
 /// near-mirror deterministically and samples only its fringe; larger C mostly buys costly fringe
 /// connections (at α = 1e-2, C = 2 accepts ≈ 50 vertices per glossy eye vertex at 400×300 and the
 /// sample rate falls 7×), smaller C (2⁻¹⁶) loses the core at α = 1e-2 (crop relMSE 20× worse).
 /// Scene-dependent (docs/algorithm.md §e.8): the accepted count outside the core grows ∝ C·|V_B|.
 pub const DEFAULT_C: f32 = 1.0 / 256.0;
+/// R² of sdg-mirror-caustic's bounding sphere, the scene [`DEFAULT_C`] was tuned on: its box is
+/// [−3, 3] × [0, 3.52] × [−3, 3] (floor to the top of the light sphere), half diagonal
+/// (3, 1.76, 3).
+pub const SDG_BOUNDS_R2: f32 = 21.0976;
+/// Default relative culling parameter: C = `c_rel`·R². [`DEFAULT_C`] / [`SDG_BOUNDS_R2`], so
+/// sdg renders with the tuned C of 2⁻⁸ (up to the rounding of R² from its float bounds).
+pub const DEFAULT_C_REL: f32 = DEFAULT_C / SDG_BOUNDS_R2;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
 /// Tag of the per-pass culling key.
 const BSLC_TAG: u64 = 0x4253_4c43_4355_4c4c;
 
+/// The culling parameter C of P = min(C·q/d², 1), as given (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CullC {
+    /// C = value · R², R the radius of the scene's bounding sphere (XML `c_rel`; the default).
+    Relative(f32),
+    /// C in scene units² (XML `c`; the talk's form).
+    Absolute(f32),
+}
+
+impl CullC {
+    /// The absolute C for a scene whose bounding sphere has radius `bounds_radius`.
+    #[inline]
+    pub fn resolve(self, bounds_radius: f32) -> f32 {
+        match self {
+            CullC::Relative(c) => c * (bounds_radius * bounds_radius),
+            CullC::Absolute(c) => c,
+        }
+    }
+}
+
+impl std::fmt::Display for CullC {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CullC::Relative(c) => write!(f, "c_rel = {c}"),
+            CullC::Absolute(c) => write!(f, "c = {c} (absolute)"),
+        }
+    }
+}
+
 /// Culling options.
 #[derive(Clone, Copy, Debug)]
 pub struct BslcOptions {
-    pub c: f32,
+    pub c: CullC,
     pub alpha_max: f32,
     pub rng: RandomVariant,
     /// false: visit every node (verification; same accepted set).
@@ -87,7 +129,7 @@ pub struct BslcOptions {
 impl Default for BslcOptions {
     fn default() -> Self {
         BslcOptions {
-            c: DEFAULT_C,
+            c: CullC::Relative(DEFAULT_C_REL),
             alpha_max: DEFAULT_ALPHA_MAX,
             rng: RandomVariant::SemiStratified,
             culling: true,
@@ -132,6 +174,8 @@ pub struct CullHook {
     /// N_L of the current pass.
     n_l: f32,
     pass_key: u64,
+    /// The absolute C of the current pass (`opts.c` resolved against the scene's bounds).
+    c_abs: f32,
     bvh: CullBvh,
     /// BVH point index → cache index.
     map: Vec<u32>,
@@ -171,6 +215,11 @@ impl CullHook {
         }
     }
 
+    /// The absolute C used in the current pass.
+    pub fn c_abs(&self) -> f32 {
+        self.c_abs
+    }
+
     /// Totals so far.
     pub fn totals(&self) -> CullTotals {
         self.totals.lock().map(|g| *g).unwrap_or_default()
@@ -183,7 +232,7 @@ impl CullHook {
             return 0.0;
         }
         match eye_lobe(scene, z, view, self.opts.alpha_max) {
-            Some(lobe) => self.n_l * accept_prob(&lobe, y, self.opts.c),
+            Some(lobe) => self.n_l * accept_prob(&lobe, y, self.c_abs),
             None => 0.0,
         }
     }
@@ -225,7 +274,7 @@ impl ExtraCount for CullHook {
         let map = &self.map;
         self.bvh.cull(
             &lobe,
-            self.opts.c,
+            self.c_abs,
             self.opts.rng,
             cull_key(self.pass_key, id),
             self.opts.culling,
@@ -398,6 +447,7 @@ impl Integrator for BslcIntegrator {
         let n_l = self.inner.light_paths_per_pass(scene) as usize;
         self.inner.hook.n_l = n_l as f64 as f32;
         self.inner.hook.pass_key = hash_u64(&[seed, BSLC_TAG, pass as u64]);
+        self.inner.hook.c_abs = self.inner.hook.opts.c.resolve(scene.bounds_radius);
         self.inner.hook.disabled = false;
         let lt_share_before = self.light_trace_sum();
         let mut splats = self
@@ -493,10 +543,10 @@ impl Integrator for BslcIntegrator {
             ));
         }
         out.push((
-            "culling: C, alpha_max".into(),
+            "culling: C (scene units²), given as, alpha_max".into(),
             format!(
-                "{}, {}",
-                self.inner.hook.opts.c, self.inner.hook.opts.alpha_max
+                "{}, {}, {}",
+                self.inner.hook.c_abs, self.inner.hook.opts.c, self.inner.hook.opts.alpha_max
             ),
         ));
         out
@@ -546,15 +596,36 @@ pub(crate) fn bslc_options(
 ) -> Result<BslcOptions, Diagnostic> {
     let mut o = BslcOptions::default();
     let ov = &ov.cull;
-    if let Some((c, span)) = cli_or_xml(ov.c, props, "c", |p, n| p.float(n))? {
-        if !(c > 0.0 && c.is_finite() && c <= f32::MAX as f64) {
-            return Err(Diagnostic::error(
-                format!("bslc: c must be a positive finite number, not {c}"),
+    // The command line beats the XML for C as a whole: `--cull-c` replaces an XML `c_rel`.
+    let (abs, rel) = if ov.c.is_some() || ov.c_rel.is_some() {
+        (ov.c.map(|c| (c, None)), ov.c_rel.map(|c| (c, None)))
+    } else {
+        (
+            cli_or_xml(None, props, "c", |p, n| p.float(n))?,
+            cli_or_xml(None, props, "c_rel", |p, n| p.float(n))?,
+        )
+    };
+    let positive = |name: &str, (c, span): (f64, Option<bslc_scene::Span>)| {
+        if c > 0.0 && c.is_finite() && c <= f32::MAX as f64 {
+            Ok(c as f32)
+        } else {
+            Err(Diagnostic::error(
+                format!("bslc: {name} must be a positive finite number, not {c}"),
                 span,
-            ));
+            ))
         }
-        o.c = c as f32;
-    }
+    };
+    o.c =
+        match (abs, rel) {
+            (Some(_), Some((_, span))) => return Err(Diagnostic::error(
+                "bslc: give either c (absolute, scene units²) or c_rel (relative to the squared \
+                 bounding-sphere radius), not both",
+                span,
+            )),
+            (Some(a), None) => CullC::Absolute(positive("c", a)?),
+            (None, Some(r)) => CullC::Relative(positive("c_rel", r)?),
+            (None, None) => o.c,
+        };
     if let Some((a, span)) = cli_or_xml(ov.alpha_max, props, "alpha_max", |p, n| p.float(n))? {
         if !(a > 0.0 && a <= 1.0) {
             return Err(Diagnostic::error(
