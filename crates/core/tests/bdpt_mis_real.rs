@@ -260,3 +260,55 @@ fn veach_mis() {
     let out = check_scene("veach-mis", &s.scene, 6000, 8);
     assert_ok("veach-mis", &out, 1000, 40);
 }
+
+/// Paths of infinite emitters (docs/algorithm.md §c, "Infinite emitters"): light subpaths from
+/// the bounding disk, eye subpaths escaping to the environment, NEE toward it. Every technique,
+/// the emitter hit of the escape included, must still sum to 1.
+fn sun_mirror(params: &[(&str, &str)], name: &str) -> [Summary; 3] {
+    let s = common::scene("test/sun_mirror/scene.xml", params, 48, 36);
+    let out = check_scene(name, &s.scene, 4000, 8);
+    assert_ok(name, &out, 1000, 20);
+    out
+}
+
+/// At the scene's default α = 1e-3 the rendering-origin replay of `bslc` exceeds TOL on 8 of 6147
+/// paths (worst 3.0e-3, all env → mirror → floor → mirror → camera, where culling carries
+/// 7-60 % of the weight), while the exact replay stays at 9e-6: the offset origin turns the
+/// mirror's wo by ε ≈ 3e-5 rad, which moves a GGX density of width α by ~ε/α, not by the
+/// ε/cos θ that κ bounds. So α = 1e-3 is checked with exact origins only and α = 1e-2 fully.
+#[test]
+fn sun_mirror_envmap() {
+    let out = sun_mirror(
+        &[("sky", "sun_envmap"), ("mirror_alpha", "0.01")],
+        "sun_mirror envmap 1e-2",
+    );
+    assert!(out[2].culled > 50, "{:?}", out[2]);
+    let s = common::scene(
+        "test/sun_mirror/scene.xml",
+        &[("sky", "sun_envmap")],
+        48,
+        36,
+    );
+    let name = "sun_mirror envmap 1e-3";
+    for (integ, sm) in ["bdpt", "lvcbpt", "bslc"]
+        .iter()
+        .zip(check_scene(name, &s.scene, 4000, 8))
+    {
+        assert!(sm.paths >= 1000, "{name} {integ}: {sm:?}");
+        assert_eq!(sm.exact_over, 0, "{name} {integ}: {sm:?}");
+        assert_eq!(sm.exact_unreplayable, 0, "{name} {integ}: {sm:?}");
+    }
+}
+
+#[test]
+fn sun_mirror_constant() {
+    sun_mirror(&[("sky", "constant")], "sun_mirror constant");
+}
+
+#[test]
+fn sun_mirror_directional() {
+    sun_mirror(
+        &[("sky", "directional"), ("ball", "MetalBSDF")],
+        "sun_mirror directional",
+    );
+}

@@ -5,8 +5,9 @@
 //! Why: the bidirectional integrators reach each emitter type through different techniques.
 //! Point and spot lights (delta positions) start light subpaths but can be neither hit nor seen;
 //! area lights take part in every technique; the infinite emitters (directional, constant,
-//! envmap) start no light subpaths, so their images come from NEE and emitter hits alone, with
-//! the two-technique MIS weight. A bug in any one of these paths (e.g. the point light splatted
+//! envmap) start light subpaths on the disk of the scene's bounding sphere, with solid-angle
+//! densities at their endpoint (docs/algorithm.md §c, "Infinite emitters"; deeper paths and a
+//! caustic under them: tests/infinite_bidir.rs). A bug in any one of these paths (e.g. the point light splatted
 //! into the image by light tracing, 64× too bright before it was fixed) shows up here as a
 //! biased image mean or a failing Z-test, while `path` against the same references passes.
 //!

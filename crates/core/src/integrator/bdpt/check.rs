@@ -18,12 +18,12 @@
 use super::classic::{BdptIntegrator, Overrides};
 use super::lvc::LvcBptIntegrator;
 use super::vertex::{
-    eye_partials, light_partials, random_walk, replay_walk, Counts, Vertex, VertexKind,
-    WalkSettings, POINT_LIGHT,
+    eye_partials, light_partials, random_walk, replay_escape, replay_walk, Counts, Vertex,
+    VertexKind, WalkSettings, INFINITE_LIGHT, POINT_LIGHT, UNHITTABLE,
 };
 use super::{
-    camera_vertex, connect, hit_emitter, nee_from_sample, start_light_path, to_camera, ExtraCount,
-    NoExtra,
+    camera_vertex, connect, emitter_flags, env_endpoint, env_hit_record, hit_emitter,
+    nee_from_sample, start_light_path, to_camera, ExtraCount, Hit, NoExtra,
 };
 use crate::light::LiSample;
 use crate::sampler::Sampler;
@@ -88,8 +88,25 @@ pub enum Origins {
     Exact,
 }
 
+/// The path vertex x_0 of an infinite emitter `light` (a direction): a pseudo interaction with
+/// no shape, the light index in `prim`, the propagation direction `dir` as normal, placed far
+/// behind x_1 along it (outside the scene's bounding sphere).
+fn infinite_x0(scene: &Scene, light: u32, dir: Vec3, x1: Vec3) -> Interaction {
+    Interaction {
+        prim: light,
+        ..Vertex::point(x1 - dir * (2.0 * scene.bounds_radius), dir)
+    }
+}
+
+/// (light index, propagation direction) of an [`infinite_x0`].
+fn infinite_light_of(x0: &Interaction) -> Option<(u32, Vec3)> {
+    (x0.shape == u32::MAX).then_some((x0.prim, x0.ng))
+}
+
 /// Light subpath x_0 … x_{k−1} and eye subpath x_k (camera) … x_0 of the path `x` (x_0 on an
-/// area emitter, camera implied), with the records rendering stores (partials not yet filled).
+/// area emitter or an [`infinite_x0`], camera implied), with the records rendering stores
+/// (partials not yet filled). For an infinite x_0 the eye subpath's last record is the
+/// [`env_endpoint`] it escapes to.
 fn replay_both<H: ExtraCount>(
     scene: &Scene,
     hook: &H,
@@ -97,30 +114,43 @@ fn replay_both<H: ExtraCount>(
     origins: Origins,
 ) -> Option<(Vec<Vertex>, Vec<Vertex>)> {
     let exact = origins == Origins::Exact;
-    let e = scene.shapes.get(x.first()?.shape as usize)?.emitter?;
+    let infinite = infinite_light_of(x.first()?);
+    let e = match infinite {
+        Some((li, _)) => li,
+        None => scene.shapes.get(x[0].shape as usize)?.emitter?,
+    };
     let light = scene.lights.get(e as usize)?;
     let sel = scene.light_selection.pmf(e);
     let n = x[0].frame.n;
-    let (pos, _) = light.pdf_le(scene, n, n);
-    let y0 = Vertex::light_endpoint(x[0].p, n, Rgb::ONE, pos * sel, e, 0);
-    let mut lp = vec![y0];
+    let (pos, pdir) = light.pdf_le(scene, n, n);
     let ws = WalkSettings {
         mode: TransportMode::Importance,
         max_vertices: usize::MAX,
         rr_depth: i32::MAX,
         hook,
     };
-    replay_walk(
-        scene,
-        &mut lp,
-        |d| light.pdf_le(scene, n, d).1,
-        &x[1..],
-        &ws,
-        exact,
-    )?;
+    let mut lp;
+    if infinite.is_some() {
+        // As `start_light_path`: x_0's density in solid angle, the disk's area density for x_1.
+        let y0 = Vertex::light_endpoint(x[0].p, n, Rgb::ONE, pdir * sel, e, emitter_flags(light));
+        lp = vec![y0];
+        replay_walk(scene, &mut lp, |_| pos, &x[1..], &ws, exact)?;
+    } else {
+        let y0 = Vertex::light_endpoint(x[0].p, n, Rgb::ONE, pos * sel, e, 0);
+        lp = vec![y0];
+        replay_walk(
+            scene,
+            &mut lp,
+            |d| light.pdf_le(scene, n, d).1,
+            &x[1..],
+            &ws,
+            exact,
+        )?;
+    }
     let cam = &scene.camera;
     let mut ep = vec![camera_vertex(scene)];
-    let rev: Vec<Interaction> = x.iter().rev().copied().collect();
+    let eye_points = if infinite.is_some() { &x[1..] } else { x };
+    let rev: Vec<Interaction> = eye_points.iter().rev().copied().collect();
     let ws = WalkSettings {
         mode: TransportMode::Radiance,
         ..ws
@@ -133,13 +163,50 @@ fn replay_both<H: ExtraCount>(
         &ws,
         exact,
     )?;
+    if infinite.is_some() {
+        let esc = replay_escape(scene, &mut ep, -n, &ws)?;
+        let last = *ep.last()?;
+        let index = ep.len();
+        ep.push(env_endpoint(scene, &last, &esc, e, index));
+    }
     (lp.len() == x.len() && ep.len() == x.len() + 1).then_some((lp, ep))
+}
+
+/// The emitter-hit record of the eye subpath `ep[..=k]` whose last record is the light endpoint
+/// x_0 (an area emitter's surface or an [`env_endpoint`]); None where x_0 cannot be hit.
+fn hit_record(scene: &Scene, ep: &[Vertex], k: usize) -> Option<Hit> {
+    let x0 = ep.get(k)?;
+    if x0.flags & INFINITE_LIGHT != 0 {
+        (x0.flags & UNHITTABLE == 0 && k >= 2).then(|| env_hit_record(scene, &ep[..=k]))
+    } else {
+        hit_emitter(scene, x0, &ep[k - 1])
+    }
 }
 
 /// NEE at eye vertex `z` toward the emitter point of `y0` (as `light::sample_li` would return
 /// it; the radiance is irrelevant to the weight).
 fn nee_toward(scene: &Scene, z: &Vertex, y0: &Vertex) -> Option<super::Nee> {
     let light = scene.lights.get(y0.light as usize)?;
+    let sel = scene.light_selection.pmf(y0.light);
+    if y0.flags & INFINITE_LIGHT != 0 {
+        let dir = y0.its.ng;
+        let delta = light.is_delta_direction();
+        let ls = LiSample {
+            wi: -dir,
+            dist: f32::INFINITY,
+            radiance: Rgb::ONE,
+            pdf: if delta {
+                1.0
+            } else {
+                light.pdf_li(scene, z.p(), z.p() - dir, dir)
+            },
+            p: y0.p(),
+            n: dir,
+            delta,
+            infinite: true,
+        };
+        return nee_from_sample(scene, z, y0.light, sel, &ls);
+    }
     let v = y0.p() - z.p();
     let dist = v.length();
     let ls = LiSample {
@@ -152,7 +219,6 @@ fn nee_toward(scene: &Scene, z: &Vertex, y0: &Vertex) -> Option<super::Nee> {
         delta: false,
         infinite: false,
     };
-    let sel = scene.light_selection.pmf(y0.light);
     nee_from_sample(scene, z, y0.light, sel, &ls)
 }
 
@@ -160,15 +226,15 @@ fn nee_toward(scene: &Scene, z: &Vertex, y0: &Vertex) -> Option<super::Nee> {
 fn technique_possible(lp: &[Vertex], s: usize) -> bool {
     let k = lp.len();
     match s {
-        0 => true,
+        0 => lp[0].flags & UNHITTABLE == 0,
         _ if s == k => !lp[k - 1].delta() || k == 1,
         _ => !lp[s - 1].delta() && !lp[s].delta(),
     }
 }
 
 impl<H: ExtraCount> LvcBptIntegrator<H> {
-    /// Every technique's weight of the real path `x` (x_0 on an area emitter … x_{k−1}; the
-    /// camera is x_k) with the counts of the current pass (call after `begin_pass`), the replayed
+    /// Every technique's weight of the real path `x` (x_0 on an area emitter or an infinite
+    /// emitter's direction … x_{k−1}; the camera is x_k) with the counts of the current pass (call after `begin_pass`), the replayed
     /// rays starting at `origins`. None if the path cannot be replayed.
     #[doc(hidden)]
     pub fn check_path_with(
@@ -194,8 +260,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         };
         push(
             0,
-            hit_emitter(scene, &ep[k], &ep[k - 1])
-                .map(|hit| (self.hit_weight(scene, &ep, k, &hit, &c), 0.0)),
+            hit_record(scene, &ep, k).map(|hit| (self.hit_weight(scene, &ep, k, &hit, &c), 0.0)),
         );
         if k >= 2 {
             let w = (!ep[k - 1].delta())
@@ -295,7 +360,7 @@ impl BdptIntegrator {
             self.weight(light, eye, ov, nr, n_l, &mut mis, &mut counts)
         };
         let mut ws: Vec<(usize, Option<f32>)> = Vec::new();
-        let hit = hit_emitter(scene, &ep[k], &ep[k - 1]).map(|hit| {
+        let hit = hit_record(scene, &ep, k).map(|hit| {
             let ov = Overrides::hit(&hit);
             w_of(&[], &ep[..=k], ov, hit.nee_ratio)
         });
@@ -360,10 +425,11 @@ fn emitter_interaction(scene: &Scene, path: &[Vertex]) -> Option<Interaction> {
     ok.then_some(its)
 }
 
-/// Full paths (x_0 on an area emitter … x_{k−1}, camera implied, k ≤ `max_k`) generated by the
-/// renderer's walks from `samples` pairs of one light and one eye subpath (seeded by `seed`):
-/// every emitter hit of the eye subpath, every unoccluded light-vertex to eye-vertex connection
-/// and every light vertex seen by the camera. Delta vertices are kept (their techniques are
+/// Full paths (x_0 on an area emitter or an infinite one's direction … x_{k−1}, camera implied,
+/// k ≤ `max_k`) generated by the renderer's walks from `samples` pairs of one light and one eye
+/// subpath (seeded by `seed`): every emitter hit of the eye subpath (its escape to the
+/// environment included, after at least one surface vertex), every unoccluded light-vertex to
+/// eye-vertex connection and every light vertex seen by the camera. Delta vertices are kept (their techniques are
 /// invalid, the others must still sum to 1).
 // Indices are the subpath vertex indices a, b of the path notation.
 #[allow(clippy::needless_range_loop)]
@@ -398,7 +464,7 @@ pub fn sample_paths(scene: &Scene, seed: u64, samples: u64, max_k: usize) -> Vec
             hook: &NoExtra,
         };
         let pdf0 = cam.pdf_direction(cr.cos_theta);
-        random_walk(
+        let escape = random_walk(
             scene,
             &mut sampler,
             ray,
@@ -415,11 +481,24 @@ pub fn sample_paths(scene: &Scene, seed: u64, samples: u64, max_k: usize) -> Vec
                 out.push(eye_points(b).collect());
             }
         }
+        // The eye subpath escaping to the environment after at least one surface vertex.
+        if let (Some(esc), Some(env)) = (escape, scene.environment) {
+            let b = ep.len() - 1;
+            if b >= 1 {
+                let x0 = infinite_x0(scene, env, -esc.dir, ep[b].p());
+                out.push(std::iter::once(x0).chain(eye_points(b)).collect());
+            }
+        }
         if lp.len() < 2 || lp[0].flags & POINT_LIGHT != 0 {
             continue;
         }
-        let Some(x0) = emitter_interaction(scene, &lp) else {
-            continue;
+        let x0 = if lp[0].flags & INFINITE_LIGHT != 0 {
+            infinite_x0(scene, lp[0].light, lp[0].its.ng, lp[1].p())
+        } else {
+            let Some(x0) = emitter_interaction(scene, &lp) else {
+                continue;
+            };
+            x0
         };
         let light_points =
             |a: usize| std::iter::once(x0).chain(lp[1..=a].iter().map(|v: &Vertex| v.its));

@@ -8,7 +8,7 @@ use super::mis::{weight_explicit, MisVertex};
 use super::vertex::{delta_within, Vertex, VertexKind, UNHITTABLE};
 use super::*;
 use crate::camera::CameraRay;
-use crate::integrator::{Integrator, NonFinite, SampleContext, Technique};
+use crate::integrator::{Integrator, SampleContext, Technique};
 
 /// The classic BPT integrator.
 #[derive(Debug, Default)]
@@ -174,7 +174,6 @@ impl Integrator for BdptIntegrator {
         let set = &self.set;
         let cam = &scene.camera;
         let n_l = cam.pixel_count() as f32;
-        let h = set.heuristic;
         let BdptScratch {
             light,
             eye,
@@ -211,8 +210,6 @@ impl Integrator for BdptIntegrator {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
                             1.0
-                        } else if let Some(w) = infinite_nee_weight(&n, h) {
-                            w
                         } else {
                             let ov = Overrides::nee(&n);
                             let y0 = [n.y0];
@@ -288,9 +285,12 @@ impl Integrator for BdptIntegrator {
                 }
             }
         }
-        // Environment seen by the eye subpath (s = 0 against NEE only).
+        // Environment seen by the eye subpath (s = 0).
         if let (Some(esc), Some(env)) = (escape, scene.environment) {
-            l += env_hit(scene, set, eye, &esc, env, stats, nf);
+            add_env_hit(scene, set, eye, &esc, env, &mut l, stats, nf, |eye, hit| {
+                let ov = Overrides::hit(hit);
+                self.weight(&[], eye, ov, hit.nee_ratio, n_l, mis, counts)
+            });
         }
         if last_in_tile(scene, ctx.pixel) {
             self.pixels.store(
@@ -323,38 +323,6 @@ impl Integrator for BdptIntegrator {
         ));
         out
     }
-}
-
-/// Contribution of an eye subpath escaping to the environment light `env` (s = 0), weighted
-/// against NEE only (infinite lights start no light subpaths).
-pub(crate) fn env_hit(
-    scene: &Scene,
-    set: &BdptSettings,
-    eye: &[Vertex],
-    esc: &super::vertex::Escape,
-    env: u32,
-    stats: &mut LocalStats,
-    nf: &mut NonFinite,
-) -> Rgb {
-    let Some(pol) = set.policy(0, esc.depth as usize + 1) else {
-        return Rgb::ZERO;
-    };
-    let light = &scene.lights[env as usize];
-    let le = light.environment_radiance(esc.dir);
-    let w = if !pol || esc.depth == 1 || esc.delta {
-        1.0
-    } else {
-        let prev = eye[eye.len() - 1].p();
-        let pl =
-            light.pdf_li(scene, prev, prev + esc.dir, -esc.dir) * scene.light_selection.pmf(env);
-        let (a, b) = (set.heuristic.apply(esc.pdf), set.heuristic.apply(pl));
-        a / (a + b)
-    };
-    let Some(v) = nf.check(Technique::Hit, esc.beta * le * w) else {
-        return Rgb::ZERO;
-    };
-    stats.add(Class::Hit, v);
-    v
 }
 
 /// Reads `bdpt`: the settings of [`super::bdpt_settings`].

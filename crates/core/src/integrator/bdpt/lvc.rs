@@ -528,8 +528,6 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
                             1.0
-                        } else if let Some(w) = infinite_nee_weight(&n, c.h) {
-                            w
                         } else {
                             self.nee_weight(scene, eye, i, &n, &c)
                         };
@@ -673,7 +671,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             }
         }
         if let (true, Some(esc), Some(env)) = (all, escape, scene.environment) {
-            l += super::classic::env_hit(scene, set, eye, &esc, env, stats, nf);
+            add_env_hit(scene, set, eye, &esc, env, &mut l, stats, nf, |eye, hit| {
+                self.hit_weight(scene, eye, eye.len() - 1, hit, &c)
+            });
         }
         if last_in_tile(scene, ctx.pixel) {
             self.stats.flush(stats);

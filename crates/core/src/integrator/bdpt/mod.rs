@@ -12,9 +12,14 @@
 //!   with per-pixel camera densities; `bdpt` pushes one light path's splats per camera sample into
 //!   `ctx.splats`, the driver divides by N_L = pixel count).
 //!
-//! Environment and directional lights are only sampled by s = 0 and s = 1 (light subpaths that
-//! start on them are dropped), and their paths use the two-technique weight of those two: the
-//! weights stay a partition of unity, so the estimator is unbiased.
+//! Infinite emitters (envmap, constant, directional) start light subpaths as in pbrt-v4: a
+//! direction from the emitter's directional distribution, then a point on the disk of the scene's
+//! bounding sphere perpendicular to it (p_pos = 1/(πR²)). Their paths get the full MIS like area
+//! lights; the endpoint x_0 is a direction, so p→_0 and p←_0 are solid-angle densities and
+//! p→_1 = p_pos·|cos θ_1| (docs/algorithm.md §c, "Infinite emitters"). The one technique left out
+//! is light tracing of x_0 itself (s = 1, t = 1: the camera seeing the environment directly,
+//! which a disk point reaches with probability 0): that one-segment path has only its emitter
+//! hit, weight 1.
 //!
 //! Options (XML properties of `<integrator type="bdpt"|"lvcbpt">`):
 //! `max_depth` (segments, −1 unbounded, as `path`), `rr_depth` (5), `hide_emitters`,
@@ -42,7 +47,7 @@ use bslc_bsdf::TransportMode;
 use bslc_math::{luminance, Rgb, Vec3};
 use mis::{ratio, Heuristic};
 use std::sync::Mutex;
-use vertex::{Vertex, VertexKind, POINT_LIGHT, UNHITTABLE};
+use vertex::{Vertex, VertexKind, INFINITE_LIGHT, POINT_LIGHT, PREV_DELTA, UNHITTABLE};
 
 pub use bslc::{BslcIntegrator, BslcOptions, CullHook};
 pub use classic::BdptIntegrator;
@@ -377,8 +382,10 @@ pub(crate) fn class_share_lines(st: &LocalStats, n_l: f64, out: &mut Vec<(String
     }
 }
 
-/// A light subpath endpoint y_0 from emission sampling, with the first ray. None for infinite
-/// lights (their paths are sampled by s = 0 and s = 1 only) or failed samples.
+/// A light subpath endpoint y_0 from emission sampling, with the first ray, its throughput and
+/// the density of the first segment's endpoint for [`vertex::random_walk`]: the solid-angle
+/// density of the direction for finite emitters, the disk's area density p_pos for infinite ones
+/// (projected onto y_1 without 1/d², see `INFINITE_LIGHT`). None for failed samples.
 pub(crate) fn start_light_path(
     scene: &Scene,
     sampler: &mut crate::sampler::Sampler,
@@ -387,25 +394,43 @@ pub(crate) fn start_light_path(
     let u_pos = sampler.next_2d();
     let u_dir = sampler.next_2d();
     let light = &scene.lights[li as usize];
-    if light.is_infinite() {
-        return None;
-    }
     let le = light.sample_le(scene, u_pos, u_dir)?;
     if !(le.pdf_pos > 0.0 && le.pdf_dir > 0.0) || le.le == Rgb::ZERO {
         return None;
     }
-    let point = light.is_delta_position();
-    let mut flags = 0;
-    if point {
-        flags |= POINT_LIGHT | UNHITTABLE;
+    let origin = bslc_accel::offset_ray_origin(le.p, le.n, le.dir);
+    let ray = bslc_accel::Ray::new(origin, le.dir, f32::INFINITY);
+    let flags = emitter_flags(light);
+    if light.is_infinite() {
+        // x_0 is the direction: p→_0 = p_dir·p_select (solid angle); the disk is perpendicular
+        // to it, so no cosine.
+        let fwd = le.pdf_dir * sel;
+        let beta = le.le / (le.pdf_pos * fwd);
+        let y0 = Vertex::light_endpoint(le.p, le.dir, beta, fwd, li, flags);
+        return Some((y0, ray, beta, le.pdf_pos, false));
     }
+    let point = light.is_delta_position();
     let fwd = le.pdf_pos * sel;
     let y0 = Vertex::light_endpoint(le.p, le.n, le.le / fwd, fwd, li, flags);
     let cos = if point { 1.0 } else { le.n.dot(le.dir).abs() };
     let beta = le.le * (cos / (fwd * le.pdf_dir));
-    let origin = bslc_accel::offset_ray_origin(le.p, le.n, le.dir);
-    let ray = bslc_accel::Ray::new(origin, le.dir, f32::INFINITY);
     Some((y0, ray, beta, le.pdf_dir, false))
+}
+
+/// The flags of a light endpoint y_0 on `light`: point-like lights are unhittable, delta
+/// directions too, infinite emitters are marked.
+pub(crate) fn emitter_flags(light: &crate::light::Light) -> u8 {
+    let mut flags = 0;
+    if light.is_delta_position() {
+        flags |= POINT_LIGHT | UNHITTABLE;
+    }
+    if light.is_infinite() {
+        flags |= INFINITE_LIGHT;
+        if light.is_delta_direction() {
+            flags |= UNHITTABLE;
+        }
+    }
+    flags
 }
 
 /// Appends one light subpath to `out` (its emitter endpoint y_0 at the current end, then the
@@ -453,20 +478,6 @@ pub(crate) fn trace_eye_subpath<H: ExtraCount>(
     let ray = bslc_accel::Ray::new(cam_ray.origin, cam_ray.dir, f32::INFINITY);
     let pdf0 = scene.camera.pdf_direction(cam_ray.cos_theta);
     vertex::random_walk(scene, sampler, ray, Rgb::ONE, pdf0, false, eye, 0, &ws)
-}
-
-/// The MIS weight of NEE toward an infinite emitter, `None` for a finite one. Only the emitter
-/// hit (s = 0) also samples such paths (infinite emitters start no light subpaths), so the
-/// weight is the two-technique heuristic of their solid-angle densities; 1 for a delta
-/// direction, which no BSDF sample can hit.
-pub(crate) fn infinite_nee_weight(n: &Nee, h: Heuristic) -> Option<f32> {
-    let (pl, pb) = n.infinite?;
-    Some(if n.delta_light {
-        1.0
-    } else {
-        let (a, b) = (h.apply(pl), h.apply(pb));
-        a / (a + b)
-    })
 }
 
 /// The camera endpoint z_0 of an eye subpath.
@@ -559,10 +570,6 @@ pub(crate) struct Nee {
     pub z_rev: f32,
     /// p→ of z's predecessor, area.
     pub z_prev_rev: f32,
-    /// Infinite light: (light density, BSDF density) in solid angle; None for finite lights.
-    pub infinite: Option<(f32, f32)>,
-    /// Delta light (position or direction).
-    pub delta_light: bool,
 }
 
 pub(crate) fn nee(scene: &Scene, z: &Vertex, sampler: &mut crate::sampler::Sampler) -> Option<Nee> {
@@ -604,23 +611,25 @@ pub(crate) fn nee_from_sample(
         return None;
     }
     let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, ls.wi, TransportMode::Radiance);
-    let point = light.is_delta_position();
-    let mut flags = 0;
-    if point {
-        flags |= POINT_LIGHT | UNHITTABLE;
-    }
+    let flags = emitter_flags(light);
+    let cos_z = z.its.ng.dot(ls.wi).abs();
     if ls.infinite {
+        // x_0 is the direction −wi (solid-angle densities); emission reaches z from the disk
+        // with p_pos·|cos θ_z|.
+        let dir = -ls.wi;
+        let (pos, pdir) = light.pdf_le(scene, dir, dir);
+        let fwd0 = pdir * sel;
+        let y0 = Vertex::light_endpoint(ls.p, dir, Rgb::ZERO, fwd0, li, flags);
         return Some(Nee {
             contrib,
-            y0: camera_vertex(scene),
-            nee_ratio: 1.0,
-            y_rev: 0.0,
-            z_rev: 0.0,
-            z_prev_rev: 0.0,
-            infinite: Some((ls.pdf * sel, pz_fwd)),
-            delta_light: ls.delta,
+            y0,
+            nee_ratio: ratio(ls.pdf * sel, fwd0),
+            y_rev: pz_fwd,
+            z_rev: pos * cos_z,
+            z_prev_rev: pz_rev * z.g_prev,
         });
     }
+    let point = light.is_delta_position();
     let (pos, pdir) = light.pdf_le(scene, ls.n, -ls.wi);
     let fwd0 = if point { sel } else { pos * sel };
     let d2 = ls.dist * ls.dist;
@@ -636,10 +645,8 @@ pub(crate) fn nee_from_sample(
         y0,
         nee_ratio: ratio(p_nee_area, fwd0),
         y_rev: pz_fwd * cos_l / d2,
-        z_rev: pdir * z.its.ng.dot(ls.wi).abs() / d2,
+        z_rev: pdir * cos_z / d2,
         z_prev_rev: pz_rev * z.g_prev,
-        infinite: None,
-        delta_light: ls.delta,
     })
 }
 
@@ -714,6 +721,99 @@ pub(crate) fn hit_emitter(scene: &Scene, z: &Vertex, zp: &Vertex) -> Option<Hit>
     Some(h)
 }
 
+/// The s = 0 technique of an eye subpath `eye` escaping to the environment emitter `env`
+/// (record `esc`): the environment is appended to `eye` as its light endpoint (a direction:
+/// `fwd` = the escape's solid-angle density, `g_prev` = 1, `PREV_DELTA` after a delta lobe),
+/// `weight(eye, hit)` gives the MIS weight of the full path, then it is removed again. The
+/// one-segment path (the camera ray escapes) has weight 1: light tracing of an infinite x_0 is
+/// not a technique (module docs).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn add_env_hit(
+    scene: &Scene,
+    set: &BdptSettings,
+    eye: &mut Vec<Vertex>,
+    esc: &vertex::Escape,
+    env: u32,
+    l: &mut Rgb,
+    stats: &mut LocalStats,
+    nf: &mut crate::integrator::NonFinite,
+    weight: impl FnOnce(&[Vertex], &Hit) -> f32,
+) {
+    let Some(pol) = set.policy(0, esc.depth as usize + 1) else {
+        return;
+    };
+    let Some(&last) = eye.last() else {
+        return;
+    };
+    let light = &scene.lights[env as usize];
+    let le = light.environment_radiance(esc.dir);
+    if le == Rgb::ZERO {
+        return;
+    }
+    let w = if !pol || esc.depth <= 1 {
+        1.0
+    } else {
+        eye.push(env_endpoint(scene, &last, esc, env, eye.len()));
+        let hit = env_hit_record(scene, eye);
+        let w = weight(eye, &hit);
+        eye.pop();
+        w
+    };
+    accumulate(
+        l,
+        stats,
+        nf,
+        crate::integrator::Technique::Hit,
+        esc.beta * le * w,
+    );
+}
+
+/// The light endpoint x_0 of an eye subpath that escaped to the environment emitter `env` from
+/// its last vertex `last` (index `index` − 1): a direction, with `fwd` = the escape's solid-angle
+/// density, `g_prev` = 1 and `PREV_DELTA` after a delta lobe (p→_0 is set by
+/// [`env_hit_record`]).
+pub(crate) fn env_endpoint(
+    scene: &Scene,
+    last: &Vertex,
+    esc: &vertex::Escape,
+    env: u32,
+    index: usize,
+) -> Vertex {
+    // A delta direction (directional) is unhittable: the test replays of its paths use this
+    // endpoint too; rendering escapes only to environment emitters.
+    let mut flags = INFINITE_LIGHT | (emitter_flags(&scene.lights[env as usize]) & UNHITTABLE);
+    if esc.delta {
+        flags |= PREV_DELTA;
+    }
+    let far = last.p() + esc.dir * (2.0 * scene.bounds_radius);
+    Vertex {
+        fwd: esc.pdf,
+        fwd_prev: last.fwd,
+        g_prev: 1.0,
+        prev_p: last.p(),
+        index: index as u16,
+        ..Vertex::light_endpoint(far, -esc.dir, Rgb::ZERO, 0.0, env, flags)
+    }
+}
+
+/// The emitter-hit record of an eye subpath `eye` ending in an [`env_endpoint`]: p→_0 =
+/// p_dir·p_select (solid angle), p→_1 = p_pos·|cos θ_1| and the NEE ratio of the direction.
+pub(crate) fn env_hit_record(scene: &Scene, eye: &[Vertex]) -> Hit {
+    let (x0, x1) = (eye[eye.len() - 1], eye[eye.len() - 2]);
+    let light = &scene.lights[x0.light as usize];
+    let sel = scene.light_selection.pmf(x0.light);
+    let dir = x0.its.ng;
+    let (pos, pdir) = light.pdf_le(scene, dir, dir);
+    let fwd0 = pdir * sel;
+    let p_nee = light.pdf_li(scene, x1.p(), x1.p() - dir, dir) * sel;
+    Hit {
+        contrib: Rgb::ZERO,
+        fwd0,
+        fwd1: pos * x1.its.ng.dot(dir).abs(),
+        nee_ratio: ratio(p_nee, fwd0),
+    }
+}
+
 /// Light tracing of light vertex `y` to the camera (t = 1).
 pub(crate) struct ToCamera {
     pub splat_raster: [f32; 2],
@@ -731,7 +831,10 @@ pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
     // point and spot `eval` are zero, and `path` never hits them), so the one-segment path
     // light → camera does not exist in the image being estimated. Its only technique would be
     // this (s = 1, t = 1) splat, so skipping it changes no other path's MIS weights.
-    if y.kind == VertexKind::Light && y.flags & POINT_LIGHT != 0 {
+    // An infinite emitter's y_0 is a direction, not a point: the camera would see it only along
+    // that exact direction (probability 0 for a sampled disk point). The camera ray escaping
+    // samples this one-segment path instead, with weight 1 (module docs).
+    if y.kind == VertexKind::Light && y.flags & (POINT_LIGHT | INFINITE_LIGHT) != 0 {
         return None;
     }
     let cam = &scene.camera;
@@ -786,8 +889,8 @@ pub(crate) fn to_camera(scene: &Scene, y: &Vertex) -> Option<ToCamera> {
 
 /// Le(y_0 → w)·cos relative to the value stored in y_0's throughput (which holds Le along the
 /// sampled emission direction): area lights emit uniformly over the front hemisphere. Only area
-/// lights reach here: delta-position emitters are invisible to the camera (see [`to_camera`])
-/// and infinite emitters start no light subpaths.
+/// lights reach here: delta-position emitters are invisible to the camera and an infinite
+/// emitter's endpoint is a direction (see [`to_camera`]).
 fn emission_toward(scene: &Scene, y0: &Vertex, w: Vec3) -> Rgb {
     use crate::light::LightKind;
     let light = &scene.lights[y0.light as usize];

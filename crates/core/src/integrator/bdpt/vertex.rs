@@ -45,6 +45,11 @@ pub const PREV_DELTA: u8 = 2;
 pub const UNHITTABLE: u8 = 4;
 /// Vertex flag (light vertex y_0): point-like light (no cosine at the emitter).
 pub const POINT_LIGHT: u8 = 8;
+/// Vertex flag (light vertex y_0): an infinite emitter (envmap, constant, directional). Its
+/// "position" is a direction: its own densities `fwd`/`rev` are solid-angle densities of that
+/// direction, the successor's `fwd` is the disk density projected onto it (p_pos·|cos|, no 1/d²)
+/// and the successor's `g_prev` is 1 (docs/algorithm.md §c, "Infinite emitters").
+pub const INFINITE_LIGHT: u8 = 16;
 
 /// One subpath vertex (≈150 bytes; the BSDF is re-evaluated from the material when needed).
 #[derive(Clone, Copy, Debug)]
@@ -260,10 +265,19 @@ fn push_vertex<H: ExtraCount>(
         return None;
     }
     let cos_here = its.ng.dot(d).abs();
+    // From an infinite emitter `pdf_dir` is the area density of the ray's origin on the disk
+    // facing it: parallel rays map dA_disk onto |cos| dA here, with no 1/d².
+    let from_infinite = prev.kind == VertexKind::Light && prev.flags & INFINITE_LIGHT != 0;
     let g_prev = match prev.kind {
         VertexKind::Camera => 0.0,
+        VertexKind::Light if from_infinite => 1.0,
         VertexKind::Light if prev.flags & POINT_LIGHT != 0 => 1.0 / d2,
         _ => prev.its.ng.dot(d).abs() / d2,
+    };
+    let fwd = if from_infinite {
+        pdf_dir * cos_here
+    } else {
+        pdf_dir * cos_here / d2
     };
     let shape = &scene.shapes[its.shape as usize];
     let bsdf = SurfaceBsdf::new(
@@ -279,7 +293,7 @@ fn push_vertex<H: ExtraCount>(
         its,
         wo: -d,
         beta,
-        fwd: pdf_dir * cos_here / d2,
+        fwd,
         rev: 0.0,
         fwd_prev: prev.fwd,
         g_prev,
@@ -358,6 +372,9 @@ pub fn replay_walk<H: ExtraCount>(
     let origin = |v: &Vertex, target: Vec3| match v.kind {
         _ if exact_origins => v.p(),
         VertexKind::Camera => v.p(),
+        // An infinite emitter's y_0 stands for a direction, which rendering samples exactly (its
+        // pseudo point lies on that direction's line through x_1): no offset.
+        VertexKind::Light if v.flags & INFINITE_LIGHT != 0 => v.p(),
         _ => bslc_accel::offset_ray_origin(v.p(), v.its.ng, target - v.p()),
     };
     let first = path.last()?;
@@ -374,38 +391,81 @@ pub fn replay_walk<H: ExtraCount>(
         };
         let v = *path.last()?;
         let wi = (next.p - origin(&v, next.p)).normalize();
-        let (fwd, rev, delta) = if bsdf.is_delta() {
-            let s = [0.0, 1.0 - f32::EPSILON]
-                .iter()
-                .filter_map(|&u| bsdf.sample(v.wo, u, [0.5, 0.5], ws.mode))
-                .find(|s| s.is_delta() && s.wi.dot(wi) > 1.0 - 1e-4)?;
-            (s.pdf, s.pdf, true)
-        } else {
-            (
-                bsdf.pdf(v.wo, wi, ws.mode),
-                bsdf.pdf(wi, v.wo, ws.mode),
-                false,
-            )
-        };
-        if !(fwd > 0.0 && rev > 0.0) {
-            return None;
-        }
+        let (fwd, rev, delta) = replayed_pdfs(&bsdf, v.wo, wi, ws.mode)?;
         record_direction(scene, path, 0, wi, rev, ws);
         (d, pdf_dir, dir_delta) = (wi, fwd, delta);
     }
     Some(())
 }
 
+/// The densities (forward, reverse, delta) a walk at a vertex with BSDF `bsdf` and `wo` records
+/// for the direction `wi` (test hook of [`replay_walk`]): evaluated for a non-delta BSDF; at a
+/// delta one the lobe whose direction matches is found by sampling both ends of the
+/// lobe-selection range. None if the direction cannot be sampled.
+fn replayed_pdfs(
+    bsdf: &SurfaceBsdf,
+    wo: Vec3,
+    wi: Vec3,
+    mode: TransportMode,
+) -> Option<(f32, f32, bool)> {
+    let (fwd, rev, delta) = if bsdf.is_delta() {
+        let s = [0.0, 1.0 - f32::EPSILON]
+            .iter()
+            .filter_map(|&u| bsdf.sample(wo, u, [0.5, 0.5], mode))
+            .find(|s| s.is_delta() && s.wi.dot(wi) > 1.0 - 1e-4)?;
+        (s.pdf, s.pdf, true)
+    } else {
+        (bsdf.pdf(wo, wi, mode), bsdf.pdf(wi, wo, mode), false)
+    };
+    (fwd > 0.0 && rev > 0.0).then_some((fwd, rev, delta))
+}
+
+/// Test hook (MIS checks on real paths): the eye subpath `path` (replayed by [`replay_walk`])
+/// leaves the scene along `dir` from its last vertex: records the direction as [`random_walk`]
+/// does before the escape and returns the escape record (throughput 1). None if the direction
+/// cannot be sampled there.
+#[doc(hidden)]
+pub fn replay_escape<H: ExtraCount>(
+    scene: &Scene,
+    path: &mut [Vertex],
+    dir: Vec3,
+    ws: &WalkSettings<H>,
+) -> Option<Escape> {
+    let v = *path.last()?;
+    if v.kind != VertexKind::Surface {
+        return None;
+    }
+    let (fwd, rev, delta) = replayed_pdfs(&v.bsdf(scene), v.wo, dir, ws.mode)?;
+    record_direction(scene, path, 0, dir, rev, ws);
+    Some(Escape {
+        dir,
+        beta: Rgb::ONE,
+        pdf: fwd,
+        delta,
+        depth: path.len() as u32,
+    })
+}
+
 /// p_NEE(y_0 | x) / p_emit(y_0) in area measure for a light endpoint `y0` and a receiver at `x`.
+/// For an infinite emitter both are solid-angle densities of the direction (1 for a delta
+/// direction, which both techniques sample with the same delta).
 pub fn nee_ratio(scene: &Scene, y0: &Vertex, x: Vec3) -> f32 {
     if y0.flags & POINT_LIGHT != 0 {
         return 1.0;
     }
     let light = &scene.lights[y0.light as usize];
+    let sel = scene.light_selection.pmf(y0.light);
+    if y0.flags & INFINITE_LIGHT != 0 {
+        if light.is_delta_direction() {
+            return 1.0;
+        }
+        // y0's normal is its propagation direction: the light lies along −n from x.
+        let n = y0.its.ng;
+        return ratio(light.pdf_li(scene, x, x - n, n) * sel, y0.fwd);
+    }
     let v = x - y0.p();
     let d2 = v.length_squared();
     let cos = y0.its.ng.dot(v).abs() / d2.sqrt();
-    let sel = scene.light_selection.pmf(y0.light);
     let p_nee = light.pdf_li(scene, x, y0.p(), y0.its.ng) * sel * cos / d2;
     ratio(p_nee, y0.fwd)
 }
