@@ -25,9 +25,11 @@
 //! `path`'s variance estimate there is too small. Those pixels agree at depth 2, and the
 //! unweighted NEE, hit and light-tracing techniques each agree with `path` at α = 0.3.
 //!
-//! Also: the same seed gives bit-identical images on one and two threads.
+//! Also: under a directional sun through the smooth glass ball (a caustic `path` cannot render)
+//! `bslc`'s culling technique alone matches the regular connections of its class; the same seed
+//! gives bit-identical images on one and two threads.
 //!
-//! Default tier: 4 tests, the three comparisons about 10-20 s each on 2 busy cores (dev
+//! Default tier: 5 tests, the four comparisons about 10-20 s each on 2 busy cores (dev
 //! profile), the determinism check under a second.
 
 use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
@@ -130,6 +132,60 @@ fn directional_sun_metal_ball_in_mirror() {
         2048,
         512,
         true,
+    );
+}
+
+/// The caustic `path` cannot render, a directional sun through the smooth glass ball (env-S-S-D
+/// with a delta direction: only light subpaths reach it), seen in the mirror: `bslc`'s culling
+/// technique alone (weight 1, contrib/(N_L·P)) against the regular cache connections of the
+/// same (z, y) class (weight 1), two independent estimators of the same image
+/// (docs/algorithm.md §d.9), as `bslc_integrator.rs` checks it under an area light. The mirror is
+/// at α = 0.15 (= alpha_max, still eligible) so that the regular estimator's tail allows a
+/// per-pixel test (at α = 0.1 and C = 0.75·R², 98.1 % of the values passed, means within 0.5 %),
+/// C = 0.15·R² makes culling accept about 3 vertices per glossy eye vertex. (At α = 1e-3 `bdpt` and `lvcbpt` all
+/// but miss this caustic at 4096 spp — 0.03-0.09 against `bslc`'s ~3 in its pixels — with a
+/// variance estimate far too small for any comparison: the problem culling addresses.)
+#[test]
+fn directional_sun_glass_caustic_cull_only_matches_its_class() {
+    use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullC, CullHook};
+    use bslc_core::integrator::bdpt::lvc::Techniques;
+    use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator};
+    let s = common::scene(
+        SCENE,
+        &[("sky", "directional"), ("mirror_alpha", "0.15")],
+        W,
+        H,
+    );
+    let bslc = |techniques| {
+        let set = BdptSettings {
+            max_depth: MAX_DEPTH as i32,
+            ..Default::default()
+        };
+        let opts = BslcOptions {
+            c: CullC::Relative(0.15),
+            ..Default::default()
+        };
+        let mut b = BslcIntegrator::new(LvcBptIntegrator::new(set, 0, 0, CullHook::new(opts)));
+        b.inner.techniques = techniques;
+        b
+    };
+    let mut regular = bslc(Techniques::RegularInExtraClass);
+    let reference = common::run(&s, &mut regular, 2048, 11);
+    let mut cull = bslc(Techniques::ExtraOnly);
+    let img = common::run(&s, &mut cull, 512, 12);
+    let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    let t = cull.cull_totals();
+    eprintln!(
+        "class mean {:.4e} (regular) vs {:.4e} (culling); accepted per glossy vertex {:.3}",
+        mean(&reference.0),
+        mean(&img.0),
+        t.cull.accepted as f64 / t.traversals.max(1) as f64
+    );
+    assert!(mean(&reference.0) > 1e-3, "empty class");
+    common::assert_means_agree(
+        "directional caustic: cull only vs its class",
+        &img,
+        &reference,
     );
 }
 
