@@ -369,6 +369,11 @@ fn culling_options_are_checked() {
     for (args, needle) in [
         (&["--cull-c=-1"][..], "c must be a positive"),
         (&["--cull-c", "inf"][..], "c must be a positive"),
+        (&["--cull-c-rel", "0"][..], "c_rel must be a positive"),
+        (
+            &["--cull-c", "1", "--cull-c-rel", "1"][..],
+            "cannot be used with",
+        ),
         (&["--alpha-max", "0"][..], "alpha_max must be in (0, 1]"),
         (&["--cull-rng", "pcg"][..], "rng must be semi_stratified"),
         (&["--technique", "cull"][..], "technique must be mis"),
@@ -395,8 +400,8 @@ fn culling_options_are_checked() {
             "bslc",
             "--spp",
             "1",
-            "--cull-c",
-            "8",
+            "--cull-c-rel",
+            "0.5",
             "--alpha-max",
             "0.3",
             "--cull-rng",
