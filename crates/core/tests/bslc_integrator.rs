@@ -404,7 +404,7 @@ fn cull_run(
 /// Scale-free C (docs/culling.md, "Scale-free C"): sdg-mirror-caustic modelled in millimetres
 /// (scenes/test/sdg_scaled, every length ×1000, same radiance) renders with the default relative
 /// C the same culling statistics and image mean as in metres, and the default reproduces the
-/// tuned absolute C = 2⁻⁸ on sdg. The same seed gives the same random streams, so the two renders
+/// tuned absolute C = 2⁻⁸ on sdg exactly. The same seed gives the same random streams, so the two renders
 /// differ only by float rounding of the scaled geometry: the statistics are asserted within
 /// 0.5 % (observed: identical traversal counts, per-vertex statistics within 0.11 %, every pixel
 /// within 1e-4 relative) and the means
@@ -434,10 +434,7 @@ fn bslc_scale_free_c_sdg_x1000() {
         if rel == default {
             // The default is the tuned C on sdg.
             let tuned = bslc_core::integrator::bdpt::bslc::DEFAULT_C;
-            assert!(
-                (c_m / tuned - 1.0).abs() < 1e-5,
-                "C on sdg {c_m} vs {tuned}"
-            );
+            assert_eq!(c_m, tuned, "C on sdg");
             acc_default = acc_m;
         }
         assert!(

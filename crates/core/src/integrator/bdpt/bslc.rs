@@ -77,11 +77,14 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_C: f32 = 1.0 / 256.0;
 /// R² of sdg-mirror-caustic's bounding sphere, the scene [`DEFAULT_C`] was tuned on: its box is
 /// [−3, 3] × [0, 3.52] × [−3, 3] (floor to the top of the light sphere), half diagonal
-/// (3, 1.76, 3).
-pub const SDG_BOUNDS_R2: f32 = 21.0976;
-/// Default relative culling parameter: C = `c_rel`·R². [`DEFAULT_C`] / [`SDG_BOUNDS_R2`], so
-/// sdg renders with the tuned C of 2⁻⁸ (up to the rounding of R² from its float bounds).
-pub const DEFAULT_C_REL: f32 = DEFAULT_C / SDG_BOUNDS_R2;
+/// (3, 1.76, 3), R² = 21.0976 (21.097597 as the renderer computes it in f32).
+pub const SDG_BOUNDS_R2: f32 = 21.097_597;
+/// Default relative culling parameter: C = `c_rel`·R². [`DEFAULT_C`] / [`SDG_BOUNDS_R2`] ≈
+/// 1.8515e-4, rounded to the f32 for which `c_rel`·R² gives exactly 2⁻⁸ on sdg (one ulp above
+/// the nearest quotient, whose product is 1 ulp low), so that sdg renders bit-identically with the
+/// default of the absolute C it was tuned with.
+#[allow(clippy::excessive_precision)]
+pub const DEFAULT_C_REL: f32 = 1.851_514_2e-4;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
 /// Tag of the per-pass culling key.
