@@ -3,24 +3,9 @@
 //! errors), no panic and no output file (an existing output is left as it was). (Huge but valid
 //! text meshes: bslc-meshio's tests/large_text.rs.)
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bslc-bad-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-const SENSOR: &str = r#"<sensor type="perspective"><float name="fov" value="40"/>
-    <transform name="to_world"><lookat origin="0,0,4" target="0,0,0" up="0,1,0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="$w"/><integer name="height" value="8"/></film></sensor>"#;
-
-/// A valid scene around `body` (line 6 holds `body`'s first line).
-fn scene(body: &str) -> String {
-    format!("<scene version=\"3.0.0\">\n<default name=\"w\" value=\"8\"/>\n{SENSOR}\n{body}\n</scene>\n")
-}
+use common::{run, scene, scratch};
 
 fn obj_shape(file: &str) -> String {
     scene(&format!(
@@ -72,13 +57,26 @@ fn with_file(mut c: Case, name: &'static str, data: &[u8]) -> Case {
     c
 }
 
+/// A mesh or texture file `file` holding `data`, read by the scene `scene_of(file)`, refused with
+/// a message naming the file at the scene's line 6.
+fn bad_file(
+    class: &'static str,
+    scene_of: impl Fn(&'static str) -> String,
+    file: &'static str,
+    data: &[u8],
+) -> Case {
+    with_file(case(class, scene_of(file), file, L6), file, data)
+}
+
 fn with_args(mut c: Case, args: &[&'static str]) -> Case {
     c.args.extend_from_slice(args);
     c
 }
 
+/// The location of the first line of [`scene`]'s body.
+const L6: Option<&str> = Some("scene.xml:6:");
+
 fn cases() -> Vec<Case> {
-    let l6 = Some("scene.xml:6:");
     let mut ply_truncated = PLY_HEAD.as_bytes().to_vec();
     ply_truncated.extend_from_slice(&[0, 0, 0, 0]);
     let mut ply_bad_index = PLY_HEAD.as_bytes().to_vec();
@@ -114,48 +112,48 @@ fn cases() -> Vec<Case> {
             "scene",
             Some("scene.xml:1:"),
         ),
-        case("unknown tag", scene("<teapot/>"), "teapot", l6),
+        case("unknown tag", scene("<teapot/>"), "teapot", L6),
         case(
             "unknown shape plugin",
             scene(r#"<shape type="teapot"/>"#),
             "unsupported: shape 'teapot'",
-            l6,
+            L6,
         ),
         case(
             "unknown bsdf plugin",
             scene(r#"<shape type="rectangle"><bsdf type="velvet"/></shape>"#),
             "velvet",
-            l6,
+            L6,
         ),
         case(
             "unknown emitter plugin",
             scene(r#"<emitter type="laser"/>"#),
             "laser",
-            l6,
+            L6,
         ),
         case(
             "unknown integrator plugin",
             scene(r#"<integrator type="photonmap"/>"#),
             "photonmap",
-            l6,
+            L6,
         ),
         case(
             "missing required property",
             scene(r#"<shape type="obj"/>"#),
             "filename",
-            l6,
+            L6,
         ),
         case(
             "unparsable float",
             scene(r#"<shape type="sphere"><float name="radius" value="big"/></shape>"#),
             "radius",
-            l6,
+            L6,
         ),
         case(
             "property of the wrong type",
             scene(r#"<shape type="sphere"><string name="radius" value="1"/></shape>"#),
             "expected float",
-            l6,
+            L6,
         ),
         case(
             "unparsable integer",
@@ -163,7 +161,7 @@ fn cases() -> Vec<Case> {
                 r#"<integrator type="path"><integer name="max_depth" value="1.5"/></integrator>"#,
             ),
             "max_depth",
-            l6,
+            L6,
         ),
         case(
             "unparsable boolean",
@@ -171,13 +169,13 @@ fn cases() -> Vec<Case> {
                 r#"<integrator type="path"><boolean name="hide_emitters" value="maybe"/></integrator>"#,
             ),
             "maybe",
-            l6,
+            L6,
         ),
         case(
             "malformed rgb",
             scene(r#"<emitter type="constant"><rgb name="radiance" value="1, 2"/></emitter>"#),
             "rgb",
-            l6,
+            L6,
         ),
         case(
             "malformed spectrum",
@@ -185,19 +183,19 @@ fn cases() -> Vec<Case> {
                 r#"<emitter type="constant"><spectrum name="radiance" value="400:1, 300"/></emitter>"#,
             ),
             "spectrum",
-            l6,
+            L6,
         ),
         case(
             "unresolved parameter",
             scene(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#),
             "$r",
-            l6,
+            L6,
         ),
         case(
             "missing include",
             scene(r#"<include filename="nowhere.xml"/>"#),
             "nowhere.xml",
-            l6,
+            L6,
         ),
         with_file(
             with_file(
@@ -217,13 +215,13 @@ fn cases() -> Vec<Case> {
             "duplicate id",
             scene(r#"<bsdf type="diffuse" id="m"/><bsdf type="diffuse" id="m"/>"#),
             "duplicate",
-            l6,
+            L6,
         ),
         case(
             "dangling reference",
             scene(r#"<shape type="rectangle"><ref id="nope"/></shape>"#),
             "nope",
-            l6,
+            L6,
         ),
         with_args(
             case(
@@ -247,13 +245,13 @@ fn cases() -> Vec<Case> {
             "negative sphere radius",
             scene(r#"<shape type="sphere"><float name="radius" value="-1"/></shape>"#),
             "radius",
-            l6,
+            L6,
         ),
         case(
             "non-finite value",
             scene(r#"<shape type="sphere"><float name="radius" value="inf"/></shape>"#),
             "radius",
-            l6,
+            L6,
         ),
         with_args(
             case(
@@ -262,7 +260,7 @@ fn cases() -> Vec<Case> {
                     r#"<integrator type="path"><integer name="max_depth" value="-5"/></integrator>"#,
                 ),
                 "max_depth",
-                l6,
+                L6,
             ),
             &["--integrator", "path"],
         ),
@@ -272,93 +270,90 @@ fn cases() -> Vec<Case> {
                 r#"<shape type="rectangle"><transform name="to_world"><lookat origin="0,0,0" target="0,0,0"/></transform></shape>"#,
             ),
             "lookat",
-            l6,
+            L6,
         ),
         with_args(
             case(
                 "unused property under --strict",
                 scene(r#"<shape type="sphere"><float name="radiu" value="1"/></shape>"#),
                 "radiu",
-                l6,
+                L6,
             ),
             &["--strict"],
         ),
         // --- meshes
-        case("missing mesh file", obj_shape("m.obj"), "m.obj", l6),
-        with_file(
-            case("OBJ index out of range", obj_shape("m.obj"), "m.obj", l6),
+        case("missing mesh file", obj_shape("m.obj"), "m.obj", L6),
+        bad_file(
+            "OBJ index out of range",
+            obj_shape,
             "m.obj",
             b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",
         ),
-        with_file(
-            case("OBJ non-finite vertex", obj_shape("m.obj"), "m.obj", l6),
+        bad_file(
+            "OBJ non-finite vertex",
+            obj_shape,
             "m.obj",
             b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
         ),
-        with_file(
-            case("OBJ malformed face", obj_shape("m.obj"), "m.obj", l6),
+        bad_file(
+            "OBJ malformed face",
+            obj_shape,
             "m.obj",
             b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 x 3\n",
         ),
-        with_file(
-            case("PLY truncated binary body", ply_shape("m.ply"), "m.ply", l6),
+        bad_file(
+            "PLY truncated binary body",
+            ply_shape,
             "m.ply",
             &ply_truncated,
         ),
-        with_file(
-            case("PLY bad magic", ply_shape("m.ply"), "m.ply", l6),
+        bad_file(
+            "PLY bad magic",
+            ply_shape,
             "m.ply",
             b"plx\nformat ascii 1.0\nend_header\n",
         ),
-        with_file(
-            case("PLY unknown format", ply_shape("m.ply"), "m.ply", l6),
+        bad_file(
+            "PLY unknown format",
+            ply_shape,
             "m.ply",
             b"ply\nformat binary_middle_endian 1.0\nelement vertex 0\nend_header\n",
         ),
-        with_file(
-            case(
-                "PLY face index out of range",
-                ply_shape("m.ply"),
-                "m.ply",
-                l6,
-            ),
+        bad_file(
+            "PLY face index out of range",
+            ply_shape,
             "m.ply",
             &ply_bad_index,
         ),
-        with_file(
-            case(
-                "serialized bad magic",
-                serialized("m.serialized", 0),
-                "m.serialized",
-                l6,
-            ),
+        bad_file(
+            "serialized bad magic",
+            |f| serialized(f, 0),
             "m.serialized",
             b"\x00\x00\x04\x00garbage garbage garbage",
         ),
-        with_file(
-            case(
-                "serialized shape index out of range",
-                serialized("m.serialized", 5),
-                "m.serialized",
-                l6,
-            ),
+        bad_file(
+            "serialized shape index out of range",
+            |f| serialized(f, 5),
             "m.serialized",
             b"\x1c\x04\x04\x00xx\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00",
         ),
         // --- textures
-        case("missing texture", textured("t.png"), "t.png", l6),
-        with_file(
-            case("corrupt PNG", textured("t.png"), "t.png", l6),
+        case("missing texture", textured("t.png"), "t.png", L6),
+        bad_file(
+            "corrupt PNG",
+            textured,
             "t.png",
             b"\x89PNG\r\n\x1a\nnot really a png",
         ),
-        with_file(
-            case("corrupt EXR", textured("t.exr"), "t.exr", l6),
+        bad_file(
+            "corrupt EXR",
+            textured,
             "t.exr",
             b"v/1\x01\x02\x00\x00\x00garbage",
         ),
-        with_file(
-            case("unsupported texture format", textured("t.tga"), "t.tga", l6),
+        bad_file(
+            "unsupported texture format",
+            textured,
             "t.tga",
             b"\x00\x00\x02\x00",
         ),
@@ -504,14 +499,8 @@ fn check_case(i: usize, c: &Case, failures: &mut Vec<String>) {
         if !c.args.contains(&"--integrator") {
             args.extend(["--integrator", "ao"]);
         }
-        let out = Command::new(env!("CARGO_BIN_EXE_bslc"))
-            .current_dir(&dir)
-            .args(&args)
-            .args(&c.args)
-            .output()
-            .unwrap();
-        let code = out.status.code().unwrap_or(-1);
-        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        args.extend(&c.args);
+        let common::Run { code, stderr, .. } = run(&dir, &args);
         let mut problems = Vec::new();
         if code != 2 {
             problems.push(format!("exit code {code}"));

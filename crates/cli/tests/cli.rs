@@ -1,55 +1,29 @@
 //! Command-line behaviour on good and bad input: exit codes, located messages, atomic output.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bslc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bslc"))
-}
+use common::{bslc, run, scene, scratch, Run};
+use std::path::Path;
 
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bslc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-const SENSOR: &str = r#"<sensor type="perspective"><float name="fov" value="40"/>
-    <transform name="to_world"><lookat origin="0,0,4" target="0,0,0" up="0,1,0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="$w"/><integer name="height" value="8"/></film></sensor>"#;
-
-fn scene_with(body: &str) -> String {
-    format!("<scene version=\"3.0.0\">\n<default name=\"w\" value=\"8\"/>\n{SENSOR}\n{body}\n</scene>\n")
-}
-
-struct Run {
-    code: i32,
-    stderr: String,
-}
-
-fn run(dir: &Path, args: &[&str]) -> Run {
-    let out = bslc().current_dir(dir).args(args).output().unwrap();
-    Run {
-        code: out.status.code().unwrap_or(-1),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-/// Renders scene.xml in `dir` with `integrator` and `args` over an existing good image.
-fn render_over_good(dir: &Path, integrator: &str, args: &[&str]) -> Run {
-    std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
+/// `bslc render scene.xml -o OUT --quiet --integrator INTEGRATOR ARGS…` in `dir`.
+fn render_to(dir: &Path, out: &str, integrator: &str, args: &[&str]) -> Run {
     let mut all = vec![
         "render",
         "scene.xml",
         "-o",
-        "good.exr",
+        out,
         "--quiet",
         "--integrator",
         integrator,
     ];
     all.extend_from_slice(args);
     run(dir, &all)
+}
+
+/// Renders scene.xml in `dir` with `integrator` and `args` over an existing good image.
+fn render_over_good(dir: &Path, integrator: &str, args: &[&str]) -> Run {
+    std::fs::write(dir.join("good.exr"), b"previous good image").unwrap();
+    render_to(dir, "good.exr", integrator, args)
 }
 
 /// Renders `xml` (written as scene.xml) over an existing good image and checks the failure.
@@ -120,7 +94,7 @@ fn malformed_xml() {
 
 #[test]
 fn unknown_plugin_names_the_supported_ones() {
-    let xml = scene_with(r#"<shape type="teapot"/>"#);
+    let xml = scene(r#"<shape type="teapot"/>"#);
     expect_bad(
         "unknown",
         &xml,
@@ -133,15 +107,15 @@ fn unknown_plugin_names_the_supported_ones() {
 
 #[test]
 fn missing_required_property() {
-    let xml = scene_with(r#"<shape type="obj"/>"#);
+    let xml = scene(r#"<shape type="obj"/>"#);
     expect_bad("missing", &xml, &[], &[], "filename", Some("scene.xml:6:"));
 }
 
 #[test]
 fn wrong_value_type() {
-    let xml = scene_with(r#"<shape type="sphere"><float name="radius" value="big"/></shape>"#);
+    let xml = scene(r#"<shape type="sphere"><float name="radius" value="big"/></shape>"#);
     expect_bad("wrongtype", &xml, &[], &[], "radius", Some("scene.xml:6:"));
-    let xml = scene_with(r#"<shape type="sphere"><string name="radius" value="1"/></shape>"#);
+    let xml = scene(r#"<shape type="sphere"><string name="radius" value="1"/></shape>"#);
     expect_bad(
         "wrongtype2",
         &xml,
@@ -154,13 +128,13 @@ fn wrong_value_type() {
 
 #[test]
 fn unresolved_parameter() {
-    let xml = scene_with(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#);
+    let xml = scene(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#);
     expect_bad("unresolved", &xml, &[], &[], "$r", Some("scene.xml:6:"));
 }
 
 #[test]
 fn include_cycle() {
-    let xml = scene_with(r#"<include filename="a.xml"/>"#);
+    let xml = scene(r#"<include filename="a.xml"/>"#);
     let a = b"<scene version=\"3.0.0\"><include filename=\"b.xml\"/></scene>";
     let b = b"<scene version=\"3.0.0\"><include filename=\"a.xml\"/></scene>";
     expect_bad(
@@ -175,15 +149,15 @@ fn include_cycle() {
 
 #[test]
 fn duplicate_id_and_dangling_ref() {
-    let xml = scene_with(r#"<bsdf type="diffuse" id="m"/><bsdf type="diffuse" id="m"/>"#);
+    let xml = scene(r#"<bsdf type="diffuse" id="m"/><bsdf type="diffuse" id="m"/>"#);
     expect_bad("dupid", &xml, &[], &[], "duplicate", Some("scene.xml:6:"));
-    let xml = scene_with(r#"<shape type="rectangle"><ref id="nope"/></shape>"#);
+    let xml = scene(r#"<shape type="rectangle"><ref id="nope"/></shape>"#);
     expect_bad("dangling", &xml, &[], &[], "nope", Some("scene.xml:6:"));
 }
 
 #[test]
 fn missing_truncated_and_invalid_meshes() {
-    let xml = scene_with(r#"<shape type="obj"><string name="filename" value="m.obj"/></shape>"#);
+    let xml = scene(r#"<shape type="obj"><string name="filename" value="m.obj"/></shape>"#);
     expect_bad("nomesh", &xml, &[], &[], "m.obj", Some("scene.xml:6:"));
     let bad_index = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
     expect_bad(
@@ -203,8 +177,7 @@ fn missing_truncated_and_invalid_meshes() {
         "m.obj",
         Some("scene.xml:6:"),
     );
-    let ply_xml =
-        scene_with(r#"<shape type="ply"><string name="filename" value="m.ply"/></shape>"#);
+    let ply_xml = scene(r#"<shape type="ply"><string name="filename" value="m.ply"/></shape>"#);
     let truncated = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\x00\x00\x00\x00";
     expect_bad(
         "truncated",
@@ -218,7 +191,7 @@ fn missing_truncated_and_invalid_meshes() {
 
 #[test]
 fn zero_resolution_and_spp() {
-    let xml = scene_with(RECT);
+    let xml = scene(RECT);
     expect_bad(
         "zerores",
         &xml,
@@ -241,58 +214,22 @@ fn zero_resolution_and_spp() {
 #[test]
 fn unwritable_output_fails_before_rendering() {
     let dir = scratch("unwritable");
-    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
-    let r = run(
-        &dir,
-        &[
-            "render",
-            "scene.xml",
-            "-o",
-            "no/such/dir/out.exr",
-            "--quiet",
-            "--integrator",
-            "ao",
-        ],
-    );
-    assert_eq!(r.code, 2, "{}", r.stderr);
-    assert!(r.stderr.contains("does not exist"), "{}", r.stderr);
-    let r = run(
-        &dir,
-        &[
-            "render",
-            "scene.xml",
-            "-o",
-            "out.tga",
-            "--quiet",
-            "--integrator",
-            "ao",
-        ],
-    );
-    assert_eq!(r.code, 2);
-    assert!(r.stderr.contains("unsupported extension"), "{}", r.stderr);
+    std::fs::write(dir.join("scene.xml"), scene(RECT)).unwrap();
+    for (out, needle) in [
+        ("no/such/dir/out.exr", "does not exist"),
+        ("out.tga", "unsupported extension"),
+    ] {
+        let r = render_to(&dir, out, "ao", &[]);
+        r.expect(2, &r.stderr, needle);
+    }
 }
 
 #[test]
 fn good_render_writes_exr_png_and_pfm_with_metadata() {
     let dir = scratch("good");
-    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
+    std::fs::write(dir.join("scene.xml"), scene(RECT)).unwrap();
     for out in ["a.exr", "a.png", "a.pfm"] {
-        let r = run(
-            &dir,
-            &[
-                "render",
-                "scene.xml",
-                "-o",
-                out,
-                "--quiet",
-                "--integrator",
-                "ao",
-                "--spp",
-                "2",
-                "--seed",
-                "5",
-            ],
-        );
+        let r = render_to(&dir, out, "ao", &["--spp", "2", "--seed", "5"]);
         assert_eq!(r.code, 0, "{}", r.stderr);
     }
     let img = bslc_imageio::read_image(dir.join("a.exr")).unwrap();
@@ -339,7 +276,7 @@ fn good_render_writes_exr_png_and_pfm_with_metadata() {
 #[test]
 fn info_describes_the_scene() {
     let dir = scratch("info");
-    std::fs::write(dir.join("scene.xml"), scene_with(RECT)).unwrap();
+    std::fs::write(dir.join("scene.xml"), scene(RECT)).unwrap();
     let out = bslc()
         .current_dir(&dir)
         .args(["info", "scene.xml"])
@@ -355,7 +292,7 @@ fn info_describes_the_scene() {
 /// refused for integrators other than `bslc`; the previous output stays untouched.
 #[test]
 fn culling_options_are_checked() {
-    let xml = scene_with(RECT);
+    let xml = scene(RECT);
     expect_bad(
         "cull-not-bslc",
         &xml,
@@ -383,16 +320,11 @@ fn culling_options_are_checked() {
         );
     }
     // Good values render.
-    let r = run(
+    let r = render_to(
         &dir,
+        "ok.exr",
+        "bslc",
         &[
-            "render",
-            "scene.xml",
-            "-o",
-            "ok.exr",
-            "--quiet",
-            "--integrator",
-            "bslc",
             "--spp",
             "1",
             "--cull-c",
@@ -433,13 +365,13 @@ fn f32_cull_rng_warns() {
         assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
         r.stderr
     };
-    let plain = scene_with(RECT);
+    let plain = scene(RECT);
     let e = render(&plain, &["--cull-rng", "f32"]);
     let lines: Vec<&str> = e.lines().filter(|l| l.contains(needle)).collect();
     assert_eq!(lines.len(), 1, "{e}");
     assert!(lines[0].starts_with("warning: "), "{e}");
     assert!(lines[0].contains("not meant for real renders"), "{e}");
-    let xml = scene_with(&format!(
+    let xml = scene(&format!(
         r#"<integrator type="bslc"><string name="rng" value="f32"/></integrator>{RECT}"#
     ));
     let e = render(&xml, &[]);

@@ -1,35 +1,11 @@
 //! `bslc compare`: metric values on images with known errors, JSON and error-image output, and
 //! clean failures (exit code 2, no panic) on bad input.
 
+mod common;
+
 use bslc_imageio::{Decode, Image};
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bslc-compare-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-struct Run {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(dir: &Path, args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_bslc"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap();
-    Run {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
+use common::{run, scratch};
+use std::path::Path;
 
 /// Writes an RGB EXR whose pixel i has colour f(i).
 fn write(path: &Path, w: usize, h: usize, f: impl Fn(usize) -> [f32; 3], meta: &[(&str, &str)]) {

@@ -7,15 +7,10 @@
 //! integrator × every scene with a Mitsuba reference, chosen through `--integrator`) is in
 //! `integrator_matrix.rs`.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bslc-integ-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{bslc, scratch};
+use std::path::Path;
 
 /// A diffuse box seen from inside, lit by an area light on its ceiling; the camera sees walls and
 /// the light. `integrator` is the scene's own integrator node.
@@ -46,7 +41,7 @@ struct Out {
 
 fn render(dir: &Path, xml: &str, args: &[&str]) -> Out {
     std::fs::write(dir.join("scene.xml"), xml).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_bslc"))
+    let out = bslc()
         .current_dir(dir)
         .args(["render", "scene.xml", "-o", "out.exr", "--spp", "4"])
         .args(args)
@@ -68,17 +63,31 @@ fn render(dir: &Path, xml: &str, args: &[&str]) -> Out {
     }
 }
 
+/// Renders `box_scene(node)` once per integrator of `names`, each chosen with `--integrator` (plus
+/// `args`), in its own scratch directory `{tag}-{name}`.
+fn render_each<'a>(tag: &str, node: &str, names: &[&'a str], args: &[&str]) -> Vec<(&'a str, Out)> {
+    let xml = box_scene(node);
+    names
+        .iter()
+        .map(|&name| {
+            let dir = scratch(&format!("{tag}-{name}"));
+            let mut all = vec!["--integrator", name];
+            all.extend_from_slice(args);
+            (name, render(&dir, &xml, &all))
+        })
+        .collect()
+}
+
+const ALL: [&str; 4] = ["path", "bdpt", "lvcbpt", "bslc"];
+
 /// The scene asks `path` with max_depth = 1 (emitters seen directly, nothing else): every
 /// integrator chosen with `--integrator` must render exactly that, so pixels that see only walls
 /// are exactly zero. Before the fix the bidirectional
 /// integrators dropped max_depth (unbounded) and lit the walls.
 #[test]
 fn max_depth_carries_over_to_every_integrator() {
-    let xml =
-        box_scene(r#"<integrator type="path"><integer name="max_depth" value="1"/></integrator>"#);
-    for name in ["path", "bdpt", "lvcbpt", "bslc"] {
-        let dir = scratch(&format!("depth-{name}"));
-        let o = render(&dir, &xml, &["--integrator", name, "--quiet"]);
+    let node = r#"<integrator type="path"><integer name="max_depth" value="1"/></integrator>"#;
+    for (name, o) in render_each("depth", node, &ALL, &["--quiet"]) {
         assert_eq!(o.code, 0, "{name}: {}", o.stderr);
         let zero = o.rgb.iter().filter(|&&v| v == 0.0).count();
         let lit = o.rgb.iter().filter(|&&v| v > 0.0).count();
@@ -96,13 +105,9 @@ fn max_depth_carries_over_to_every_integrator() {
 /// `hide_emitters` did not hide in `bdpt`/`lvcbpt`/`bslc`.)
 #[test]
 fn hide_emitters_carries_over() {
-    let xml = box_scene(
-        r#"<integrator type="path"><integer name="max_depth" value="1"/>
-        <boolean name="hide_emitters" value="true"/></integrator>"#,
-    );
-    for name in ["bdpt", "lvcbpt", "bslc"] {
-        let dir = scratch(&format!("hide-{name}"));
-        let o = render(&dir, &xml, &["--integrator", name, "--quiet"]);
+    let node = r#"<integrator type="path"><integer name="max_depth" value="1"/>
+        <boolean name="hide_emitters" value="true"/></integrator>"#;
+    for (name, o) in render_each("hide", node, &ALL[1..], &["--quiet"]) {
         assert_eq!(o.code, 0, "{name}: {}", o.stderr);
         assert!(
             o.rgb.iter().all(|&v| v == 0.0),
@@ -115,11 +120,8 @@ fn hide_emitters_carries_over() {
 /// is chosen (it is read, not dropped), with the scene location.
 #[test]
 fn rr_depth_carries_over() {
-    let xml =
-        box_scene(r#"<integrator type="path"><integer name="rr_depth" value="0"/></integrator>"#);
-    for name in ["path", "bdpt", "lvcbpt", "bslc"] {
-        let dir = scratch(&format!("rr-{name}"));
-        let o = render(&dir, &xml, &["--integrator", name]);
+    let node = r#"<integrator type="path"><integer name="rr_depth" value="0"/></integrator>"#;
+    for (name, o) in render_each("rr", node, &ALL, &[]) {
         assert_eq!(o.code, 2, "{name}: {}", o.stderr);
         assert!(
             o.stderr.contains("rr_depth must be positive") && o.stderr.contains("scene.xml:2:"),

@@ -3,23 +3,37 @@
 //! with the `kill` command and checks exit codes, the written EXR (its pixels and `spp`
 //! metadata), timing and messages.
 
+mod common;
+
+use common::{bslc, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn bslc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bslc"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bslc-long-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 fn cbox() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/mitsuba3-cbox/cbox-rgb.xml")
+}
+
+/// The arguments of a render of `scene` to out.exr that would take far longer than any test
+/// (100000 spp) and writes run.bslck every 0.05 s: it runs until the test signals it.
+fn until_signalled<'a>(scene: &'a Path, res: &'a str, integrator: &'a str) -> Vec<&'a str> {
+    let scene = scene.to_str().unwrap();
+    vec![
+        "render",
+        scene,
+        "--res",
+        res,
+        "--integrator",
+        integrator,
+        "--spp",
+        "100000",
+        "-o",
+        "out.exr",
+        "--checkpoint",
+        "run.bslck",
+        "--checkpoint-every",
+        "0.05",
+    ]
 }
 
 fn spawn(dir: &Path, args: &[&str]) -> Child {
@@ -108,25 +122,7 @@ fn first_signal_writes_the_completed_passes() {
     for (sig, code) in [("INT", 130), ("TERM", 143)] {
         let dir = scratch(&format!("sig{sig}"));
         let scene = cbox();
-        let mut child = spawn(
-            &dir,
-            &[
-                "render",
-                scene.to_str().unwrap(),
-                "--res",
-                "48x48",
-                "--integrator",
-                "lvcbpt",
-                "--spp",
-                "100000",
-                "-o",
-                "out.exr",
-                "--checkpoint",
-                "run.bslck",
-                "--checkpoint-every",
-                "0.05",
-            ],
-        );
+        let mut child = spawn(&dir, &until_signalled(&scene, "48x48", "lvcbpt"));
         let seen = wait_for_passes(&mut child, &dir.join("run.bslck"), 2);
         signal(&child, sig);
         let (rc, stderr, took) = wait(child);
@@ -158,22 +154,7 @@ fn second_signal_quits_without_writing() {
     let mut child = bslc()
         .current_dir(&dir)
         .env("BSLC_TEST_DELAY_BEFORE_WRITE_MS", "20000")
-        .args([
-            "render",
-            scene.to_str().unwrap(),
-            "--res",
-            "32x32",
-            "--integrator",
-            "path",
-            "--spp",
-            "100000",
-            "-o",
-            "out.exr",
-            "--checkpoint",
-            "run.bslck",
-            "--checkpoint-every",
-            "0.05",
-        ])
+        .args(until_signalled(&scene, "32x32", "path"))
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
