@@ -134,23 +134,18 @@ mod imp {
     #[derive(Clone, Copy, Debug)]
     pub struct M4([bool; 4]);
 
+    /// Lane-wise `f` of two vectors (lane i of the result is `f(a[i], b[i])`).
+    #[inline(always)]
+    fn lanes<T>(a: F4, b: F4, f: impl Fn(f32, f32) -> T) -> [T; 4] {
+        std::array::from_fn(|i| f(a.0[i], b.0[i]))
+    }
     #[inline(always)]
     fn map(a: F4, b: F4, f: impl Fn(f32, f32) -> f32) -> F4 {
-        F4([
-            f(a.0[0], b.0[0]),
-            f(a.0[1], b.0[1]),
-            f(a.0[2], b.0[2]),
-            f(a.0[3], b.0[3]),
-        ])
+        F4(lanes(a, b, f))
     }
     #[inline(always)]
     fn cmp(a: F4, b: F4, f: impl Fn(f32, f32) -> bool) -> M4 {
-        M4([
-            f(a.0[0], b.0[0]),
-            f(a.0[1], b.0[1]),
-            f(a.0[2], b.0[2]),
-            f(a.0[3], b.0[3]),
-        ])
+        M4(lanes(a, b, f))
     }
 
     impl F4 {
