@@ -2,7 +2,7 @@
 //! correction (used by the Beckmann microfacet sampler, pixel filters, `bslc compare --ztest` and
 //! the statistical test harness; one copy for all).
 
-/// erfc in f64 (Taylor series of erf for |x| < 2.5, Lentz continued fraction above; ~1e-15).
+/// erfc in f64 (Taylor series of erf for |x| < 2.5, [`continued_fraction`] above; ~1e-15).
 pub fn erfc(x: f64) -> f64 {
     if x < 0.0 {
         return 2.0 - erfc(-x);
@@ -10,29 +10,38 @@ pub fn erfc(x: f64) -> f64 {
     if x < 2.5 {
         return 1.0 - erf_series(x);
     }
-    // erfc x = e^{−x²}/√π · 1/(x + 1/2/(x + 1/(x + 3/2/(x + …)))) (Lentz).
-    let tiny = 1e-300;
-    let mut f = x;
-    let mut c = x;
+    // erfc x = e^{−x²}/√π · 1/(x + 1/2/(x + 1/(x + 3/2/(x + …)))).
+    let f = continued_fraction(x, |n| (n as f64 * 0.5, x), 1e-16, 200);
+    (-x * x).exp() / (f * std::f64::consts::PI.sqrt())
+}
+
+/// The continued fraction b₀ + a₁/(b₁ + a₂/(b₂ + …)) by the modified Lentz method (Numerical
+/// Recipes §5.2): `term(n)` gives (aₙ, bₙ) for n = 1, 2, …; stops once a term changes the value
+/// by less than the relative `eps`, or after `max_terms − 1` terms. One copy for erfc here and the
+/// incomplete gamma function of bslc-testkit.
+pub fn continued_fraction(
+    b0: f64,
+    term: impl Fn(usize) -> (f64, f64),
+    eps: f64,
+    max_terms: usize,
+) -> f64 {
+    // Lentz's substitute for a zero denominator.
+    const TINY: f64 = 1e-300;
+    let guard = |v: f64| if v.abs() < TINY { TINY } else { v };
+    let mut f = guard(b0);
+    let mut c = f;
     let mut d = 0.0;
-    for n in 1..200 {
-        let a = n as f64 * 0.5;
-        d = x + a * d;
-        if d.abs() < tiny {
-            d = tiny;
-        }
-        c = x + a / c;
-        if c.abs() < tiny {
-            c = tiny;
-        }
-        d = 1.0 / d;
+    for n in 1..max_terms {
+        let (a, b) = term(n);
+        d = 1.0 / guard(b + a * d);
+        c = guard(b + a / c);
         let delta = c * d;
         f *= delta;
-        if (delta - 1.0).abs() < 1e-16 {
+        if (delta - 1.0).abs() < eps {
             break;
         }
     }
-    (-x * x).exp() / (f * std::f64::consts::PI.sqrt())
+    f
 }
 
 /// erf by its Maclaurin series (used for |x| < 2.5, where it converges in < 60 terms).
@@ -124,4 +133,29 @@ pub fn inverse_normal_cdf(p: f64) -> f64 {
         x -= e / dens;
     }
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Closed forms: the golden ratio 1 + 1/(1 + 1/(1 + …)) and √2 = 1 + 1/(2 + 1/(2 + …)),
+    /// and erfc against values to 16 digits on both sides of the series/fraction switch. (The
+    /// fraction's value is a product of ~40 rounded factors here, hence 1e-13 rather than 1 ulp.)
+    #[test]
+    fn continued_fraction_and_erfc_match_closed_forms() {
+        let phi = continued_fraction(1.0, |_| (1.0, 1.0), 1e-16, 200);
+        assert!((phi - (1.0 + 5f64.sqrt()) / 2.0).abs() < 1e-13, "{phi}");
+        let sqrt2 = continued_fraction(1.0, |_| (1.0, 2.0), 1e-16, 200);
+        assert!((sqrt2 - 2f64.sqrt()).abs() < 1e-13, "{sqrt2}");
+        // erfc(2) = 4.677734981047266e-3 (series: 1 − erf loses ~3 digits to cancellation),
+        // erfc(3) = 2.209049699858544e-5 (the fraction).
+        for (x, want, tol) in [
+            (2.0, 4.677_734_981_047_266e-3, 1e-12),
+            (3.0, 2.209_049_699_858_544e-5, 1e-14),
+        ] {
+            let got = erfc(x);
+            assert!(((got - want) / want).abs() < tol, "erfc({x}) = {got}");
+        }
+    }
 }

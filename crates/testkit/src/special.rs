@@ -1,14 +1,16 @@
 //! Special functions for the statistical tests, all in `f64`:
 //! log-gamma (Lanczos approximation, g = 7, 9 terms), the regularised incomplete gamma functions
-//! P(a, x) and Q(a, x) (series for x < a + 1, Lentz's continued fraction otherwise; Numerical
-//! Recipes §6.2 structure), the χ² CDF / survival function built on them, erf / erfc (as
-//! P(½, x²) / Q(½, x²), so they keep relative precision in the tails), the standard normal CDF
-//! and its inverse (Acklam's rational approximation refined by one Halley step on erfc).
+//! P(a, x) and Q(a, x) (series for x < a + 1, Lentz's continued fraction otherwise, evaluated by
+//! `bslc_math::special::continued_fraction`; Numerical Recipes §6.2 structure), the χ² CDF /
+//! survival function built on them, erf / erfc (as P(½, x²) / Q(½, x²), so they keep relative
+//! precision in the tails), the standard normal CDF and its inverse (Acklam's rational
+//! approximation refined by one Halley step on erfc).
 //!
 //! Accuracy target: 1e-10 relative or better over the arguments the tests use (checked against
 //! closed forms in the unit tests below: Q(n, x) = e^{-x} Σ_{k<n} x^k/k! for integer n, and
 //! erfc for half-integer shapes).
 
+use bslc_math::special::continued_fraction;
 use std::f64::consts::PI;
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7; relative error ≈ 1e-15).
@@ -54,32 +56,15 @@ fn gamma_p_series(a: f64, x: f64) -> f64 {
     sum * (-x + a * x.ln() - ln_gamma(a)).exp()
 }
 
-/// Continued fraction for Q(a, x) (modified Lentz), converges quickly for x ≥ a + 1.
+/// Continued fraction for Q(a, x), converges quickly for x ≥ a + 1:
+/// Q = e^{−x} x^a / Γ(a) · 1/(b₀ + a₁/(b₁ + …)) with b_i = x + 1 − a + 2i, a_i = −i (i − a).
 fn gamma_q_cf(a: f64, x: f64) -> f64 {
-    const TINY: f64 = 1e-300;
-    let mut b = x + 1.0 - a;
-    let mut c = 1.0 / TINY;
-    let mut d = 1.0 / b;
-    let mut h = d;
-    for i in 1..10_000 {
-        let an = -(i as f64) * (i as f64 - a);
-        b += 2.0;
-        d = an * d + b;
-        if d.abs() < TINY {
-            d = TINY;
-        }
-        c = b + an / c;
-        if c.abs() < TINY {
-            c = TINY;
-        }
-        d = 1.0 / d;
-        let del = d * c;
-        h *= del;
-        if (del - 1.0).abs() < 1e-17 {
-            break;
-        }
-    }
-    (-x + a * x.ln() - ln_gamma(a)).exp() * h
+    let b0 = x + 1.0 - a;
+    let term = |i: usize| {
+        let i = i as f64;
+        (-i * (i - a), b0 + 2.0 * i)
+    };
+    (-x + a * x.ln() - ln_gamma(a)).exp() / continued_fraction(b0, term, 1e-16, 10_000)
 }
 
 /// Regularised lower incomplete gamma P(a, x) = γ(a, x)/Γ(a), a > 0, x ≥ 0.
