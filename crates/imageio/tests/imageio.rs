@@ -2,6 +2,7 @@
 //! atomic writes and robustness against truncated / mutated files.
 
 use bslc_imageio::*;
+use bslc_testkit::rng::XorShift;
 use std::path::{Path, PathBuf};
 
 fn data(name: &str) -> PathBuf {
@@ -38,16 +39,6 @@ fn test_image(w: usize, h: usize) -> Image {
         }
     }
     Image::rgb(w, h, rgb)
-}
-
-struct XorShift(u64);
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
 }
 
 #[test]
@@ -405,13 +396,13 @@ fn fuzzed_files_never_panic() {
         for case in 0..150 {
             let mut bytes = seed.clone();
             if case % 3 == 0 {
-                let cut = (rng.next() as usize) % bytes.len();
+                let cut = (rng.next_u64() as usize) % bytes.len();
                 bytes.truncate(cut);
             } else {
-                let flips = 1 + (rng.next() % 8) as usize;
+                let flips = 1 + (rng.next_u64() % 8) as usize;
                 for _ in 0..flips {
-                    let i = (rng.next() as usize) % bytes.len();
-                    bytes[i] = rng.next() as u8;
+                    let i = (rng.next_u64() as usize) % bytes.len();
+                    bytes[i] = rng.next_u64() as u8;
                 }
             }
             std::fs::write(&p, &bytes).unwrap();
@@ -458,11 +449,11 @@ fn fuzzed_exr_heavy() {
             bytes.len()
         };
         if case % 5 == 0 {
-            bytes.truncate((rng.next() as usize) % bytes.len());
+            bytes.truncate((rng.next_u64() as usize) % bytes.len());
         } else {
-            for _ in 0..1 + rng.next() % 4 {
-                let i = (rng.next() as usize) % span;
-                bytes[i] = rng.next() as u8;
+            for _ in 0..1 + rng.next_u64() % 4 {
+                let i = (rng.next_u64() as usize) % span;
+                bytes[i] = rng.next_u64() as u8;
             }
         }
         std::fs::write(&p, &bytes).unwrap();

@@ -2,6 +2,7 @@
 //! writers below, plus fuzzing by truncation and mutation.
 
 use bslc_meshio::*;
+use bslc_testkit::rng::XorShift;
 use glam::{Vec2, Vec3};
 use std::io::Write;
 use std::path::Path;
@@ -647,16 +648,6 @@ fn serialized_errors() {
 
 // ---------------------------------------------------------------- fuzzing
 
-struct XorShift(u64);
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-}
-
 /// Truncated and mutated copies of valid files must give a mesh or an error, never a panic or
 /// an abort. Mutations favour the bytes that steer parsing (digits, separators, headers).
 #[test]
@@ -686,15 +677,15 @@ fn fuzzed_files_never_panic() {
         for case in 0..n {
             let mut b = seed.clone();
             if case % 3 == 0 {
-                b.truncate((rng.next() as usize) % b.len());
+                b.truncate((rng.next_u64() as usize) % b.len());
                 truncations += 1;
             } else {
-                for _ in 0..1 + rng.next() % 6 {
-                    let i = (rng.next() as usize) % b.len();
-                    b[i] = if rng.next() & 1 == 0 {
-                        alphabet[(rng.next() as usize) % alphabet.len()]
+                for _ in 0..1 + rng.next_u64() % 6 {
+                    let i = (rng.next_u64() as usize) % b.len();
+                    b[i] = if rng.next_u64() & 1 == 0 {
+                        alphabet[(rng.next_u64() as usize) % alphabet.len()]
                     } else {
-                        rng.next() as u8
+                        rng.next_u64() as u8
                     };
                 }
             }

@@ -1,8 +1,9 @@
 //! Statistical test harness for bslc (dev-dependency only): χ² goodness of fit of sampling routines
 //! against their densities, Kolmogorov–Smirnov tests, per-pixel Z-tests against reference images,
-//! and the special functions they need.
+//! the special functions they need, and a small deterministic byte generator for fuzz-style tests.
 
 pub mod chi2;
 pub mod ks;
+pub mod rng;
 pub mod special;
 pub mod ztest;
