@@ -311,30 +311,26 @@ impl Parser {
                 Some(id)
             }
             Some((outer, name)) => {
-                if tag == "scene" {
+                // An included `<scene>` root merges its children into the includer's parent (they
+                // are top-level there, its own properties ignored); any other root element is one
+                // object of that parent.
+                let whole_scene = tag == "scene";
+                let ctx = Ctx {
+                    file,
+                    parent: outer.parent,
+                    top_level: whole_scene,
+                    included_root: whole_scene,
+                    depth: outer.depth + 1,
+                };
+                if whole_scene {
                     if let Err(d) = check_root() {
                         self.error(d);
                     }
-                    let ctx = Ctx {
-                        file,
-                        parent: outer.parent,
-                        top_level: true,
-                        included_root: true,
-                        depth: outer.depth + 1,
-                    };
                     self.children(root, ctx);
-                    None
                 } else {
-                    let ctx = Ctx {
-                        file,
-                        parent: outer.parent,
-                        top_level: false,
-                        included_root: false,
-                        depth: outer.depth + 1,
-                    };
                     self.element(root, ctx, name, true);
-                    None
                 }
+                None
             }
         }
     }
