@@ -86,45 +86,26 @@ fn single_light(s: &LoadedScene) -> &Light {
     &s.scene.lights[0]
 }
 
-/// E[L / pdf] over `n` incident samples: (mean channel average, standard error); also checks
-/// pdf_li against each sample's pdf.
-fn incident_integral(scene: &Scene, light: &Light, n: usize, seed: u64) -> (f64, f64) {
-    let mut rng = Pcg32::new(seed, 3);
+/// Mean and standard error of `n` draws of `sample`, which returns a sample's value and, when
+/// its two densities (the sampler's and the evaluator's) disagree, a description. A
+/// piecewise-constant envmap density jumps at texel edges, and the uv → direction → uv round trip
+/// moves samples lying within ~1e-4 texel of an edge across it: 1 in 10⁴ may disagree.
+fn estimate(what: &str, n: usize, mut sample: impl FnMut() -> (f64, Option<String>)) -> (f64, f64) {
     let (mut s1, mut s2) = (0.0f64, 0.0f64);
     let mut mismatches = 0usize;
     let mut first_mismatch: Option<String> = None;
     for _ in 0..n {
-        let u = Vec2::new(rng.next_f32(), rng.next_f32());
-        let v = match light.sample_li(scene, P_REF, u) {
-            Some(ls) if ls.pdf > 0.0 => {
-                assert!(
-                    (ls.wi.length() - 1.0).abs() < 1e-4,
-                    "{}: wi not unit",
-                    light.type_name
-                );
-                if !ls.delta {
-                    let p = if ls.infinite { P_REF + ls.wi } else { ls.p };
-                    let q = light.pdf_li(scene, P_REF, p, ls.n);
-                    if (q - ls.pdf).abs() > 2e-3 * ls.pdf {
-                        mismatches += 1;
-                        if first_mismatch.is_none() {
-                            first_mismatch = Some(format!("u {u:?}: pdf_li {q} vs {}", ls.pdf));
-                        }
-                    }
-                }
-                lum(ls.radiance) / ls.pdf as f64
-            }
-            _ => 0.0,
-        };
+        let (v, mismatch) = sample();
+        if let Some(m) = mismatch {
+            mismatches += 1;
+            first_mismatch.get_or_insert(m);
+        }
         s1 += v;
         s2 += v * v;
     }
-    // A piecewise-constant envmap density jumps at texel edges, and the uv → direction → uv round
-    // trip moves samples lying within ~1e-4 texel of an edge across it: allow 1 in 10⁴ of those.
     assert!(
         mismatches as f64 <= 1e-4 * n as f64,
-        "{}: pdf_li != sample_li pdf for {mismatches} of {n} samples, first: {}",
-        light.type_name,
+        "{what} for {mismatches} of {n} samples, first: {}",
         first_mismatch.unwrap_or_default()
     );
     let m = s1 / n as f64;
@@ -132,15 +113,46 @@ fn incident_integral(scene: &Scene, light: &Light, n: usize, seed: u64) -> (f64,
     (m, (var / n as f64).sqrt())
 }
 
+/// E[L / pdf] over `n` incident samples: (mean channel average, standard error); also checks
+/// pdf_li against each sample's pdf.
+fn incident_integral(scene: &Scene, light: &Light, n: usize, seed: u64) -> (f64, f64) {
+    let mut rng = Pcg32::new(seed, 3);
+    let what = format!("{}: pdf_li != sample_li pdf", light.type_name);
+    estimate(&what, n, || {
+        let u = Vec2::new(rng.next_f32(), rng.next_f32());
+        match light.sample_li(scene, P_REF, u) {
+            Some(ls) if ls.pdf > 0.0 => {
+                assert!(
+                    (ls.wi.length() - 1.0).abs() < 1e-4,
+                    "{}: wi not unit",
+                    light.type_name
+                );
+                let mut mismatch = None;
+                if !ls.delta {
+                    let p = if ls.infinite { P_REF + ls.wi } else { ls.p };
+                    let q = light.pdf_li(scene, P_REF, p, ls.n);
+                    if (q - ls.pdf).abs() > 2e-3 * ls.pdf {
+                        mismatch = Some(format!("u {u:?}: pdf_li {q} vs {}", ls.pdf));
+                    }
+                }
+                (lum(ls.radiance) / ls.pdf as f64, mismatch)
+            }
+            _ => (0.0, None),
+        }
+    })
+}
+
 /// Φ estimate from emission sampling (channel average) and its standard error; checks pdf_le.
 fn emitted_power(scene: &Scene, light: &Light, n: usize, seed: u64) -> (f64, f64) {
     let mut rng = Pcg32::new(seed, 5);
-    let (mut s1, mut s2) = (0.0f64, 0.0f64);
-    let mut mismatches = 0usize;
-    for _ in 0..n {
+    let what = format!(
+        "{}: pdf_le direction density differs from sample_le's",
+        light.type_name
+    );
+    estimate(&what, n, || {
         let up = Vec2::new(rng.next_f32(), rng.next_f32());
         let ud = Vec2::new(rng.next_f32(), rng.next_f32());
-        let v = match light.sample_le(scene, up, ud) {
+        match light.sample_le(scene, up, ud) {
             Some(s) if s.pdf_pos > 0.0 && s.pdf_dir > 0.0 => {
                 let (pp, pd) = light.pdf_le(scene, s.n, s.dir);
                 assert!(
@@ -149,31 +161,23 @@ fn emitted_power(scene: &Scene, light: &Light, n: usize, seed: u64) -> (f64, f64
                     light.type_name,
                     s.pdf_pos
                 );
-                // Texel-edge round trips of envmaps: counted, see `incident_integral`.
-                if (pd - s.pdf_dir).abs() > 2e-3 * s.pdf_dir {
-                    mismatches += 1;
-                }
+                // Texel-edge round trips of envmaps: counted, see `estimate`.
+                let mismatch = ((pd - s.pdf_dir).abs() > 2e-3 * s.pdf_dir)
+                    .then(|| format!("pdf_le dir {pd} vs {}", s.pdf_dir));
                 // Delta positions: the "cosine" is 1 (intensity is per solid angle).
                 let cos = if s.delta_pos {
                     1.0
                 } else {
                     s.n.dot(s.dir).abs() as f64
                 };
-                lum(s.le) * cos / (s.pdf_pos as f64 * s.pdf_dir as f64)
+                (
+                    lum(s.le) * cos / (s.pdf_pos as f64 * s.pdf_dir as f64),
+                    mismatch,
+                )
             }
-            _ => 0.0,
-        };
-        s1 += v;
-        s2 += v * v;
-    }
-    assert!(
-        mismatches as f64 <= 1e-4 * n as f64,
-        "{}: pdf_le direction density differs from sample_le's for {mismatches} of {n} samples",
-        light.type_name
-    );
-    let m = s1 / n as f64;
-    let var = (s2 / n as f64 - m * m).max(0.0);
-    (m, (var / n as f64).sqrt())
+            _ => (0.0, None),
+        }
+    })
 }
 
 fn assert_close(what: &str, (m, se): (f64, f64), exact: f64, rel_allow: f64) {
