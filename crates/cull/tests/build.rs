@@ -11,7 +11,7 @@ use bslc_cull::{
 };
 use bslc_math::warp::square_to_uniform_sphere;
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, lobe_aimed_at, surface_points};
+use common::{query_aimed_at, surface_points};
 use glam::Vec3;
 
 fn lobes(pts: &[Vec3], count: usize, seed: u64) -> Vec<(EyeLobe, f32)> {
@@ -22,8 +22,7 @@ fn lobes(pts: &[Vec3], count: usize, seed: u64) -> Vec<(EyeLobe, f32)> {
         let z = target + square_to_uniform_sphere(rng.next_f32(), rng.next_f32()) * 3.0;
         let alpha = [1e-2f32, 1e-3, 1e-4][out.len() % 3];
         let cos_v = 0.1 + 0.9 * rng.next_f64();
-        if let Some(l) = lobe_aimed_at(&mut rng, z, target, alpha, cos_v, 1.0) {
-            let c = c_for_target(&l, target, 0.5);
+        if let Some((l, c)) = query_aimed_at(&mut rng, z, target, alpha, cos_v, 0.5) {
             if c > 0.0 && c.is_finite() {
                 out.push((l, c));
             }

@@ -10,7 +10,7 @@ use bslc_cull::{
 };
 use bslc_math::{hash_u64, Pcg32};
 use common::{
-    c_for_target, lobe_aimed_at, median_topology, random_lobe, random_topology, surface_points,
+    c_for_target, median_topology, query_aimed_at, random_lobe, random_topology, surface_points,
 };
 use glam::Vec3;
 
@@ -215,17 +215,10 @@ fn empty_subtrees_and_collapse_do_not_change_precomputed_results() {
     for k in 0..100u64 {
         let target = pts[(k * 7) as usize % pts.len()];
         let z = target + Vec3::new(1.0, 2.0, -0.5) * (0.3 + k as f32 * 0.05);
-        let Some(lobe) = lobe_aimed_at(
-            &mut rng,
-            z,
-            target,
-            [1e-2, 1e-3, 1e-4][k as usize % 3],
-            0.5,
-            1.0,
-        ) else {
+        let alpha = [1e-2, 1e-3, 1e-4][k as usize % 3];
+        let Some((lobe, c)) = query_aimed_at(&mut rng, z, target, alpha, 0.5, 2.0) else {
             continue;
         };
-        let c = c_for_target(&lobe, target, 2.0);
         let a = accepted(&plain, &lobe, c, RandomVariant::Precomputed, 0, true);
         assert_eq!(
             a,
@@ -300,8 +293,7 @@ fn results_are_deterministic_per_key() {
     let (nodes, idx) = median_topology(&pts, 4);
     let bvh = CullBvh::from_topology(&nodes, &idx, &pts, None).unwrap();
     let target = pts[100];
-    let lobe = lobe_aimed_at(&mut rng, target + Vec3::ONE, target, 0.02, 0.7, 1.0).unwrap();
-    let c = c_for_target(&lobe, target, 20.0);
+    let (lobe, c) = query_aimed_at(&mut rng, target + Vec3::ONE, target, 0.02, 0.7, 20.0).unwrap();
     let a = accepted(&bvh, &lobe, c, RandomVariant::SemiStratified, 42, true);
     assert!(a.len() > 3);
     assert_eq!(
@@ -363,17 +355,10 @@ fn accepted_vertices_are_reported_in_slot_order() {
         for k in 0..20u64 {
             let target = pts[rng.next_below(n as u32) as usize];
             let z = target + Vec3::new(0.5, 1.0, -0.7) * (1.0 + 0.2 * k as f32);
-            let Some(lobe) = lobe_aimed_at(
-                &mut rng,
-                z,
-                target,
-                [1e-1, 1e-2, 1e-3][k as usize % 3],
-                0.6,
-                1.0,
-            ) else {
+            let alpha = [1e-1, 1e-2, 1e-3][k as usize % 3];
+            let Some((lobe, c)) = query_aimed_at(&mut rng, z, target, alpha, 0.6, 50.0) else {
                 continue;
             };
-            let c = c_for_target(&lobe, target, 50.0);
             for v in VARIANTS {
                 for cull in [true, false] {
                     let mut slots = Vec::new();

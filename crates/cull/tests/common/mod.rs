@@ -166,6 +166,21 @@ pub fn c_for_target(lobe: &EyeLobe, target: Vec3, p_target: f64) -> f32 {
     (p_target * d.length_squared() / q) as f32
 }
 
+/// A query aimed at `target`: [`lobe_aimed_at`] (with k_s = 1) and the c that gives `target`
+/// the acceptance weight `p_target` ([`c_for_target`]); `None` in degenerate draws.
+pub fn query_aimed_at(
+    rng: &mut Pcg32,
+    z: Vec3,
+    target: Vec3,
+    alpha: f32,
+    cos_v: f64,
+    p_target: f64,
+) -> Option<(EyeLobe, f32)> {
+    let lobe = lobe_aimed_at(rng, z, target, alpha, cos_v, 1.0)?;
+    let c = c_for_target(&lobe, target, p_target);
+    Some((lobe, c))
+}
+
 /// Brute-force P over all points (test reference).
 pub fn all_p(lobe: &EyeLobe, points: &[Vec3], c: f32) -> Vec<f32> {
     points.iter().map(|&y| accept_prob(lobe, y, c)).collect()
