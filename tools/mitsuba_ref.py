@@ -452,59 +452,32 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
 
-    def common(q, scene=True):
-        if scene:
+    def command(name, f, *positional, shared=True, **options):
+        """Subcommand `name`, run by `f`: its positional arguments, then (if `shared`) the scene
+        and the options every scene command takes, then `options` as flag=(type, default)."""
+        q = sub.add_parser(name)
+        for arg in positional:
+            q.add_argument(arg)
+        if shared:
             q.add_argument("scene")
-        q.add_argument("--res")
-        q.add_argument("-D", action="append")
-        q.add_argument("--variant", default="scalar_rgb")
-        q.add_argument("--threads", type=int, default=2)
+            q.add_argument("--res")
+            q.add_argument("-D", action="append")
+            q.add_argument("--variant", default="scalar_rgb")
+            q.add_argument("--threads", type=int, default=2)
+        for key, (kind, default) in options.items():
+            q.add_argument("--" + key.replace("_", "-"), type=kind, default=default)
+        q.set_defaults(f=f)
 
-    q = sub.add_parser("compare")
-    common(q)
-    q.add_argument("--spp", type=int, default=64)
-    q.add_argument("--runs", type=int, default=8)
-    q.add_argument("--max-depth", type=int)
-    q.add_argument("--integrator")
-    q.add_argument("--save")
-    q.set_defaults(f=cmd_compare)
-
-    q = sub.add_parser("ref")
-    q.add_argument("name")
-    common(q)
-    q.add_argument("--spp", type=int, default=256)
-    q.add_argument("--runs", type=int, default=16)
-    q.set_defaults(f=cmd_ref)
-
-    q = sub.add_parser("refs-all")
-    q.add_argument("--only")
-    q.add_argument("--variant", default="scalar_rgb")
-    q.add_argument("--threads", type=int, default=2)
-    q.set_defaults(f=cmd_refs_all)
-
-    q = sub.add_parser("check")
-    q.add_argument("names")
-    q.add_argument("--spp", type=int, default=256)
-    q.add_argument("--threads", type=int, default=2)
-    q.add_argument("--integrator")
-    q.set_defaults(f=cmd_check)
-
-    q = sub.add_parser("bench")
-    common(q)
-    q.add_argument("--time", type=float, default=20.0)
-    q.add_argument("--ref")
-    q.add_argument("--make-ref")
-    q.add_argument("--spp", type=int, default=65536)
-    q.add_argument("--runs", type=int, default=16)
-    q.add_argument("--chunk", type=int, default=4)
-    q.add_argument("--integrator")
-    q.set_defaults(f=cmd_bench)
-
-    q = sub.add_parser("_mi_time")
-    common(q)
-    q.add_argument("--time", type=float, default=20.0)
-    q.add_argument("--chunk", type=int, default=4)
-    q.set_defaults(f=cmd_mi_time)
+    command("compare", cmd_compare, spp=(int, 64), runs=(int, 8), max_depth=(int, None),
+            integrator=(str, None), save=(str, None))
+    command("ref", cmd_ref, "name", spp=(int, 256), runs=(int, 16))
+    command("refs-all", cmd_refs_all, shared=False, only=(str, None),
+            variant=(str, "scalar_rgb"), threads=(int, 2))
+    command("check", cmd_check, "names", shared=False, spp=(int, 256), threads=(int, 2),
+            integrator=(str, None))
+    command("bench", cmd_bench, time=(float, 20.0), ref=(str, None), make_ref=(str, None),
+            spp=(int, 65536), runs=(int, 16), chunk=(int, 4), integrator=(str, None))
+    command("_mi_time", cmd_mi_time, time=(float, 20.0), chunk=(int, 4))
 
     a = p.parse_args()
     a.f(a)

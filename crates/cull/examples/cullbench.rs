@@ -328,29 +328,40 @@ fn scaling(
                 let r2 = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
                 r.cpu = r.cpu.min(r2.cpu);
             }
-            let row = (
+            let row = [
                 r.cpu,
                 per(r.stats.nodes_visited, r.q),
                 per(r.stats.vertices_tested, r.q),
-            );
+            ];
             println!(
                 "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>9.2} {:>9.1} {:>9.1} {:>9.2}",
-                row.0 * 1e-3,
-                row.1,
-                row.2,
+                row[0] * 1e-3,
+                row[1],
+                row[2],
                 per(r.stats.accepted, r.q)
             );
-            match first {
-                None => first = Some(row),
-                Some(f) if k == sizes.len() - 1 => println!(
-                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}, tested ×{:.2}",
-                    row.0 / f.0,
-                    row.1 / f.1,
-                    row.2 / f.2
-                ),
-                _ => {}
-            }
+            growth(&mut first, &row, k == sizes.len() - 1, &GROWTH_COLUMNS[..3]);
         }
+    }
+}
+
+/// The columns of a size sweep whose growth is reported.
+const GROWTH_COLUMNS: [&str; 4] = ["cpu time", "nodes", "tested", "oracle boxes"];
+
+/// One row of a sweep over the sizes 1e4 … 1e6: remembers the first row in `first` and, at the
+/// `last` size, prints how much each column (named by `names`) grew from the first size.
+fn growth(first: &mut Option<Vec<f64>>, row: &[f64], last: bool, names: &[&str]) {
+    match first {
+        None => *first = Some(row.to_vec()),
+        Some(f) if last => {
+            let factors: Vec<String> = names
+                .iter()
+                .zip(row.iter().zip(f.iter()))
+                .map(|(name, (r, f))| format!("{name} ×{:.2}", r / f))
+                .collect();
+            println!("  growth 1e4 → 1e6: {}", factors.join(", "));
+        }
+        _ => {}
     }
 }
 
@@ -468,23 +479,13 @@ fn main() {
                 ideal,
                 sum_p / nacc.max(1) as f64
             );
-            let row = (
+            let row = [
                 r.cpu,
                 per(r.stats.nodes_visited, r.q),
                 per(r.stats.vertices_tested, r.q),
                 ideal,
-            );
-            match first {
-                None => first = Some(row),
-                Some(f) if k == sizes.len() - 1 => println!(
-                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}, tested ×{:.2}, oracle boxes ×{:.2}",
-                    row.0 / f.0,
-                    row.1 / f.1,
-                    row.2 / f.2,
-                    row.3 / f.3
-                ),
-                _ => {}
-            }
+            ];
+            growth(&mut first, &row, k == sizes.len() - 1, &GROWTH_COLUMNS);
         }
     }
     if has("quick") {

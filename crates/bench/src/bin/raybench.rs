@@ -223,6 +223,24 @@ impl Speed {
     }
 }
 
+/// One row of the comparison with Embree: `label`, ray count and threads, then the wall-clock
+/// and CPU rates of ours and of Embree with their ratios, then `tail`.
+#[cfg(feature = "embree")]
+fn print_vs_embree(label: &str, rays: usize, thr: usize, ours: &Speed, emb: &Speed, tail: &str) {
+    println!(
+        "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | {tail}",
+        label,
+        rays,
+        thr,
+        ours.wall,
+        emb.wall,
+        ours.wall / emb.wall,
+        ours.cpu,
+        emb.cpu,
+        ours.cpu / emb.cpu,
+    );
+}
+
 #[cfg(feature = "embree")]
 mod emb {
     //! Embree 3 through the `embree` crate: one triangle mesh, `rtcIntersect1` / `rtcOccluded1`.
@@ -425,32 +443,10 @@ fn bench_scene(name: &str, mesh: &Mesh, args: &Args) {
                     .filter(|(a, b)| a == b)
                     .count() as f64
                     / rays.len().max(1) as f64;
-                println!(
-                    "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | {:>7.3}%",
-                    label,
-                    rays.len(),
-                    thr,
-                    s_ours.wall,
-                    s_emb.wall,
-                    s_ours.wall / s_emb.wall,
-                    s_ours.cpu,
-                    s_emb.cpu,
-                    s_ours.cpu / s_emb.cpu,
-                    100.0 * agree
-                );
+                let agree = format!("{:>7.3}%", 100.0 * agree);
+                print_vs_embree(label, rays.len(), thr, &s_ours, &s_emb, &agree);
                 if bvh_b.is_some() {
-                    println!(
-                        "{:<16} {:>7} {:>3} | {:>7.2} {:>7.2} {:>5.2} | {:>8.2} {:>8.2} {:>5.2} | (variant)",
-                        "  variant B",
-                        rays.len(),
-                        thr,
-                        s_b.wall,
-                        s_emb.wall,
-                        s_b.wall / s_emb.wall,
-                        s_b.cpu,
-                        s_emb.cpu,
-                        s_b.cpu / s_emb.cpu,
-                    );
+                    print_vs_embree("  variant B", rays.len(), thr, &s_b, &s_emb, "(variant)");
                 }
             }
             #[cfg(not(feature = "embree"))]
