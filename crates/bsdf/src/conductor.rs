@@ -15,7 +15,7 @@ use crate::fresnel::fresnel_conductor;
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::presets::conductor_preset;
 use crate::util::{half_vector, reflect, reflect_z};
-use crate::{BsdfFlags, BsdfSample, BxdfModel, GgxLobe, TransportMode};
+use crate::{BsdfFlags, BsdfSample, BsdfUniforms, BxdfModel, GgxLobe, TransportMode};
 use bslc_math::{max_component, Rgb, Vec3};
 
 /// Smooth conductor (delta reflection).
@@ -50,13 +50,7 @@ impl BxdfModel for Conductor {
         BsdfFlags::DELTA_REFLECTION
     }
     bxdf_eval_pdf!(delta);
-    fn sample(
-        &self,
-        wo: Vec3,
-        _u_lobe: f32,
-        _u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, _u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
@@ -162,17 +156,11 @@ impl BxdfModel for RoughConductor {
         BsdfFlags::GLOSSY_REFLECTION
     }
     bxdf_eval_pdf!(from_eval_pdf);
-    fn sample(
-        &self,
-        wo: Vec3,
-        _u_lobe: f32,
-        u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
-        let m = self.distribution.sample(wo, u);
+        let m = self.distribution.sample(wo, u.dir);
         // Back-facing microfacets (possible with classic D·cos sampling) have G1 = 0 and their
         // reflection does not have h = m: the pdf assigns them no density, so reject them.
         if wo.dot(m) <= 0.0 {

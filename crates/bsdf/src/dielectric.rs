@@ -16,7 +16,7 @@
 use crate::fresnel::{fresnel_dielectric, fresnel_dielectric_pair, fresnel_transmittance_pair};
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::util::{half_vector, reflect, reflect_z};
-use crate::{BsdfFlags, BsdfSample, BxdfModel, TransportMode};
+use crate::{BsdfFlags, BsdfSample, BsdfUniforms, BxdfModel, TransportMode};
 use bslc_math::{Rgb, Vec3};
 
 /// Smooth dielectric interface (delta reflection + delta transmission).
@@ -51,48 +51,64 @@ impl BxdfModel for Dielectric {
         BsdfFlags::DELTA_REFLECTION | BsdfFlags::DELTA_TRANSMISSION
     }
     bxdf_eval_pdf!(delta);
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        _u: [f32; 2],
-        mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
         if wo.z == 0.0 {
             return None;
         }
         let fr = fresnel_dielectric(wo.z, self.eta);
-        if u_lobe < fr.r {
-            let wi = reflect_z(wo);
-            Some(BsdfSample {
-                wi,
-                f: self.specular_reflectance * (fr.r / wi.z.abs()),
-                pdf: fr.r,
-                lobe: BsdfFlags::DELTA_REFLECTION,
-                eta: 1.0,
-            })
-        } else {
-            let t = 1.0 - fr.r;
-            if !(t > 0.0) {
-                return None;
-            }
+        let refracted = || {
             let wi = Vec3::new(-fr.eta_ti * wo.x, -fr.eta_ti * wo.y, fr.cos_theta_t);
-            if wi.z == 0.0 {
-                return None;
-            }
             let scale = match mode {
                 TransportMode::Radiance => fr.eta_ti * fr.eta_ti,
                 TransportMode::Importance => 1.0,
             };
-            Some(BsdfSample {
-                wi,
-                f: self.specular_transmittance * (scale * t / wi.z.abs()),
-                pdf: t,
-                lobe: BsdfFlags::DELTA_TRANSMISSION,
-                eta: fr.eta_it,
-            })
-        }
+            (wi, scale, fr.eta_it)
+        };
+        let (reflectance, transmittance) = (self.specular_reflectance, self.specular_transmittance);
+        sample_smooth_interface(wo, u.lobe, fr.r, reflectance, transmittance, refracted)
     }
+}
+
+/// The sample of a smooth interface, shared by [`Dielectric`] and [`ThinDielectric`]: mirror
+/// reflection with probability `r` (their reflectance at `wo`), else transmission along the
+/// direction `refracted()` returns with its radiance scale (1/η² in radiance mode through a
+/// refraction, Veach §5.2) and η(wi side)/η(wo side). The f of either delta lobe is its albedo
+/// times its probability over |cos θ_i|, so the weight f·|cos θ_i|/pdf is the albedo (times the
+/// scale).
+#[inline]
+fn sample_smooth_interface(
+    wo: Vec3,
+    u_lobe: f32,
+    r: f32,
+    reflectance: Rgb,
+    transmittance: Rgb,
+    refracted: impl FnOnce() -> (Vec3, f32, f32),
+) -> Option<BsdfSample> {
+    if u_lobe < r {
+        let wi = reflect_z(wo);
+        return Some(BsdfSample {
+            wi,
+            f: reflectance * (r / wi.z.abs()),
+            pdf: r,
+            lobe: BsdfFlags::DELTA_REFLECTION,
+            eta: 1.0,
+        });
+    }
+    let t = 1.0 - r;
+    if !(t > 0.0) {
+        return None;
+    }
+    let (wi, scale, eta) = refracted();
+    if wi.z == 0.0 {
+        return None;
+    }
+    Some(BsdfSample {
+        wi,
+        f: transmittance * (scale * t / wi.z.abs()),
+        pdf: t,
+        lobe: BsdfFlags::DELTA_TRANSMISSION,
+        eta,
+    })
 }
 
 /// Rough dielectric interface (glossy reflection + glossy transmission).
@@ -199,25 +215,19 @@ impl BxdfModel for RoughDielectric {
         BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::GLOSSY_TRANSMISSION
     }
     bxdf_eval_pdf!(from_eval_pdf_mode);
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
         let co = wo.z;
         if co == 0.0 {
             return None;
         }
         let wo_up = if co < 0.0 { -wo } else { wo };
-        let m = self.sampling_distribution(co).sample(wo_up, u);
+        let m = self.sampling_distribution(co).sample(wo_up, u.dir);
         // Back-facing microfacets (classic sampling) carry no density in pdf(): reject.
         if wo_up.dot(m) <= 0.0 {
             return None;
         }
         let fr = fresnel_dielectric(wo.dot(m), self.eta);
-        let (wi, lobe, eta) = if u_lobe < fr.r {
+        let (wi, lobe, eta) = if u.lobe < fr.r {
             let wi = reflect(wo, m);
             if wi.z * co <= 0.0 {
                 return None;
@@ -277,39 +287,16 @@ impl BxdfModel for ThinDielectric {
         BsdfFlags::DELTA_REFLECTION | BsdfFlags::DELTA_TRANSMISSION
     }
     bxdf_eval_pdf!(delta);
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        _u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z == 0.0 {
             return None;
         }
+        // Straight through the slab: no bending and no radiance scale (the two refractions
+        // cancel); wi.z = −wo.z ≠ 0.
+        let (reflectance, transmittance) = (self.specular_reflectance, self.specular_transmittance);
         let r = self.reflectance(wo.z);
-        if u_lobe < r {
-            let wi = reflect_z(wo);
-            Some(BsdfSample {
-                wi,
-                f: self.specular_reflectance * (r / wi.z.abs()),
-                pdf: r,
-                lobe: BsdfFlags::DELTA_REFLECTION,
-                eta: 1.0,
-            })
-        } else {
-            let t = 1.0 - r;
-            if !(t > 0.0) {
-                return None;
-            }
-            let wi = -wo;
-            Some(BsdfSample {
-                wi,
-                f: self.specular_transmittance * (t / wi.z.abs()),
-                pdf: t,
-                lobe: BsdfFlags::DELTA_TRANSMISSION,
-                eta: 1.0,
-            })
-        }
+        sample_smooth_interface(wo, u.lobe, r, reflectance, transmittance, || {
+            (-wo, 1.0, 1.0)
+        })
     }
 }

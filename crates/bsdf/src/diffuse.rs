@@ -2,7 +2,7 @@
 //! cosine-weighted hemisphere (Malley's method), density cos θ/π. Zero unless both directions are
 //! above the surface (use [`crate::Bsdf::two_sided`] for two-sided surfaces).
 
-use crate::{BsdfFlags, BsdfSample, BxdfModel, TransportMode};
+use crate::{BsdfFlags, BsdfSample, BsdfUniforms, BxdfModel, TransportMode};
 use bslc_math::warp::{cosine_hemisphere_pdf, square_to_cosine_hemisphere};
 use bslc_math::{Rgb, Vec3, INV_PI};
 
@@ -43,17 +43,11 @@ impl BxdfModel for Diffuse {
     }
 
     #[inline]
-    fn sample(
-        &self,
-        wo: Vec3,
-        _u_lobe: f32,
-        u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
-        let wi = square_to_cosine_hemisphere(u[0], u[1]);
+        let wi = square_to_cosine_hemisphere(u.dir[0], u.dir[1]);
         if wi.z <= 0.0 {
             return None;
         }

@@ -19,8 +19,9 @@
 //!   (Veach's thesis §5.2, the adjoint BSDF); in `Importance` mode no scaling is applied. So
 //!   `f_importance(wo, wi) = f_radiance(wi, wo)` (checked by the tests).
 //! * **`eval(wo, wi, mode)` returns f without the cosine.** A caller multiplies by `|wi·n_s|`.
-//! * **`sample(wo, u_lobe, u, mode)`** returns a [`BsdfSample`] with `wi`, `f`, `pdf`, the sampled
-//!   lobe and `eta`, such that `f · |wi.z| / pdf` is the Monte Carlo weight. For non-delta lobes,
+//! * **`sample(wo, u, mode)`**, with `u` the lobe-choice and direction uniforms
+//!   ([`BsdfUniforms`]), returns a [`BsdfSample`] with `wi`, `f`, `pdf`, the sampled lobe and
+//!   `eta`, such that `f · |wi.z| / pdf` is the Monte Carlo weight. For non-delta lobes,
 //!   `f` and `pdf` equal `eval(wo, wi)` and `pdf(wo, wi)` (the whole BSDF, all lobes, as Mitsuba
 //!   does). For a delta lobe `f` is the delta-scaled value and `pdf` the discrete probability of
 //!   choosing that lobe; `eval`/`pdf` of delta lobes are 0.
@@ -161,6 +162,22 @@ impl BitAnd for BsdfFlags {
     }
 }
 
+/// The uniform random numbers of one [`BxdfModel::sample`] call: `lobe` chooses among the lobes
+/// (by their probabilities), `dir` samples the direction within the chosen lobe. (One value, so
+/// every model and wrapper passes them on together.)
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BsdfUniforms {
+    pub lobe: f32,
+    pub dir: [f32; 2],
+}
+
+impl BsdfUniforms {
+    #[inline]
+    pub const fn new(lobe: f32, dir: [f32; 2]) -> BsdfUniforms {
+        BsdfUniforms { lobe, dir }
+    }
+}
+
 /// Result of [`BxdfModel::sample`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BsdfSample {
@@ -228,9 +245,8 @@ pub trait BxdfModel {
     fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb;
     /// Solid-angle density with which `sample` produces `wi` given `wo` (0 for delta lobes).
     fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32;
-    /// Samples `wi` given `wo` from a lobe-choice uniform and a 2-D uniform.
-    fn sample(&self, wo: Vec3, u_lobe: f32, u: [f32; 2], mode: TransportMode)
-        -> Option<BsdfSample>;
+    /// Samples `wi` given `wo` from a lobe-choice uniform and a 2-D uniform (`u`).
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample>;
     /// (forward, reverse) densities: `(pdf(wo, wi), pdf(wi, wo))`.
     fn pdf_pair(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (f32, f32) {
         (self.pdf(wo, wi, mode), self.pdf(wi, wo, mode))
@@ -281,14 +297,8 @@ impl BxdfModel for BsdfModel {
         dispatch!(self, b => b.pdf(wo, wi, mode))
     }
     #[inline]
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        mode: TransportMode,
-    ) -> Option<BsdfSample> {
-        dispatch!(self, b => b.sample(wo, u_lobe, u, mode))
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
+        dispatch!(self, b => b.sample(wo, u, mode))
     }
 }
 
@@ -393,15 +403,9 @@ impl BxdfModel for Bsdf {
         self.model.pdf(wo, wi, mode)
     }
     #[inline]
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
         let (wo, _, flipped) = self.orient(wo, wo);
-        let mut s = self.model.sample(wo, u_lobe, u, mode)?;
+        let mut s = self.model.sample(wo, u, mode)?;
         if flipped {
             s.wi = flip_z(s.wi);
         }

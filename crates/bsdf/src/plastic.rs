@@ -19,7 +19,7 @@
 use crate::fresnel::{fresnel_dielectric, fresnel_diffuse_reflectance};
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::util::{half_vector, reflect, reflect_z};
-use crate::{BsdfFlags, BsdfSample, BxdfModel, GgxLobe, TransportMode};
+use crate::{BsdfFlags, BsdfSample, BsdfUniforms, BxdfModel, GgxLobe, TransportMode};
 use bslc_math::warp::{cosine_hemisphere_pdf, square_to_cosine_hemisphere};
 use bslc_math::{max_component, Rgb, Vec3, INV_PI};
 
@@ -120,19 +120,13 @@ impl BxdfModel for Plastic {
         let t_o = 1.0 - fresnel_dielectric(wo.z, self.eta).r;
         (1.0 - specular_probability(t_o, self.specular_sampling_weight)) * cosine_hemisphere_pdf(wi)
     }
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
         let t_o = 1.0 - fresnel_dielectric(wo.z, self.eta).r;
         let ps = specular_probability(t_o, self.specular_sampling_weight);
-        if u_lobe < ps {
+        if u.lobe < ps {
             let wi = reflect_z(wo);
             Some(BsdfSample {
                 wi,
@@ -142,7 +136,7 @@ impl BxdfModel for Plastic {
                 eta: 1.0,
             })
         } else {
-            let wi = square_to_cosine_hemisphere(u[0], u[1]);
+            let wi = square_to_cosine_hemisphere(u.dir[0], u.dir[1]);
             if wi.z <= 0.0 {
                 return None;
             }
@@ -206,8 +200,15 @@ fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     (x, w)
 }
 
-/// Directional albedo of a rough dielectric interface's reflection seen from (√(1−μ²), 0, μ).
-fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, Vec<f64>)) -> f32 {
+/// E_{m ~ VNDF(wo)}[g(m)] for wo = (√(1−μ²), 0, μ), by the tensor-product Gauss–Legendre rule
+/// `nodes` on [0, 1]² of the sampler's uniforms (shared by the reflectance and transmittance
+/// tables); `g` gives None where the integrand is zero.
+fn vndf_expectation(
+    distr: &Microfacet,
+    mu: f32,
+    nodes: &(Vec<f64>, Vec<f64>),
+    g: impl Fn(Vec3, Vec3) -> Option<f32>,
+) -> f32 {
     let wo = Vec3::new(bslc_math::safe_sqrt(1.0 - mu * mu), 0.0, mu);
     let (x, w) = nodes;
     let mut acc = 0.0f64;
@@ -215,15 +216,24 @@ fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, V
         for (xb, wb) in x.iter().zip(w) {
             let u = [(0.5 * xa + 0.5) as f32, (0.5 * xb + 0.5) as f32];
             let m = distr.sample(wo, u);
-            let wi = reflect(wo, m);
-            if wi.z <= 0.0 || wo.z <= 0.0 {
-                continue;
+            if let Some(v) = g(wo, m) {
+                acc += v as f64 * wa * wb * 0.25;
             }
-            let f = fresnel_dielectric(wo.dot(m), eta).r;
-            acc += (distr.g1(wi, m) * f) as f64 * wa * wb * 0.25;
         }
     }
     acc as f32
+}
+
+/// Directional albedo of a rough dielectric interface's reflection seen from (√(1−μ²), 0, μ).
+fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, Vec<f64>)) -> f32 {
+    vndf_expectation(distr, mu, nodes, |wo, m| {
+        let wi = reflect(wo, m);
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return None;
+        }
+        let f = fresnel_dielectric(wo.dot(m), eta).r;
+        Some(distr.g1(wi, m) * f)
+    })
 }
 
 /// Directional transmittance of a rough dielectric interface seen from (√(1−μ²), 0, μ), as
@@ -231,24 +241,16 @@ fn rough_reflectance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, V
 /// direction refracted through m. This is *not* 1 − R: the masking of the refracted direction
 /// removes energy too (using 1 − R made the diffuse base up to ~8 % brighter than Mitsuba's).
 fn rough_transmittance(distr: &Microfacet, mu: f32, eta: f32, nodes: &(Vec<f64>, Vec<f64>)) -> f32 {
-    let wo = Vec3::new(bslc_math::safe_sqrt(1.0 - mu * mu), 0.0, mu);
-    let (x, w) = nodes;
-    let mut acc = 0.0f64;
-    for (xa, wa) in x.iter().zip(w) {
-        for (xb, wb) in x.iter().zip(w) {
-            let u = [(0.5 * xa + 0.5) as f32, (0.5 * xb + 0.5) as f32];
-            let m = distr.sample(wo, u);
-            let c = wo.dot(m);
-            let fr = fresnel_dielectric(c, eta);
-            // Refraction through m: wt = m (c η_ti + cos θt) − wo η_ti (cos θt signed, < 0).
-            let wt = m * (c * fr.eta_ti + fr.cos_theta_t) - wo * fr.eta_ti;
-            if wt.z * wo.z >= 0.0 {
-                continue;
-            }
-            acc += (distr.g1(wt, m) * (1.0 - fr.r)) as f64 * wa * wb * 0.25;
+    vndf_expectation(distr, mu, nodes, |wo, m| {
+        let c = wo.dot(m);
+        let fr = fresnel_dielectric(c, eta);
+        // Refraction through m: wt = m (c η_ti + cos θt) − wo η_ti (cos θt signed, < 0).
+        let wt = m * (c * fr.eta_ti + fr.cos_theta_t) - wo * fr.eta_ti;
+        if wt.z * wo.z >= 0.0 {
+            return None;
         }
-    }
-    acc as f32
+        Some(distr.g1(wt, m) * (1.0 - fr.r))
+    })
 }
 
 impl RoughPlasticLut {
@@ -384,26 +386,20 @@ impl BxdfModel for RoughPlastic {
         BsdfFlags::GLOSSY_REFLECTION | BsdfFlags::DIFFUSE_REFLECTION
     }
     bxdf_eval_pdf!(from_eval_pdf);
-    fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        _mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    fn sample(&self, wo: Vec3, u: BsdfUniforms, _mode: TransportMode) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
         let ps = specular_probability(self.lut.transmittance(wo.z), self.specular_sampling_weight);
-        let (wi, lobe) = if u_lobe < ps {
-            let m = self.distribution.sample(wo, u);
+        let (wi, lobe) = if u.lobe < ps {
+            let m = self.distribution.sample(wo, u.dir);
             if wo.dot(m) <= 0.0 {
                 return None;
             }
             (reflect(wo, m), BsdfFlags::GLOSSY_REFLECTION)
         } else {
             (
-                square_to_cosine_hemisphere(u[0], u[1]),
+                square_to_cosine_hemisphere(u.dir[0], u.dir[1]),
                 BsdfFlags::DIFFUSE_REFLECTION,
             )
         };

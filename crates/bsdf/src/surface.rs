@@ -12,7 +12,7 @@
 //!   throughput with the *shading* cosine: weight = f · |wi·n_s| / pdf. (Radiance mode needs no
 //!   correction.) pdfs are never corrected (they are densities of the sampling procedure).
 
-use crate::{Bsdf, BsdfFlags, BsdfSample, BxdfModel, GgxLobe, TransportMode};
+use crate::{Bsdf, BsdfFlags, BsdfSample, BsdfUniforms, BxdfModel, GgxLobe, TransportMode};
 use bslc_math::{Frame, Rgb, Vec3};
 
 /// A BSDF placed in the world at a hit point.
@@ -116,15 +116,9 @@ impl SurfaceBsdf {
 
     /// Samples a world-space wi; `f` includes the importance-mode correction, so the weight is
     /// `f · |wi·n_s| / pdf` in both modes.
-    pub fn sample(
-        &self,
-        wo: Vec3,
-        u_lobe: f32,
-        u: [f32; 2],
-        mode: TransportMode,
-    ) -> Option<BsdfSample> {
+    pub fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
         let wo_l = self.to_local(wo);
-        let mut s = self.bsdf.sample(wo_l, u_lobe, u, mode)?;
+        let mut s = self.bsdf.sample(wo_l, u, mode)?;
         let wi_l = s.wi;
         let wi = self.to_world(wi_l);
         if !self.consistent(wo, wi, wo_l, wi_l) {

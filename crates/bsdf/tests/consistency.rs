@@ -76,9 +76,11 @@ fn sample_agrees_with_eval_and_pdf() {
         for wo in wos() {
             for mode in MODES {
                 for _ in 0..300 {
-                    let Some(s) =
-                        b.sample(wo, rng.next_f32(), [rng.next_f32(), rng.next_f32()], mode)
-                    else {
+                    let Some(s) = b.sample(
+                        wo,
+                        BsdfUniforms::new(rng.next_f32(), [rng.next_f32(), rng.next_f32()]),
+                        mode,
+                    ) else {
                         continue;
                     };
                     assert!(s.pdf > 0.0 && s.pdf.is_finite(), "{name}: pdf {}", s.pdf);
@@ -161,7 +163,11 @@ fn albedo(b: &Bsdf, wo: Vec3, mode: TransportMode, n: usize, seed: u64) -> (DVec
     let mut rng = Pcg32::new(seed, 2);
     let (mut s, mut s2) = (DVec3::ZERO, DVec3::ZERO);
     for _ in 0..n {
-        if let Some(x) = b.sample(wo, rng.next_f32(), [rng.next_f32(), rng.next_f32()], mode) {
+        if let Some(x) = b.sample(
+            wo,
+            BsdfUniforms::new(rng.next_f32(), [rng.next_f32(), rng.next_f32()]),
+            mode,
+        ) {
             let w = x.weight(x.wi.z).as_dvec3();
             s += w;
             s2 += w * w;
@@ -193,7 +199,11 @@ fn closed_forms() {
     let r = Rgb::new(0.2, 0.5, 0.9);
     let d: Bsdf = Diffuse::new(r).into();
     let s = d
-        .sample(dir(30.0, 0.0), 0.5, [0.3, 0.7], TransportMode::Radiance)
+        .sample(
+            dir(30.0, 0.0),
+            BsdfUniforms::new(0.5, [0.3, 0.7]),
+            TransportMode::Radiance,
+        )
         .unwrap();
     assert!(rel_close(s.weight(s.wi.z), r, 1e-5));
     let (m, _) = albedo(&d, dir(60.0, 1.0), TransportMode::Radiance, 1000, 1);
@@ -210,19 +220,31 @@ fn closed_forms() {
     ] {
         let fr = bslc_bsdf::fresnel::fresnel_dielectric(wo.z, eta).r;
         let rs = g
-            .sample(wo, 0.0, [0.5, 0.5], TransportMode::Importance)
+            .sample(
+                wo,
+                BsdfUniforms::new(0.0, [0.5, 0.5]),
+                TransportMode::Importance,
+            )
             .unwrap();
         assert!((rs.pdf - fr).abs() < 1e-6 && rs.lobe == BsdfFlags::DELTA_REFLECTION);
         let rw = rs.weight(rs.wi.z).x * rs.pdf;
         if fr < 1.0 {
             let ts = g
-                .sample(wo, 0.999_999, [0.5, 0.5], TransportMode::Importance)
+                .sample(
+                    wo,
+                    BsdfUniforms::new(0.999_999, [0.5, 0.5]),
+                    TransportMode::Importance,
+                )
                 .unwrap();
             assert_eq!(ts.lobe, BsdfFlags::DELTA_TRANSMISSION);
             let tw = ts.weight(ts.wi.z).x * ts.pdf;
             assert!((rw + tw - 1.0).abs() < 1e-5, "R+T = {}", rw + tw);
             let tr = g
-                .sample(wo, 0.999_999, [0.5, 0.5], TransportMode::Radiance)
+                .sample(
+                    wo,
+                    BsdfUniforms::new(0.999_999, [0.5, 0.5]),
+                    TransportMode::Radiance,
+                )
                 .unwrap();
             assert!((tr.weight(tr.wi.z).x - 1.0 / (ts.eta * ts.eta)).abs() < 1e-5);
             // Snell's law on the sampled direction.
@@ -238,7 +260,11 @@ fn closed_forms() {
     for t in [0.0f32, 45.0, 80.0] {
         let wo = dir(t, 0.4);
         let s = c
-            .sample(wo, 0.5, [0.5, 0.5], TransportMode::Radiance)
+            .sample(
+                wo,
+                BsdfUniforms::new(0.5, [0.5, 0.5]),
+                TransportMode::Radiance,
+            )
             .unwrap();
         let fr = bslc_bsdf::fresnel::fresnel_conductor(wo.z, eta_au, k_au);
         assert!(rel_close(s.weight(s.wi.z), fr, 1e-5));
@@ -248,10 +274,18 @@ fn closed_forms() {
     let th: Bsdf = ThinDielectric::new(1.5, 1.0, Rgb::ONE, Rgb::ONE).into();
     let wo = dir(40.0, 0.1);
     let ts = th
-        .sample(wo, 0.999, [0.0, 0.0], TransportMode::Radiance)
+        .sample(
+            wo,
+            BsdfUniforms::new(0.999, [0.0, 0.0]),
+            TransportMode::Radiance,
+        )
         .unwrap();
     let rs = th
-        .sample(wo, 0.0, [0.0, 0.0], TransportMode::Radiance)
+        .sample(
+            wo,
+            BsdfUniforms::new(0.0, [0.0, 0.0]),
+            TransportMode::Radiance,
+        )
         .unwrap();
     assert!((ts.wi + wo).length() < 1e-6 && ts.eta == 1.0);
     assert!((ts.pdf + rs.pdf - 1.0).abs() < 1e-6);
@@ -363,8 +397,7 @@ fn tiny_alpha_pdf_integrates_to_one_and_is_finite_at_grazing() {
             for _ in 0..2000 {
                 let s = b.sample(
                     wo,
-                    0.5,
-                    [rng.next_f32(), rng.next_f32()],
+                    BsdfUniforms::new(0.5, [rng.next_f32(), rng.next_f32()]),
                     TransportMode::Radiance,
                 );
                 let Some(s) = s else { continue };
@@ -440,7 +473,11 @@ fn flags_and_lobes() {
     );
     assert_eq!(two.eval(below(a), b, TransportMode::Radiance), Rgb::ZERO);
     let s = two
-        .sample(below(a), 0.5, [0.3, 0.3], TransportMode::Radiance)
+        .sample(
+            below(a),
+            BsdfUniforms::new(0.5, [0.3, 0.3]),
+            TransportMode::Radiance,
+        )
         .unwrap();
     assert!(s.wi.z < 0.0);
 }
@@ -474,8 +511,7 @@ fn surface_wrapper_rejects_leaks_and_applies_adjoint_correction() {
     for _ in 0..5000 {
         if let Some(s) = sb.sample(
             wo,
-            0.5,
-            [rng.next_f32(), rng.next_f32()],
+            BsdfUniforms::new(0.5, [rng.next_f32(), rng.next_f32()]),
             TransportMode::Importance,
         ) {
             assert!(s.wi.dot(ng) > 0.0 && s.wi.dot(ns) > 0.0);

@@ -44,7 +44,7 @@ pub fn sampler<'a>(
     mode: TransportMode,
 ) -> impl FnMut([f32; 3]) -> Option<Vec3> + 'a {
     move |u| {
-        b.sample(wo, u[0], [u[1], u[2]], mode)
+        b.sample(wo, BsdfUniforms::new(u[0], [u[1], u[2]]), mode)
             .filter(|s| !s.is_delta())
             .map(|s| s.wi)
     }
@@ -68,7 +68,7 @@ pub fn zoom_domain(
     let mut pts = Vec::new();
     for _ in 0..20_000 {
         let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-        if let Some(s) = b.sample(wo, u[0], [u[1], u[2]], mode) {
+        if let Some(s) = b.sample(wo, BsdfUniforms::new(u[0], [u[1], u[2]]), mode) {
             if s.is_delta() {
                 continue;
             }

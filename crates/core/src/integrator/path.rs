@@ -12,7 +12,7 @@ use super::{Integrator, SampleContext, Technique};
 use crate::camera::CameraRay;
 use crate::scene::{Interaction, Scene};
 use bslc_accel::Ray;
-use bslc_bsdf::{SurfaceBsdf, TransportMode};
+use bslc_bsdf::{BsdfUniforms, SurfaceBsdf, TransportMode};
 use bslc_math::{max_component, Rgb, Vec3};
 use bslc_scene::Diagnostic;
 
@@ -198,8 +198,8 @@ impl Integrator for PathIntegrator {
             }
             let u_lobe = sampler.next_1d();
             let u_dir = sampler.next_2d();
-            let Some(s) = bsdf.sample(wo, u_lobe, [u_dir.x, u_dir.y], TransportMode::Radiance)
-            else {
+            let u = BsdfUniforms::new(u_lobe, [u_dir.x, u_dir.y]);
+            let Some(s) = bsdf.sample(wo, u, TransportMode::Radiance) else {
                 break;
             };
             if !(s.pdf > 0.0) {

@@ -24,7 +24,7 @@ use super::mis::{ratio, Heuristic};
 use super::ExtraCount;
 use crate::scene::{Interaction, Scene};
 use bslc_accel::Ray;
-use bslc_bsdf::{BsdfFlags, SurfaceBsdf, TransportMode};
+use bslc_bsdf::{BsdfFlags, BsdfUniforms, SurfaceBsdf, TransportMode};
 use bslc_math::{max_component, Frame, Rgb, Vec3};
 
 /// Kind of a subpath vertex.
@@ -203,7 +203,7 @@ pub fn random_walk<H: ExtraCount>(
         }
         let u_lobe = sampler.next_1d();
         let u = sampler.next_2d();
-        let s = bsdf.sample(wo, u_lobe, [u.x, u.y], ws.mode)?;
+        let s = bsdf.sample(wo, BsdfUniforms::new(u_lobe, [u.x, u.y]), ws.mode)?;
         if !(s.pdf > 0.0) {
             return None;
         }
@@ -377,7 +377,7 @@ pub fn replay_walk<H: ExtraCount>(
         let (fwd, rev, delta) = if bsdf.is_delta() {
             let s = [0.0, 1.0 - f32::EPSILON]
                 .iter()
-                .filter_map(|&u| bsdf.sample(v.wo, u, [0.5, 0.5], ws.mode))
+                .filter_map(|&u| bsdf.sample(v.wo, BsdfUniforms::new(u, [0.5, 0.5]), ws.mode))
                 .find(|s| s.is_delta() && s.wi.dot(wi) > 1.0 - 1e-4)?;
             (s.pdf, s.pdf, true)
         } else {
