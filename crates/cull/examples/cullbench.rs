@@ -345,6 +345,18 @@ fn scaling(
     }
 }
 
+/// The columns α, N, C, wall and CPU ns, nodes, tested and accepted per query of a sweep's row.
+fn sweep_row(alpha: f32, n: usize, c: f32, r: &Row) -> String {
+    format!(
+        "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2}",
+        r.ns,
+        r.cpu,
+        per(r.stats.nodes_visited, r.q),
+        per(r.stats.vertices_tested, r.q),
+        per(r.stats.accepted, r.q)
+    )
+}
+
 /// The columns of a size sweep whose growth is reported.
 const GROWTH_COLUMNS: [&str; 4] = ["cpu time", "nodes", "tested", "oracle boxes"];
 
@@ -438,23 +450,9 @@ fn main() {
             let lobes = queries(pts, alpha, nq, 1 + k as u64);
             let c = c0 * (sizes[0] as f32 / n as f32);
             let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
-            println!(
-                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2}",
-                r.ns,
-                r.cpu,
-                per(r.stats.nodes_visited, r.q),
-                per(r.stats.vertices_tested, r.q),
-                per(r.stats.accepted, r.q)
-            );
-            match first {
-                None => first = Some((r.cpu, per(r.stats.nodes_visited, r.q))),
-                Some((ns0, nodes0)) if k == sizes.len() - 1 => println!(
-                    "  growth 1e4 → 1e6: cpu time ×{:.2}, nodes ×{:.2}",
-                    r.cpu / ns0,
-                    per(r.stats.nodes_visited, r.q) / nodes0
-                ),
-                _ => {}
-            }
+            println!("{}", sweep_row(alpha, n, c, &r));
+            let row = [r.cpu, per(r.stats.nodes_visited, r.q)];
+            growth(&mut first, &row, k == sizes.len() - 1, &GROWTH_COLUMNS[..2]);
         }
     }
 
@@ -470,13 +468,8 @@ fn main() {
             let r = bench(&bvhs[k], &lobes, c, RandomVariant::SemiStratified);
             let (ideal, sum_p, nacc) = ideal_boxes(&bvhs[k], &lobes, c, 200);
             println!(
-                "{alpha:<8.0e} {n:>8} {c:>10.3e} {:>10.0} {:>9.0} {:>9.1} {:>9.1} {:>9.2} {:>9.1} {:>7.3}",
-                r.ns,
-                r.cpu,
-                per(r.stats.nodes_visited, r.q),
-                per(r.stats.vertices_tested, r.q),
-                per(r.stats.accepted, r.q),
-                ideal,
+                "{} {ideal:>9.1} {:>7.3}",
+                sweep_row(alpha, n, c, &r),
                 sum_p / nacc.max(1) as f64
             );
             let row = [
