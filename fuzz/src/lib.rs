@@ -5,6 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+/// Every `Props` accessor on every object of a scene (the same code as bslc-scene's mutation
+/// test runs, included from its test helpers so the two cannot drift apart).
+#[path = "../../crates/scene/tests/common/accessors.rs"]
+pub mod accessors;
+
 /// Separator between the parts of a multi-file input (see [`split`]).
 pub const SEPARATOR: &[u8] = b"\n@@FILE\n";
 

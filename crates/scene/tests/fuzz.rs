@@ -3,7 +3,10 @@
 //! accessor on every object. The test asserts that nothing panics (a panic fails the test) and that
 //! every failed load carries at least one error with a location inside the sources.
 
-use bslc_scene::{load_str, ColorUse, ObjectId, PluginClass, Props};
+mod common;
+
+use bslc_scene::load_str;
+use common::accessors::exercise;
 use std::path::{Path, PathBuf};
 
 /// xorshift64* (Vigna 2016), seeded: deterministic mutations.
@@ -111,55 +114,6 @@ fn mutate(rng: &mut Rng, text: &str, self_name: &str) -> String {
         }
     }
     String::from_utf8_lossy(&b).into_owned()
-}
-
-/// Calls every accessor on every object with the names present plus a few absent ones.
-fn exercise(scene: &bslc_scene::SceneDesc) -> usize {
-    let mut n = 0;
-    for i in 0..scene.objects.len() {
-        let id = ObjectId(i as u32);
-        let p = Props::new(scene, id);
-        let mut names: Vec<String> = scene
-            .object(id)
-            .props
-            .iter()
-            .map(|p| p.name.clone())
-            .collect();
-        names.extend(
-            scene
-                .object(id)
-                .children
-                .iter()
-                .filter_map(|c| c.name.clone()),
-        );
-        names.push("absent".into());
-        for name in &names {
-            let _ = p.float(name).map(|_| n += 1);
-            let _ = p.int(name);
-            let _ = p.bool(name);
-            let _ = p.string(name);
-            let _ = p.rgb(name);
-            let _ = p.rgb_as(name, ColorUse::Emission);
-            let _ = p.rgb_as(name, ColorUse::Unbounded);
-            let _ = p.point(name);
-            let _ = p.vector(name);
-            let _ = p.transform(name);
-            let _ = p.rgb_or_texture(name);
-            let _ = p.float_or_texture(name);
-            let _ = p.float_required(name).map_err(|d| d.render(&scene.sources));
-            let _ = p.child(name);
-            if let Some(prop) = scene.object(id).prop(name) {
-                let _ = scene.resolve_path(prop.value_span, "x.obj");
-            }
-        }
-        for c in PluginClass::ALL {
-            let _ = p.children_of_class(c);
-        }
-        for d in p.unused() {
-            let _ = d.render(&scene.sources);
-        }
-    }
-    n
 }
 
 fn run(iterations: usize, seed: u64) -> (usize, usize) {
