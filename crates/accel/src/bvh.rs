@@ -67,6 +67,29 @@ macro_rules! query_isa {
     }};
 }
 
+/// The start of both traversal loops at the inner node `$cur`: tests its 8 child boxes (`$test`,
+/// entry distances converted by `$arr`) and descends straight into a lone hit child (a `continue`
+/// of the enclosing loop, the common case that needs no ordering). Evaluates to Some((node, entry
+/// distances, first hit child, bits of the other hit children)) when two or more are hit, None
+/// when none is.
+macro_rules! hit_children {
+    ($self:ident, $cur:ident, $vr:ident, $tmax:expr, $test:expr, $arr:expr) => {{
+        let node = &$self.nodes[$cur as usize];
+        let (tn, mut bits) = ($test)(node, &$vr, $tmax);
+        if bits == 0 {
+            None
+        } else {
+            let first = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if bits == 0 {
+                $cur = node.child[first];
+                continue;
+            }
+            Some((node, ($arr)(tn), first, bits))
+        }
+    }};
+}
+
 /// Closest-hit traversal loop, shared by the SIMD paths: `$mk` builds the vector ray constants,
 /// `$test` is the 8-child box test, `$arr` converts entry distances to an array.
 macro_rules! closest_loop {
@@ -80,17 +103,10 @@ macro_rules! closest_loop {
         let mut cur = 0u32;
         'outer: loop {
             if cur & LEAF == 0 {
-                let node = &$self.nodes[cur as usize];
-                let (tn, mut bits) = ($test)(node, &vr, tmax);
-                if bits != 0 {
-                    let first = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    if bits == 0 {
-                        cur = node.child[first];
-                        continue;
-                    }
+                if let Some((node, ta, first, mut bits)) =
+                    hit_children!($self, cur, vr, tmax, $test, $arr)
+                {
                     // Two or more children: order by entry distance, push the farther ones.
-                    let ta = ($arr)(tn);
                     let mut c = [(0u32, 0f32); W];
                     c[0] = (node.child[first], ta[first]);
                     $self.prefetch_ref::<{ $pf }>(c[0].0);
@@ -146,16 +162,9 @@ macro_rules! any_loop {
         let mut cur = 0u32;
         loop {
             if cur & LEAF == 0 {
-                let node = &$self.nodes[cur as usize];
-                let (tn, mut bits) = ($test)(node, &vr, tmax);
-                if bits != 0 {
-                    let first = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    if bits == 0 {
-                        cur = node.child[first];
-                        continue;
-                    }
-                    let ta = ($arr)(tn);
+                if let Some((node, ta, first, mut bits)) =
+                    hit_children!($self, cur, vr, tmax, $test, $arr)
+                {
                     $self.prefetch_ref::<{ $pf }>(node.child[first]);
                     let mut best = first;
                     while bits != 0 {
