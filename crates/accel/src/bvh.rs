@@ -270,6 +270,21 @@ struct Leaf {
     sph_count: u32,
 }
 
+impl Leaf {
+    /// The leaf's triangle packets, as indices into `GeometryBvh::packets`.
+    #[inline(always)]
+    fn packets(self) -> std::ops::Range<usize> {
+        let s = self.tri_start as usize;
+        s..s + self.tri_count as usize
+    }
+    /// The leaf's spheres, as indices into `GeometryBvh::spheres`.
+    #[inline(always)]
+    fn spheres(self) -> std::ops::Range<usize> {
+        let s = self.sph_start as usize;
+        s..s + self.sph_count as usize
+    }
+}
+
 /// 8-wide BVH over triangles and spheres. `Send + Sync`; queries take `&self`.
 #[derive(Clone, Debug)]
 pub struct GeometryBvh {
@@ -333,24 +348,35 @@ impl BoxRay {
     }
 }
 
-/// Portable box test: the 8 lanes as two 4-lane halves (SSE on x86_64).
-struct SseRay {
-    o: [F4; 3],
-    rn: [F4; 3],
-    rf: [F4; 3],
+/// The box-test constants of a [`BoxRay`] splatted into the vectors `V` of one box test (the
+/// 4-lane halves of the portable test, the 8 lanes of the AVX one).
+struct VecRay<V> {
+    o: [V; 3],
+    rn: [V; 3],
+    rf: [V; 3],
     near: [usize; 3],
     far: [usize; 3],
 }
 
+impl<V> VecRay<V> {
+    #[inline(always)]
+    fn new(b: &BoxRay, splat: impl Fn(f32) -> V) -> VecRay<V> {
+        VecRay {
+            o: b.o.map(&splat),
+            rn: b.rd_near.map(&splat),
+            rf: b.rd_far.map(&splat),
+            near: b.near,
+            far: b.far,
+        }
+    }
+}
+
+/// Portable box test: the 8 lanes as two 4-lane halves (SSE on x86_64).
+type SseRay = VecRay<F4>;
+
 #[inline(always)]
 fn sse_ray(b: &BoxRay) -> SseRay {
-    SseRay {
-        o: b.o.map(F4::splat),
-        rn: b.rd_near.map(F4::splat),
-        rf: b.rd_far.map(F4::splat),
-        near: b.near,
-        far: b.far,
-    }
+    VecRay::new(b, F4::splat)
 }
 
 #[inline(always)]
@@ -389,36 +415,17 @@ fn sse_arr(v: [F4; 2]) -> [f32; W] {
 /// functions compiled with AVX enabled, after runtime detection.
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{BoxRay, Node8, PacketRay, TriPacket, W};
+    use super::{BoxRay, Node8, PacketRay, TriPacket, VecRay, W};
     use std::arch::x86_64::*;
 
-    pub(super) struct AvxRay {
-        o: [__m256; 3],
-        rn: [__m256; 3],
-        rf: [__m256; 3],
-        near: [usize; 3],
-        far: [usize; 3],
-    }
+    pub(super) type AvxRay = VecRay<__m256>;
 
     /// # Safety
     /// The CPU must support AVX.
     #[inline(always)]
     pub(super) unsafe fn ray(b: &BoxRay) -> AvxRay {
-        // SAFETY: AVX is available (caller contract); register-only intrinsics.
-        let s = |v: [f32; 3]| unsafe {
-            [
-                _mm256_set1_ps(v[0]),
-                _mm256_set1_ps(v[1]),
-                _mm256_set1_ps(v[2]),
-            ]
-        };
-        AvxRay {
-            o: s(b.o),
-            rn: s(b.rd_near),
-            rf: s(b.rd_far),
-            near: b.near,
-            far: b.far,
-        }
+        // SAFETY: AVX is available (caller contract); a register-only intrinsic.
+        VecRay::new(b, |x| unsafe { _mm256_set1_ps(x) })
     }
 
     /// # Safety
@@ -921,6 +928,13 @@ impl GeometryBvh {
         }
     }
 
+    /// The leaf `li` refers to and its triangle packets (what both leaf kernels start from).
+    #[inline(always)]
+    fn leaf_packets(&self, li: u32) -> (Leaf, &[TriPacket]) {
+        let leaf = self.leaf(li);
+        (leaf, &self.packets[leaf.packets()])
+    }
+
     /// Decodes a leaf reference.
     #[inline(always)]
     fn leaf(&self, c: u32) -> Leaf {
@@ -951,9 +965,7 @@ impl GeometryBvh {
         tmax: &mut f32,
         best: &mut Option<Hit>,
     ) {
-        let leaf = self.leaf(li);
-        let s = leaf.tri_start as usize;
-        let pks = &self.packets[s..s + leaf.tri_count as usize];
+        let (leaf, pks) = self.leaf_packets(li);
         #[cfg(target_arch = "x86_64")]
         let pks = if AVX && pks.len() >= 2 {
             let mut it = pks.chunks_exact(2);
@@ -1002,8 +1014,7 @@ impl GeometryBvh {
                 self.redo_closest(pk, h.redo, ray, tr, tmax, best);
             }
         }
-        let s = leaf.sph_start as usize;
-        for i in s..s + leaf.sph_count as usize {
+        for i in leaf.spheres() {
             let r = Ray {
                 tmax: *tmax,
                 ..*ray
@@ -1055,9 +1066,7 @@ impl GeometryBvh {
     /// [`GeometryBvh::leaf_closest`]).
     #[inline(always)]
     fn leaf_any<const AVX: bool>(&self, li: u32, ray: &Ray, tr: &TriRay, pr: &PacketRay) -> bool {
-        let leaf = self.leaf(li);
-        let s = leaf.tri_start as usize;
-        let pks = &self.packets[s..s + leaf.tri_count as usize];
+        let (leaf, pks) = self.leaf_packets(li);
         #[cfg(target_arch = "x86_64")]
         let pks = if AVX && pks.len() >= 2 {
             let mut it = pks.chunks_exact(2);
@@ -1087,8 +1096,7 @@ impl GeometryBvh {
                 return true;
             }
         }
-        let s = leaf.sph_start as usize;
-        self.spheres[s..s + leaf.sph_count as usize]
+        self.spheres[leaf.spheres()]
             .iter()
             .any(|sp| intersect_sphere(ray, sp).is_some())
     }
