@@ -136,22 +136,26 @@ pub trait Integrator: Send + Sync {
     }
 
     /// Called once before each pass; returns the splats of the pass's light paths (in a
-    /// deterministic order) and may update per-pass state (a light vertex cache).
-    fn begin_pass(&mut self, _scene: &Scene, _seed: u64, _pass: u32) -> Vec<Splat> {
-        Vec::new()
+    /// deterministic order) and may update per-pass state (a light vertex cache). The light pass
+    /// that is never cancelled: integrators implement [`Integrator::begin_pass_cancellable`].
+    fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
+        self.begin_pass_cancellable(scene, seed, pass, &|| false)
+            .unwrap_or_default()
     }
 
     /// [`Integrator::begin_pass`] that gives up (returning None, with the integrator's per-pass
-    /// state as before the call) once `cancel` returns true: integrators whose light pass is long
-    /// (N_L light paths) override it so that an interrupt is answered within a fraction of a pass.
+    /// state as before the call) once `cancel` returns true: integrators with a light pass
+    /// override it (the default has none: no splats, no state), and those whose light pass is long
+    /// (N_L light paths) check `cancel` so that an interrupt is answered within a fraction of a
+    /// pass.
     fn begin_pass_cancellable(
         &mut self,
-        scene: &Scene,
-        seed: u64,
-        pass: u32,
+        _scene: &Scene,
+        _seed: u64,
+        _pass: u32,
         _cancel: &(dyn Fn() -> bool + Sync),
     ) -> Option<Vec<Splat>> {
-        Some(self.begin_pass(scene, seed, pass))
+        Some(Vec::new())
     }
 
     /// Number of light paths N_L whose splats a pass's splat buffer holds (the splat sum is

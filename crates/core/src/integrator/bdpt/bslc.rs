@@ -381,11 +381,6 @@ impl Integrator for BslcIntegrator {
         self.inner.light_paths_per_pass(scene)
     }
 
-    fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
-        self.begin_pass_cancellable(scene, seed, pass, &|| false)
-            .unwrap_or_default()
-    }
-
     fn begin_pass_cancellable(
         &mut self,
         scene: &Scene,

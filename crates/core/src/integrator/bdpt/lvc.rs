@@ -351,11 +351,6 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         }
     }
 
-    fn begin_pass(&mut self, scene: &Scene, seed: u64, pass: u32) -> Vec<Splat> {
-        self.begin_pass_cancellable(scene, seed, pass, &|| false)
-            .unwrap_or_default()
-    }
-
     /// The light pass; None, with the pass state untouched, once `cancel` is set while the light
     /// paths are traced (the longest part).
     fn begin_pass_cancellable(
