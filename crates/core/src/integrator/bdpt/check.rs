@@ -166,6 +166,76 @@ fn technique_possible(lp: &[Vertex], s: usize) -> bool {
     }
 }
 
+/// A technique of a replayed path (x_0 … x_{k−1}, camera x_k; `lp`/`ep` as [`replay_both`]
+/// returns them) with what rendering evaluates it from.
+enum Technique<'a> {
+    /// s = 0: the eye subpath hits the emitter.
+    Hit(super::Hit),
+    /// s = 1: next-event estimation from eye vertex k−1 toward x_0.
+    Nee(super::Nee),
+    /// 2 ≤ s < k: light vertex `y` = x_{s−1} connected to eye vertex `i` = k − s.
+    Connect {
+        s: usize,
+        y: &'a Vertex,
+        i: usize,
+        cn: super::Connection,
+    },
+    /// s = k: light vertex `y` = x_{k−1} seen by the camera.
+    Camera(&'a Vertex, super::ToCamera),
+}
+
+/// Every technique s = 0 … k of a replayed path that rendering evaluates (non-delta endpoints,
+/// unoccluded), weighed by `weigh` as (w_s, culling share), in the order of s; a possible
+/// technique that could not be evaluated is reported in `missing`. The shared part of both
+/// integrators' `check_path_with`.
+fn weigh_techniques<'a>(
+    scene: &Scene,
+    lp: &'a [Vertex],
+    ep: &'a [Vertex],
+    mut weigh: impl FnMut(Technique<'a>) -> (f32, f32),
+) -> PathCheck {
+    let k = lp.len();
+    let mut out = PathCheck::default();
+    let mut push = |s: usize, t: Option<Technique<'a>>| match t {
+        Some(t) => {
+            let (weight, cull_share) = weigh(t);
+            out.weights.push(TechniqueWeight {
+                s,
+                weight,
+                cull_share,
+            });
+        }
+        None if technique_possible(lp, s) => out.missing.push(s),
+        None => {}
+    };
+    push(
+        0,
+        hit_emitter(scene, &ep[k], &ep[k - 1]).map(Technique::Hit),
+    );
+    if k >= 2 {
+        let t = (!ep[k - 1].delta())
+            .then(|| nee_toward(scene, &ep[k - 1], &lp[0]))
+            .flatten()
+            .map(Technique::Nee);
+        push(1, t);
+    }
+    for s in 2..k {
+        let (y, i) = (&lp[s - 1], k - s);
+        let t = (!y.delta() && !ep[i].delta())
+            .then(|| connect(scene, y, &ep[i]))
+            .flatten()
+            .map(|cn| Technique::Connect { s, y, i, cn });
+        push(s, t);
+    }
+    let y = &lp[k - 1];
+    let t = (!(y.kind == VertexKind::Surface && y.delta()))
+        .then(|| to_camera(scene, y))
+        .flatten()
+        .map(|tc| Technique::Camera(y, tc));
+    push(k, t);
+    out
+}
+
 impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Every technique's weight of the real path `x` (x_0 on an area emitter … x_{k−1}; the
     /// camera is x_k) with the counts of the current pass (call after `begin_pass`), the replayed
@@ -182,50 +252,20 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         light_partials(&mut lp, &c);
         eye_partials(&mut ep, &c);
         let k = x.len();
-        let mut out = PathCheck::default();
-        let mut push = |s: usize, w: Option<(f32, f32)>| match w {
-            Some((weight, cull_share)) => out.weights.push(TechniqueWeight {
-                s,
-                weight,
-                cull_share,
-            }),
-            None if technique_possible(&lp, s) => out.missing.push(s),
-            None => {}
-        };
-        push(
-            0,
-            hit_emitter(scene, &ep[k], &ep[k - 1])
-                .map(|hit| (self.hit_weight(scene, &ep, k, &hit, &c), 0.0)),
-        );
-        if k >= 2 {
-            let w = (!ep[k - 1].delta())
-                .then(|| nee_toward(scene, &ep[k - 1], &lp[0]))
-                .flatten()
-                .map(|n| (self.nee_weight(scene, &ep, k - 1, &n, &c), 0.0));
-            push(1, w);
-        }
-        for s in 2..k {
-            let (y, i) = (&lp[s - 1], k - s);
-            let w = (!y.delta() && !ep[i].delta())
-                .then(|| connect(scene, y, &ep[i]))
-                .flatten()
-                .map(|cn| {
-                    let (w, extra) = self.conn_weight(scene, y, &ep, i, &cn, &c);
-                    let share = if extra > 0.0 {
-                        w * (extra / (c.n_vc + extra))
-                    } else {
-                        0.0
-                    };
-                    (w, share)
-                });
-            push(s, w);
-        }
-        let y = &lp[k - 1];
-        let w = (!(y.kind == VertexKind::Surface && y.delta()))
-            .then(|| to_camera(scene, y))
-            .flatten()
-            .map(|tc| (self.lt_weight(scene, y, &tc, &c), 0.0));
-        push(k, w);
+        let mut out = weigh_techniques(scene, &lp, &ep, |t| match t {
+            Technique::Hit(hit) => (self.hit_weight(scene, &ep, k, &hit, &c), 0.0),
+            Technique::Nee(n) => (self.nee_weight(scene, &ep, k - 1, &n, &c), 0.0),
+            Technique::Connect { y, i, cn, .. } => {
+                let (w, extra) = self.conn_weight(scene, y, &ep, i, &cn, &c);
+                let share = if extra > 0.0 {
+                    w * (extra / (c.n_vc + extra))
+                } else {
+                    0.0
+                };
+                (w, share)
+            }
+            Technique::Camera(y, tc) => (self.lt_weight(scene, y, &tc, &c), 0.0),
+        });
         out.counts = self.count_checks(scene, &lp, &ep, &c);
         Some(out)
     }
@@ -290,58 +330,24 @@ impl BdptIntegrator {
         let k = x.len();
         let n_l = scene.camera.pixel_count() as f32;
         let (mut mis, mut counts) = (Vec::new(), Vec::new());
-        let mut out = PathCheck::default();
         let mut w_of = |light: &[Vertex], eye: &[Vertex], ov: Overrides, nr: f32| {
             self.weight(light, eye, ov, nr, n_l, &mut mis, &mut counts)
         };
-        let mut ws: Vec<(usize, Option<f32>)> = Vec::new();
-        let hit = hit_emitter(scene, &ep[k], &ep[k - 1]).map(|hit| {
-            let ov = Overrides::hit(&hit);
-            w_of(&[], &ep[..=k], ov, hit.nee_ratio)
-        });
-        ws.push((0, hit));
-        if k >= 2 {
-            let w = (!ep[k - 1].delta())
-                .then(|| nee_toward(scene, &ep[k - 1], &lp[0]))
-                .flatten()
-                .map(|n| {
-                    let ov = Overrides::nee(&n);
-                    w_of(&[n.y0], &ep[..k], ov, n.nee_ratio)
-                });
-            ws.push((1, w));
-        }
-        for s in 2..k {
-            let (y, i) = (&lp[s - 1], k - s);
-            let w = (!y.delta() && !ep[i].delta())
-                .then(|| connect(scene, y, &ep[i]))
-                .flatten()
-                .map(|cn| {
+        let out = weigh_techniques(scene, &lp, &ep, |t| {
+            let w = match t {
+                Technique::Hit(hit) => w_of(&[], &ep[..=k], Overrides::hit(&hit), hit.nee_ratio),
+                Technique::Nee(n) => w_of(&[n.y0], &ep[..k], Overrides::nee(&n), n.nee_ratio),
+                Technique::Connect { s, i, cn, .. } => {
                     let ov = Overrides::connection(&cn);
                     w_of(&lp[..s], &ep[..=i], ov, lp[1].nee_ratio)
-                });
-            ws.push((s, w));
-        }
-        let y = &lp[k - 1];
-        let w = (!(y.kind == VertexKind::Surface && y.delta()))
-            .then(|| to_camera(scene, y))
-            .flatten()
-            .map(|tc| {
-                let ov = Overrides::to_camera(&tc);
-                let nr = if k >= 2 { lp[1].nee_ratio } else { 1.0 };
-                w_of(&lp[..k], &ep[..1], ov, nr)
-            });
-        ws.push((k, w));
-        for (s, w) in ws {
-            match w {
-                Some(weight) => out.weights.push(TechniqueWeight {
-                    s,
-                    weight,
-                    cull_share: 0.0,
-                }),
-                None if technique_possible(&lp, s) => out.missing.push(s),
-                None => {}
-            }
-        }
+                }
+                Technique::Camera(_, tc) => {
+                    let nr = if k >= 2 { lp[1].nee_ratio } else { 1.0 };
+                    w_of(&lp[..k], &ep[..1], Overrides::to_camera(&tc), nr)
+                }
+            };
+            (w, 0.0)
+        });
         Some(out)
     }
 }
