@@ -274,10 +274,7 @@ fn weigh_techniques<'a>(
         None if technique_possible(lp, s) => out.missing.push(s),
         None => {}
     };
-    push(
-        0,
-        hit_record(scene, ep, k).map(Technique::Hit),
-    );
+    push(0, hit_record(scene, ep, k).map(Technique::Hit));
     if k >= 2 {
         let t = (!ep[k - 1].delta())
             .then(|| nee_toward(scene, &ep[k - 1], &lp[0]))
