@@ -1,7 +1,9 @@
 //! MIS partition of unity on real paths: full paths sampled by the renderer's walks in bundled
 //! scenes, every (s, t) technique's weight evaluated by the production weight code from the
-//! subpath records rendering stores (hook `integrator::bdpt::check`), for `bdpt`, `lvcbpt` and
-//! `bslc` (whose connection techniques include the culling count N_L·P). The weights of a path
+//! subpath records rendering stores (hook `integrator::bdpt::check`), for `bdpt`, `lvcbpt`,
+//! `bslc` (whose connection techniques include the culling count N_L·P), `vcm` and `bslcvcm`
+//! (plus vertex merging at every interior non-delta vertex, the light and eye vertex coinciding,
+//! with η = π r² N_L at a radius large enough that merges take a visible share). The weights of a path
 //! must sum to 1 (relative 1e-3, f32), and the culling counts stored along the subpaths must equal
 //! the count the roulette uses at connection time.
 //!
@@ -29,6 +31,7 @@
 mod common;
 
 use bslc_core::integrator::bdpt::check::{sample_paths, Origins, PathCheck};
+use bslc_core::integrator::bdpt::vcm::MergeOptions;
 use bslc_core::integrator::bdpt::{
     BdptIntegrator, BdptSettings, BslcIntegrator, BslcOptions, CullHook, LvcBptIntegrator, NoExtra,
 };
@@ -63,6 +66,8 @@ struct Summary {
     over: usize,
     /// Paths with a non-zero culling share.
     culled: usize,
+    /// Paths whose merge weights sum to more than 1 %.
+    merged: usize,
     /// Worst relative deviation of a stored or recomputed culling count from the connection-time
     /// count, and how many counts were compared.
     worst_count: f64,
@@ -143,6 +148,13 @@ fn summarise(
         if c.weights.iter().any(|w| w.cull_share > 0.0) {
             sm.culled += 1;
         }
+        let merged: f64 = c
+            .weights
+            .iter()
+            .filter(|w| w.merge)
+            .map(|w| w.weight as f64)
+            .sum();
+        sm.merged += usize::from(merged > 0.01);
         for cc in &c.counts {
             let d = [
                 cc.stored_light.map_or(0.0, |v| rel(v, cc.at_connection)),
@@ -160,31 +172,51 @@ fn summarise(
     sm
 }
 
-/// Checks one scene for all three integrators; returns the summaries (bdpt, lvcbpt, bslc).
-fn check_scene(name: &str, scene: &Scene, samples: u64, max_k: usize) -> [Summary; 3] {
+/// The integrators checked, in the order of [`check_scene`]'s summaries.
+const INTEGRATORS: [&str; 5] = ["bdpt", "lvcbpt", "bslc", "vcm", "bslcvcm"];
+
+/// Merging radius of the checks: 1 % of the scene radius (3× the default), so that merges take a
+/// visible share of the weights at 48×36 light paths.
+fn merge_options(scene: &Scene) -> MergeOptions {
+    MergeOptions {
+        radius: Some(0.01 * scene.bounds_radius),
+        ..Default::default()
+    }
+}
+
+/// Checks one scene for all integrators; returns the summaries (see [`INTEGRATORS`]).
+fn check_scene(name: &str, scene: &Scene, samples: u64, max_k: usize) -> [Summary; 5] {
     let paths = sample_paths(scene, 7, samples, max_k);
     let set = BdptSettings::default();
     let bdpt = BdptIntegrator::new(set.clone());
     let mut lvc = LvcBptIntegrator::new(set.clone(), 0, 0, NoExtra);
     lvc.begin_pass(scene, 1, 0);
-    let mut bslc = BslcIntegrator::new(LvcBptIntegrator::new(
-        set,
-        0,
-        0,
-        CullHook::new(BslcOptions::default()),
-    ));
-    bslc.begin_pass(scene, 1, 0);
+    let bslc_of = |merge: Option<MergeOptions>| {
+        let mut inner =
+            LvcBptIntegrator::new(set.clone(), 0, 0, CullHook::new(BslcOptions::default()));
+        inner.merge = merge;
+        let mut b = BslcIntegrator::new(inner);
+        b.begin_pass(scene, 1, 0);
+        b
+    };
+    let bslc = bslc_of(None);
+    let mut vcm = LvcBptIntegrator::new(set.clone(), 0, 0, NoExtra);
+    vcm.merge = Some(merge_options(scene));
+    vcm.begin_pass(scene, 1, 0);
+    let bslcvcm = bslc_of(Some(merge_options(scene)));
     let out = [
         summarise(&paths, |x, o| bdpt.check_path_with(scene, x, o)),
         summarise(&paths, |x, o| lvc.check_path_with(scene, x, o)),
         summarise(&paths, |x, o| bslc.inner.check_path_with(scene, x, o)),
+        summarise(&paths, |x, o| vcm.check_path_with(scene, x, o)),
+        summarise(&paths, |x, o| bslcvcm.inner.check_path_with(scene, x, o)),
     ];
-    for (integ, sm) in ["bdpt", "lvcbpt", "bslc"].iter().zip(&out) {
+    for (integ, sm) in INTEGRATORS.iter().zip(&out) {
         eprintln!(
             "{name} {integ}: {} paths; exact origins: worst |sum-1| = {:.3e}; rendering \
              origins, kappa <= {KAPPA_MAX:.0e}: worst {:.3e}, over {}; kappa > {KAPPA_MAX:.0e}: \
              {} paths, worst {:.3e}; unreplayable {} (exact {}), incomplete {}; culled {}; \
-             counts {} worst rel {:.3e}",
+             merged {}; counts {} worst rel {:.3e}",
             sm.paths,
             sm.exact_worst,
             sm.worst,
@@ -195,6 +227,7 @@ fn check_scene(name: &str, scene: &Scene, samples: u64, max_k: usize) -> [Summar
             sm.exact_unreplayable,
             sm.incomplete,
             sm.culled,
+            sm.merged,
             sm.counts,
             sm.worst_count
         );
@@ -205,8 +238,8 @@ fn check_scene(name: &str, scene: &Scene, samples: u64, max_k: usize) -> [Summar
 /// Every path's weights sum to 1 within TOL with exact origins, and with rendering origins
 /// whenever κ ≤ KAPPA_MAX; at most `max_ill` ‰ of the paths are ill-conditioned; stored counts
 /// equal connection-time counts within TOL.
-fn assert_ok(name: &str, out: &[Summary; 3], min_paths: usize, max_ill_per_mille: usize) {
-    for (integ, sm) in ["bdpt", "lvcbpt", "bslc"].iter().zip(out) {
+fn assert_ok(name: &str, out: &[Summary; 5], min_paths: usize, max_ill_per_mille: usize) {
+    for (integ, sm) in INTEGRATORS.iter().zip(out) {
         assert!(sm.paths >= min_paths, "{name} {integ}: {sm:?}");
         assert_eq!(sm.exact_over, 0, "{name} {integ}: {sm:?}");
         assert_eq!(sm.exact_unreplayable, 0, "{name} {integ}: {sm:?}");
@@ -232,6 +265,12 @@ fn sdg_alpha_1e4() {
     let out = check_scene("sdg 1e-4", &s.scene, 8000, 8);
     assert_ok("sdg 1e-4", &out, 1000, 20);
     assert!(out[2].culled > 200, "{:?}", out[2]);
+    assert!(out[4].culled > 200, "{:?}", out[4]);
+    assert!(
+        out[3].merged > 200 && out[4].merged > 200,
+        "{:?}",
+        &out[3..]
+    );
 }
 
 #[test]
@@ -252,6 +291,7 @@ fn cbox() {
     let s = common::scene("mitsuba3-cbox/cbox.xml", &[], 48, 36);
     let out = check_scene("cbox", &s.scene, 1000, 8);
     assert_ok("cbox", &out, 1000, 200);
+    assert!(out[3].merged > 100, "{:?}", out[3]);
 }
 
 #[test]

@@ -20,7 +20,7 @@ pub enum AnyIntegrator {
     Ao(AoIntegrator),
     Path(PathIntegrator),
     Bdpt(BdptIntegrator),
-    Lvc(LvcBptIntegrator<NoExtra>),
+    Lvc(Box<LvcBptIntegrator<NoExtra>>),
     Bslc(Box<BslcIntegrator>),
 }
 
@@ -90,6 +90,8 @@ pub static INTEGRATORS: Registry<IntegratorCtor> = Registry::new(
         ("bdpt", super::bdpt::classic::from_props),
         ("lvcbpt", super::bdpt::lvc::from_props),
         ("bslc", super::bdpt::bslc::from_props),
+        ("vcm", super::bdpt::vcm::from_props),
+        ("bslcvcm", super::bdpt::vcm::from_props_culling),
     ],
 );
 
@@ -132,9 +134,9 @@ pub fn create_integrator(
     // in one warning below.
     let replaced = xml_type.as_deref().filter(|t| *t != name.as_str());
     let props = node.map(|n| Props::new(desc, n));
-    if name != "bslc" && overrides.cull.any() {
+    if name != "bslc" && name != "bslcvcm" && overrides.cull.any() {
         return Err(Diagnostic::error(
-            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc integrator only, not '{name}'"),
+            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }
@@ -235,7 +237,9 @@ impl AnyIntegrator {
             AnyIntegrator::Ao(i) => render_with(scene, i, budget, seed, control, progress),
             AnyIntegrator::Path(i) => render_with(scene, i, budget, seed, control, progress),
             AnyIntegrator::Bdpt(i) => render_with(scene, i, budget, seed, control, progress),
-            AnyIntegrator::Lvc(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Lvc(i) => {
+                render_with(scene, i.as_mut(), budget, seed, control, progress)
+            }
             AnyIntegrator::Bslc(i) => {
                 render_with(scene, i.as_mut(), budget, seed, control, progress)
             }

@@ -57,10 +57,12 @@ pub enum Technique {
     Sample = 5,
     /// An AOV value, checked by the driver.
     Aov = 6,
+    /// Vertex merging (`vcm`, `bslcvcm`).
+    Merge = 7,
 }
 
 /// Names of the non-finite counters, in [`Technique`] order (also the Python package's).
-pub const TECHNIQUE_NAMES: [&str; 7] = [
+pub const TECHNIQUE_NAMES: [&str; 8] = [
     "hit",
     "nee",
     "connection",
@@ -68,12 +70,13 @@ pub const TECHNIQUE_NAMES: [&str; 7] = [
     "light tracing",
     "sample total",
     "aov",
+    "merging",
 ];
 
 /// Counts of non-finite (NaN/±∞) values discarded per [`Technique`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct NonFinite {
-    pub counts: [u64; 7],
+    pub counts: [u64; 8],
 }
 
 impl NonFinite {

@@ -370,7 +370,11 @@ impl Integrator for BslcIntegrator {
     type Scratch = LvcScratch<CullScratch>;
 
     fn name(&self) -> &'static str {
-        "bslc"
+        if self.inner.merge.is_some() {
+            "bslcvcm"
+        } else {
+            "bslc"
+        }
     }
 
     fn aov_names(&self) -> Vec<String> {

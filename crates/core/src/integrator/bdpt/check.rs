@@ -42,6 +42,8 @@ pub struct TechniqueWeight {
     pub s: usize,
     pub weight: f32,
     pub cull_share: f32,
+    /// Vertex merging at x_s (`vcm`), not connection technique s.
+    pub merge: bool,
 }
 
 /// The count of culling technique j (eye endpoint x_j, light endpoint x_{j−1}) as evaluated at
@@ -188,6 +190,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
                 s,
                 weight,
                 cull_share,
+                merge: false,
             }),
             None if technique_possible(&lp, s) => out.missing.push(s),
             None => {}
@@ -226,6 +229,26 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             .flatten()
             .map(|tc| (self.lt_weight(scene, y, &tc, &c), 0.0));
         push(k, w);
+        // Merging at every interior x_j that no delta lobe scatters (`vcm`): the light vertex and
+        // the eye vertex coincide, as in the limit r → 0.
+        if c.eta > 0.0 {
+            for j in 1..k {
+                let i = k - j;
+                if super::vertex::delta_within(&lp, j) || super::vertex::delta_within(&ep, i) {
+                    continue;
+                }
+                let Some(mg) = super::vcm::merge(scene, &lp[j], &ep[i]) else {
+                    out.missing.push(j);
+                    continue;
+                };
+                out.weights.push(TechniqueWeight {
+                    s: j,
+                    weight: self.merge_weight(scene, &lp[j], &ep, i, &mg, &c),
+                    cull_share: 0.0,
+                    merge: true,
+                });
+            }
+        }
         out.counts = self.count_checks(scene, &lp, &ep, &c);
         Some(out)
     }
@@ -248,16 +271,30 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let at_connection = self.conn_extra_count(scene, &lp[j - 1], &ep[k - j]);
             let stored_light = (j + 1 < k).then_some(lp[j].extra);
             let stored_eye = ep[k - j].extra;
-            let expected = c.h.apply(c.n_vc + at_connection);
+            // With merging (`vcm`), c_j also holds the merge count at x_j, from p→_j as each
+            // side stores it.
+            let expected = c.connection(at_connection);
             let light_endpoint = (j + 1 < k).then(|| {
                 // The connection direction x_j → x_{j+1} as `connect` computes it.
                 let v = lp[j + 1].p() - lp[j].p();
                 let dir: Vec3 = v / v.length();
-                (self.light_endpoint_count(scene, &lp[j], dir, c), expected)
+                (
+                    self.light_endpoint_count(scene, &lp[j], dir, c),
+                    expected + c.merge(lp[j].fwd),
+                )
             });
+            let fwd_light = ep[k - j].rev;
             let eye_endpoint = (
-                self.eye_endpoint_count(scene, ep, k - j, ep[k - j + 1].delta(), (j - 1) as u32, c),
-                expected,
+                self.eye_endpoint_count(
+                    scene,
+                    ep,
+                    k - j,
+                    ep[k - j + 1].delta(),
+                    (j - 1) as u32,
+                    fwd_light,
+                    c,
+                ),
+                expected + c.merge(fwd_light),
             );
             let any =
                 at_connection != 0.0 || stored_light.is_some_and(|v| v != 0.0) || stored_eye != 0.0;
@@ -337,6 +374,7 @@ impl BdptIntegrator {
                     s,
                     weight,
                     cull_share: 0.0,
+                    merge: false,
                 }),
                 None if technique_possible(&lp, s) => out.missing.push(s),
                 None => {}

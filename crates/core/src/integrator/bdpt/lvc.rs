@@ -24,7 +24,8 @@
 //! multiplicity is n_extra, contrib·w_s·(n_extra/c_s)/n_extra). With n_extra = 0 the regular
 //! weight is used unchanged (bit-identical to plain LVC-BPT).
 
-use super::mis::{eye_sum, light_sum, weight_from_sums};
+use super::mis::{eye_sum, light_sum, weight_among, weight_from_sums};
+use super::vcm::{HashGrid, MergeOptions, VcmMode};
 use super::vertex::{
     delta_within, eye_partials, light_partials, Counts, Vertex, VertexKind, DELTA, PREV_DELTA,
     UNHITTABLE,
@@ -43,7 +44,7 @@ const LVC_TAG: u64 = 0x4c56_4350_4154_4853;
 
 /// Per-pass cache and timing state.
 #[derive(Debug, Default)]
-struct PassState {
+pub(super) struct PassState {
     cache: Vec<Vertex>,
     n_l: f64,
     n_c: u32,
@@ -55,6 +56,12 @@ struct PassState {
     passes: u64,
     cache_total: u64,
     light_vertices_total: u64,
+    /// Merging radius r_i of the pass and η_VCM = π r_i² N_L (0 without merging).
+    pub(super) radius: f32,
+    pub(super) eta: f32,
+    /// Range-search grid over the cache (built only with merging).
+    pub(super) grid: HashGrid,
+    grid_time: Duration,
 }
 
 /// Which techniques contribute to the image (verification of the extra technique; docs/algorithm.md
@@ -90,8 +97,10 @@ pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
     pub connections: u32,
     pub hook: H,
     pub techniques: Techniques,
+    /// Vertex merging (`vcm`, `bslcvcm`; module [`super::vcm`]); None: plain LVC-BPT.
+    pub merge: Option<MergeOptions>,
     pub stats: Stats,
-    state: PassState,
+    pub(super) state: PassState,
 }
 
 /// Per-tile scratch (`S`: the hook's scratch).
@@ -110,6 +119,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             connections,
             hook,
             techniques: Techniques::All,
+            merge: None,
             stats: Stats::default(),
             state: PassState::default(),
         }
@@ -125,7 +135,16 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             n_vc: self.state.n_vc,
             n_l: self.state.n_l as f32,
             h: self.set.heuristic,
+            eta: self.state.eta,
+            vc: if self.connections_run() { 1.0 } else { 0.0 },
         }
+    }
+
+    /// The connection techniques (NEE, cache connections, light tracing) run: all but `vcm`'s
+    /// merging-only mode.
+    #[inline]
+    pub(super) fn connections_run(&self) -> bool {
+        self.merge.is_none_or(|m| m.mode != VcmMode::Vm)
     }
 
     /// Mean vertices per light path of pass 0 over its first `paths` light paths: (all vertices,
@@ -167,8 +186,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         trace_light_subpath(scene, &mut sampler, &self.set, &self.hook, out);
     }
 
-    /// c_m (β applied) of the technique whose eye endpoint is light vertex `y` (index m ≥ 1) with
-    /// its lobe viewing `view`.
+    /// c_m (β applied) of the techniques whose eye endpoint is light vertex `y` (index m ≥ 1,
+    /// non-delta) with its lobe viewing `view`: the connection's plus merging at y.
     #[inline]
     pub(super) fn light_endpoint_count(
         &self,
@@ -177,20 +196,41 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         view: Vec3,
         c: &Counts,
     ) -> f32 {
+        self.endpoint_connection_count(scene, y, y, view, c) + c.merge(y.fwd)
+    }
+
+    /// The connection (or NEE) count alone of the technique with eye endpoint x_m = `at` (lobe
+    /// viewing `view`) and light endpoint `y`'s predecessor, y being the light vertex at x_m
+    /// (`at` is y itself, or the eye vertex merged with it).
+    #[inline]
+    pub(super) fn endpoint_connection_count(
+        &self,
+        scene: &Scene,
+        y: &Vertex,
+        at: &Vertex,
+        view: Vec3,
+        c: &Counts,
+    ) -> f32 {
         if y.index == 1 {
-            c.h.apply(y.nee_ratio)
+            c.nee(y.nee_ratio)
         } else if y.flags & PREV_DELTA != 0 {
             0.0
         } else {
-            let extra =
-                self.hook
-                    .extra_count_at(scene, y, view, y.prev_p, false, Some(y.index as u32 - 1));
-            c.h.apply(c.n_vc + extra)
+            let extra = self.hook.extra_count_at(
+                scene,
+                at,
+                view,
+                y.prev_p,
+                false,
+                Some(y.index as u32 - 1),
+            );
+            c.connection(extra)
         }
     }
 
-    /// c (β applied) of the technique with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
-    /// `eye[j+1]` at light index `y_index`, delta if `y_delta`.
+    /// c (β applied) of the techniques with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
+    /// `eye[j+1]` at light index `y_index`, delta if `y_delta`; `fwd_light` is p→ of `eye[j]`.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(super) fn eye_endpoint_count(
         &self,
@@ -199,11 +239,12 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         j: usize,
         y_delta: bool,
         y_index: u32,
+        fwd_light: f32,
         c: &Counts,
     ) -> f32 {
         let (z, y) = (&eye[j], &eye[j + 1]);
         // z's lobe toward y in the weighted path is the one its eye subpath sampled.
-        super::vertex::eye_endpoint_count(eye, j, y_delta, c, || {
+        super::vertex::eye_endpoint_count(eye, j, y_delta, fwd_light, c, || {
             self.hook
                 .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index))
         })
@@ -212,7 +253,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Weight of light tracing from light vertex `y` (s = index + 1 = k).
     pub(super) fn lt_weight(&self, scene: &Scene, y: &Vertex, tc: &ToCamera, c: &Counts) -> f32 {
         let h = c.h;
-        let cs = h.apply(c.n_l);
+        let cs = c.light_tracing();
         let light = if y.kind == VertexKind::Light {
             let c0 = if y.flags & UNHITTABLE != 0 { 0.0 } else { 1.0 };
             h.apply(ratio(tc.y_rev, y.fwd)) * c0
@@ -245,15 +286,16 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             1.0
         };
         let light = h.apply(ratio(n.y_rev, n.y0.fwd)) * c0;
-        let c1 = h.apply(n.nee_ratio);
-        let c2 = self.eye_endpoint_count(scene, eye, i - 1, z.delta(), 1, c);
+        let c1 = c.nee(n.nee_ratio);
+        let c2 = self.eye_endpoint_count(scene, eye, i - 1, z.delta(), 1, n.z_prev_rev, c);
         let eye_s = eye_sum(
             z.partial,
             c2,
             h.apply(ratio(n.z_rev, z.fwd)),
             h.apply(ratio(n.z_prev_rev, z.fwd_prev)),
         );
-        weight_from_sums(c1, light, eye_s)
+        // Merging at z (x_1) shares the index of NEE.
+        weight_among(c1, c.merge(n.z_rev), light, eye_s)
     }
 
     /// Weight of the emitter hit at eye vertex `eye[i]` (s = 0).
@@ -269,7 +311,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         let z = &eye[i];
         let u0 = h.apply(ratio(hit.fwd0, z.fwd));
         let eye_s = if i == 1 {
-            u0 * h.apply(c.n_l)
+            u0 * c.light_tracing()
         } else {
             let zp = &eye[i - 1];
             // zp and zpp are interior: their sampled lobes are the path's (delta_within).
@@ -277,12 +319,12 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let c1 = if zp_delta {
                 0.0
             } else {
-                h.apply(hit.nee_ratio)
+                c.nee(hit.nee_ratio) + c.merge(hit.fwd1)
             };
             let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
             // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
             let zpp = &eye[i - 2];
-            let c2 = self.eye_endpoint_count(scene, eye, i - 2, zp_delta, 1, c);
+            let c2 = self.eye_endpoint_count(scene, eye, i - 2, zp_delta, 1, zpp.rev, c);
             let u2 = h.apply(ratio(zpp.rev, zpp.fwd));
             let w0 = c2 + u2 * zp.partial;
             eye_sum(w0, c1, u0, u1)
@@ -320,15 +362,17 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             h.apply(ratio(cn.y_prev_rev, y.fwd_prev)),
         );
         let extra_s = self.conn_extra_count(scene, y, z);
-        let cs = h.apply(c.n_vc + extra_s);
-        let c_next = self.eye_endpoint_count(scene, eye, i - 1, eye[i].delta(), s, c);
+        let cs = c.connection(extra_s);
+        let c_next =
+            self.eye_endpoint_count(scene, eye, i - 1, eye[i].delta(), s, cn.z_prev_rev, c);
         let eye_s = eye_sum(
             z.partial,
             c_next,
             h.apply(ratio(cn.z_rev, z.fwd)),
             h.apply(ratio(cn.z_prev_rev, z.fwd_prev)),
         );
-        (weight_from_sums(cs, light, eye_s), extra_s)
+        // Merging at z shares the connection's index.
+        (weight_among(cs, c.merge(cn.z_rev), light, eye_s), extra_s)
     }
 }
 
@@ -336,7 +380,11 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
     type Scratch = LvcScratch<H::Scratch>;
 
     fn name(&self) -> &'static str {
-        "lvcbpt"
+        if self.merge.is_some() {
+            "vcm"
+        } else {
+            "lvcbpt"
+        }
     }
 
     fn aov_names(&self) -> Vec<String> {
@@ -413,10 +461,21 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         };
         self.state.n_l = n_l as f64;
         self.state.n_c = n_c;
-        self.state.n_vc = if n_cache > 0 {
+        self.state.n_vc = if n_cache > 0 && self.connections_run() {
             (n_c as f64 * n_l as f64 / n_cache as f64) as f32
         } else {
             0.0
+        };
+        // Merging: r_i of the pass and η = π r_i² N_L, needed by the Q partials below.
+        (self.state.radius, self.state.eta) = match &self.merge {
+            Some(m) if m.mode != VcmMode::Vc => {
+                let r = m.pass_radius(scene, pass);
+                (
+                    r,
+                    (std::f64::consts::PI * (r as f64).powi(2) * n_l as f64) as f32,
+                )
+            }
+            _ => (0.0, 0.0),
         };
         let counts = self.counts();
         // Q partials along every path, then the flat cache in path order.
@@ -431,6 +490,13 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             total_vertices += verts.len() as u64;
             cache.extend(verts.iter().filter(|v| cacheable(v)).copied());
         }
+        let tg = Instant::now();
+        if self.state.eta > 0.0 {
+            self.state.grid.build(&cache, self.state.radius);
+        } else {
+            self.state.grid.clear();
+        }
+        self.state.grid_time += tg.elapsed();
         let t2 = Instant::now();
         // t = 1 splats (parallel per chunk, concatenated in order).
         let this: &Self = self;
@@ -445,6 +511,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     }
                     if this.set.policy(y.index as usize + 1, 1).is_none()
                         || this.techniques != Techniques::All
+                        || counts.vc == 0.0
                     {
                         continue;
                     }
@@ -523,13 +590,21 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             if z.delta() {
                 continue;
             }
+            if c.eta > 0.0 && all {
+                self.merge_at(scene, eye, i, &c, &mut l, stats, nf);
+            }
             if all && set.depth_ok(i + 1) && !scene.lights.is_empty() {
                 if let Some(pol) = set.policy(1, t) {
                     if let Some(n) = nee(scene, &z, sampler) {
                         let w = if !pol {
                             1.0
                         } else if let Some(w) = infinite_nee_weight(&n, c.h) {
+                            // Environment and directional lights: hit and NEE only, in every
+                            // mode (no light subpath starts on them).
                             w
+                        } else if c.vc == 0.0 {
+                            // Merging only: NEE of finite lights is not a technique.
+                            0.0
                         } else {
                             self.nee_weight(scene, eye, i, &n, &c)
                         };
@@ -539,7 +614,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     }
                 }
             }
-            if n_cache == 0 || !set.depth_ok(i + 2) {
+            if n_cache == 0 || !set.depth_ok(i + 2) || c.vc == 0.0 {
                 continue;
             }
             if self.techniques == Techniques::RegularInExtraClassAll {
@@ -721,6 +796,20 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             "time eye pass".into(),
             format!("{:.3} s", eye_time.as_secs_f64()),
         ));
+        if let Some(m) = &self.merge {
+            out.push((
+                "merging: mode, radius of the last pass".into(),
+                format!("{}, {}", m.mode.name(), ps.radius),
+            ));
+            out.push((
+                "merging: light vertices merged per eye vertex".into(),
+                format!("{:.3}", st.merges as f64 / (st.eye_vertices.max(1)) as f64),
+            ));
+            out.push((
+                "merging: time grid build".into(),
+                format!("{:.3} s", ps.grid_time.as_secs_f64()),
+            ));
+        }
         out
     }
 }
@@ -748,7 +837,7 @@ pub(crate) fn from_props(
 ) -> Result<crate::integrator::factory::AnyIntegrator, bslc_scene::Diagnostic> {
     let set = super::bdpt_settings(a.props, a.overrides)?;
     let (lp, nc) = cache_counts(a.props)?;
-    Ok(crate::integrator::factory::AnyIntegrator::Lvc(
+    Ok(crate::integrator::factory::AnyIntegrator::Lvc(Box::new(
         LvcBptIntegrator::new(set, lp, nc, NoExtra),
-    ))
+    )))
 }

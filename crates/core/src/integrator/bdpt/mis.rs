@@ -32,6 +32,13 @@
 //!   u_s(c_{s+1} + u_{s+1}W_s) ([`eye_sum`]), w_s = c_s/(light + c_s + eye) ([`weight_from_sums`]).
 //!   [`weight_recursive`] runs exactly that recursion over a synthetic path (what LVC-BPT does while
 //!   rendering) so that the tests can compare it against the explicit form.
+//!
+//! Vertex merging (`vcm`, `bslcvcm`; Georgiev et al. 2012, docs/vcm.md) needs no second MIS: merging
+//! at the interior non-delta vertex x_j has path pdf π r²·p→_j·p_j and count N_L, i.e. relative to
+//! connection technique j the count η·p→_j with η_VCM = π r² N_L. It is one more count at index j
+//! of every sum above ([`Tech::Merge`], [`VcmPath::weight_explicit`], [`VcmPath::weight_recursive`]); the
+//! two techniques at the same index share the denominator through [`weight_among`]. This is
+//! SmallVCM's dVCM/dVC/dVM recursion folded into the one partial per vertex.
 
 /// MIS heuristic.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -103,6 +110,23 @@ fn ratio64(a: f32, b: f32) -> f64 {
     }
 }
 
+/// A technique of a full path in the sums with merging (`vcm`, docs/vcm.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tech {
+    /// Technique s of the module docs (hit, NEE, connection, light tracing).
+    Connect(usize),
+    /// Vertex merging at x_j (1 ≤ j ≤ k−1, x_j non-delta): the light walk reaches x_j, the eye
+    /// walk lands within r of it. Its path pdf is π r² · p→_j · p_j, its count N_L, so relative
+    /// to connection technique j it enters with the count η·p→_j (η = π r² N_L).
+    Merge(usize),
+}
+
+/// Whether merging at x_j can generate the path: an interior non-delta vertex.
+#[inline]
+pub fn merge_valid(v: &[MisVertex], j: usize) -> bool {
+    j >= 1 && j + 1 < v.len() && !v[j].delta
+}
+
 /// Explicit O(k) weight of technique `s` for the path `v` = x_0..x_k, with count factors
 /// `counts[j]` (j = 0..=k; extras and the NEE ratio already folded in, see the module docs).
 pub fn weight_explicit(
@@ -112,7 +136,59 @@ pub fn weight_explicit(
     light_delta: bool,
     h: Heuristic,
 ) -> f32 {
+    let p = VcmPath {
+        v,
+        counts,
+        eta: 0.0,
+        light_delta,
+    };
+    weight_explicit_vcm(&p, Tech::Connect(s), h)
+}
+
+/// A synthetic path for the weights with merging: the records, the connection counts (as for
+/// [`weight_explicit`]) and η_VCM = π r² N_L (0: no merging).
+#[derive(Clone, Copy, Debug)]
+pub struct VcmPath<'a> {
+    pub v: &'a [MisVertex],
+    pub counts: &'a [f32],
+    pub eta: f32,
+    pub light_delta: bool,
+}
+
+impl Tech {
+    /// The path index s whose product pdf p_s the technique's sums are relative to.
+    #[inline]
+    pub fn index(self) -> usize {
+        match self {
+            Tech::Connect(s) | Tech::Merge(s) => s,
+        }
+    }
+}
+
+impl VcmPath<'_> {
+    /// [`weight_explicit`] over the connection techniques and merging at every interior
+    /// non-delta vertex: w = n_u p_u / Σ_v n_v p_v.
+    pub fn weight_explicit(&self, tech: Tech, h: Heuristic) -> f32 {
+        weight_explicit_vcm(self, tech, h)
+    }
+
+    /// [`weight_recursive`] with merging: every stored count c_j becomes c_j + (η·p→_j)^β, and
+    /// the technique's own count at s shares its index with the other technique there
+    /// ([`weight_among`]), as `vcm` evaluates it.
+    pub fn weight_recursive(&self, tech: Tech, h: Heuristic) -> f32 {
+        weight_recursive_vcm(self, tech, h)
+    }
+}
+
+fn weight_explicit_vcm(p: &VcmPath, tech: Tech, h: Heuristic) -> f32 {
+    let VcmPath {
+        v,
+        counts,
+        eta,
+        light_delta,
+    } = *p;
     let k = v.len() - 1;
+    let s = tech.index();
     debug_assert!(counts.len() == k + 1 && s <= k);
     let c = |j: usize| -> f64 {
         if technique_valid(v, j, light_delta) {
@@ -121,24 +197,34 @@ pub fn weight_explicit(
             0.0
         }
     };
-    let cs = c(s);
-    if !(cs > 0.0) {
+    let m = |j: usize| -> f64 {
+        if eta > 0.0 && merge_valid(v, j) {
+            h.apply64(eta as f64 * v[j].fwd as f64)
+        } else {
+            0.0
+        }
+    };
+    let own = match tech {
+        Tech::Connect(_) => c(s),
+        Tech::Merge(_) => m(s),
+    };
+    if !(own > 0.0) {
         return 0.0;
     }
-    let mut sum = cs;
+    let mut sum = c(s) + m(s);
     // Techniques with fewer light vertices: p_j/p_s = Π_{i=j}^{s−1} p←_i/p→_i.
     let mut prod = 1.0f64;
     for j in (0..s).rev() {
         prod *= h.apply64(ratio64(v[j].rev, v[j].fwd));
-        sum += c(j) * prod;
+        sum += (c(j) + m(j)) * prod;
     }
     // More light vertices: p_j/p_s = Π_{i=s}^{j−1} p→_i/p←_i.
     let mut prod = 1.0f64;
     for j in s + 1..=k {
         prod *= h.apply64(ratio64(v[j - 1].fwd, v[j - 1].rev));
-        sum += c(j) * prod;
+        sum += (c(j) + m(j)) * prod;
     }
-    (cs / sum) as f32
+    (own / sum) as f32
 }
 
 /// Q_{m+1} = c_m + r_{m−1}·Q_m (all arguments already raised to β; r_{−1}·Q_0 = 0).
@@ -169,8 +255,17 @@ pub fn eye_sum(w_s: f32, c_next: f32, u_s: f32, u_next: f32) -> f32 {
 /// w_s = c_s / (light + c_s + eye) (c_s already raised to β; 0 if c_s = 0).
 #[inline]
 pub fn weight_from_sums(c_s: f32, light: f32, eye: f32) -> f32 {
+    weight_among(c_s, 0.0, light, eye)
+}
+
+/// Weight of one of several techniques that share path index s (the same product pdf p_s): the
+/// connection (or NEE) and merging at x_s (`vcm`, docs/vcm.md). `c_s` is its count, `rival` the
+/// sum of the others' counts at s (all raised to β): w = c_s / (light + c_s + rival + eye). With
+/// `rival` = 0 this is bit for bit [`weight_from_sums`].
+#[inline]
+pub fn weight_among(c_s: f32, rival: f32, light: f32, eye: f32) -> f32 {
     if c_s > 0.0 {
-        c_s / (light + c_s + eye)
+        c_s / (light + c_s + rival + eye)
     } else {
         0.0
     }
@@ -186,14 +281,39 @@ pub fn weight_recursive(
     light_delta: bool,
     h: Heuristic,
 ) -> f32 {
+    let p = VcmPath {
+        v,
+        counts,
+        eta: 0.0,
+        light_delta,
+    };
+    weight_recursive_vcm(&p, Tech::Connect(s), h)
+}
+
+fn weight_recursive_vcm(p: &VcmPath, tech: Tech, h: Heuristic) -> f32 {
+    let VcmPath {
+        v,
+        counts,
+        eta,
+        light_delta,
+    } = *p;
     let k = v.len() - 1;
-    let c = |j: usize| -> f32 {
+    let s = tech.index();
+    let conn = |j: usize| -> f32 {
         if j <= k && technique_valid(v, j, light_delta) {
             h.apply(counts[j])
         } else {
             0.0
         }
     };
+    let merge = |j: usize| -> f32 {
+        if eta > 0.0 && j <= k && merge_valid(v, j) {
+            h.apply(eta * v[j].fwd)
+        } else {
+            0.0
+        }
+    };
+    let c = |j: usize| conn(j) + merge(j);
     let r = |i: usize| h.apply(ratio(v[i].rev, v[i].fwd));
     let u = |i: usize| h.apply(ratio(v[i].fwd, v[i].rev));
     // Light side: Q_m for m = 0..s−1 (Q_0 = 0).
@@ -222,5 +342,8 @@ pub fn weight_recursive(
         let u_next = if s < k { u(s + 1) } else { 0.0 };
         eye_sum(w, c(s + 1), u(s), u_next)
     };
-    weight_from_sums(c(s), light, eye)
+    match tech {
+        Tech::Connect(_) => weight_among(conn(s), merge(s), light, eye),
+        Tech::Merge(_) => weight_among(merge(s), conn(s), light, eye),
+    }
 }

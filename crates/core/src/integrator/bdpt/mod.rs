@@ -33,6 +33,7 @@ pub mod check;
 pub mod classic;
 pub mod lvc;
 pub mod mis;
+pub mod vcm;
 pub mod vertex;
 
 use crate::camera::CameraProjection;
@@ -266,7 +267,7 @@ pub(crate) fn accumulate(
         T::Hit => Class::Hit,
         T::Nee => Class::Nee,
         T::LightTrace => Class::LightTrace,
-        T::Connection | T::Culling | T::Sample | T::Aov => Class::Connect,
+        T::Connection | T::Culling | T::Merge | T::Sample | T::Aov => Class::Connect,
     };
     match nf.check(tech, v) {
         Some(v) => {
@@ -301,6 +302,8 @@ pub struct LocalStats {
     pub extra_shadow_rays: u64,
     /// Of those, unoccluded connections with a finite, non-zero contribution.
     pub extra_connected: u64,
+    /// Light vertices merged (`vcm`): found within r with a non-zero contribution.
+    pub merges: u64,
 }
 
 impl LocalStats {
@@ -314,6 +317,7 @@ impl LocalStats {
         self.extra_selected += o.extra_selected;
         self.extra_shadow_rays += o.extra_shadow_rays;
         self.extra_connected += o.extra_connected;
+        self.merges += o.merges;
     }
     #[inline]
     pub fn add(&mut self, c: Class, v: Rgb) {

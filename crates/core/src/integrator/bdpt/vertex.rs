@@ -423,40 +423,86 @@ pub fn delta_within(path: &[Vertex], i: usize) -> bool {
             && path.get(i + 1).is_some_and(|n| n.flags & PREV_DELTA != 0))
 }
 
-/// Count factors of the regular techniques: n_VC for connections, N_L for light tracing.
+/// Count factors of the techniques: n_VC for cache connections, N_L for light tracing, and the
+/// vertex-merging factor η_VCM = π r² N_L (`vcm`, docs/vcm.md; 0 without merging).
+///
+/// Merging at a non-delta interior vertex x_j has the effective density η·p→_j·p_j (p_j the path
+/// pdf of connection technique j), so it enters every sum of [`super::mis`] as one more count at
+/// index j, [`Counts::merge`] = (η·p→_j)^β, beside the connection count c_j^β. `vc` is 1 when the
+/// connection techniques (NEE, cache connections, light tracing) run and 0 in merging-only mode;
+/// the emitter hit always runs. With η = 0 and vc = 1 every count is bit for bit that of LVC-BPT
+/// (x + 0 and x·1 are exact).
 #[derive(Clone, Copy, Debug)]
 pub struct Counts {
     pub n_vc: f32,
     pub n_l: f32,
     pub h: Heuristic,
+    /// η_VCM = π r² N_L of the pass (0: no merging).
+    pub eta: f32,
+    /// 1: the connection techniques run; 0: merging only.
+    pub vc: f32,
 }
 
-/// c_m (β applied) of the technique with eye endpoint `path[m]` on a *light* subpath (lobe toward
-/// `path[m+1]`), as stored: m = 0 hit, m = 1 NEE (with the NEE ratio), m ≥ 2 n_VC + extra.
+impl Counts {
+    /// Counts of plain LVC-BPT (no merging).
+    pub fn connections_only(n_vc: f32, n_l: f32, h: Heuristic) -> Counts {
+        Counts {
+            n_vc,
+            n_l,
+            h,
+            eta: 0.0,
+            vc: 1.0,
+        }
+    }
+    /// (η·p→_j)^β of merging at a vertex whose light-side area density is `fwd_light` (0 without
+    /// merging; the caller decides validity: a non-delta interior vertex).
+    #[inline]
+    pub fn merge(&self, fwd_light: f32) -> f32 {
+        if self.eta > 0.0 {
+            self.h.apply(self.eta * fwd_light)
+        } else {
+            0.0
+        }
+    }
+    /// c_1^β of NEE with its density ratio p_NEE/p_emit folded in.
+    #[inline]
+    pub fn nee(&self, nee_ratio: f32) -> f32 {
+        self.h.apply(nee_ratio * self.vc)
+    }
+    /// c^β of light tracing (N_L).
+    #[inline]
+    pub fn light_tracing(&self) -> f32 {
+        self.h.apply(self.n_l * self.vc)
+    }
+    /// c^β of a cache connection with extra count `extra` (the culling hook's).
+    #[inline]
+    pub fn connection(&self, extra: f32) -> f32 {
+        self.h.apply(self.n_vc + extra)
+    }
+}
+
+/// c_m (β applied) of the techniques with eye endpoint `path[m]` on a *light* subpath (lobe toward
+/// `path[m+1]`), as stored: m = 0 hit, m = 1 NEE (with the NEE ratio), m ≥ 2 n_VC + extra, plus
+/// for m ≥ 1 merging at `path[m]` (p→ = its own `fwd`) when it is non-delta.
 #[inline]
 pub fn light_count(path: &[Vertex], m: usize, c: &Counts) -> f32 {
-    match m {
-        0 => {
-            if path[0].flags & UNHITTABLE != 0 {
-                0.0
-            } else {
-                1.0
-            }
-        }
-        1 => {
-            if delta_within(path, 1) {
-                0.0
-            } else {
-                c.h.apply(path[1].nee_ratio)
-            }
-        }
-        _ => {
-            if delta_within(path, m) || delta_within(path, m - 1) {
-                0.0
-            } else {
-                c.h.apply(c.n_vc + path[m].extra)
-            }
-        }
+    if m == 0 {
+        return if path[0].flags & UNHITTABLE != 0 {
+            0.0
+        } else {
+            1.0
+        };
+    }
+    if delta_within(path, m) {
+        return 0.0;
+    }
+    let merge = c.merge(path[m].fwd);
+    if m == 1 {
+        c.nee(path[1].nee_ratio) + merge
+    } else if delta_within(path, m - 1) {
+        merge
+    } else {
+        c.connection(path[m].extra) + merge
     }
 }
 
@@ -477,28 +523,34 @@ pub fn light_partials(path: &mut [Vertex], c: &Counts) {
     }
 }
 
-/// c (β applied) of the technique with eye endpoint `path[j]` on an *eye* subpath and its light
-/// endpoint, which is delta if `y_delta`: 0 through delta vertices, N_L for light tracing
-/// (j = 0), else n_VC + `extra()` (the extra count, evaluated only when needed). The one rule
-/// for the counts stored along eye subpaths ([`eye_count`]) and those recomputed at connection
-/// time (`lvc`).
+/// c (β applied) of the techniques with eye endpoint `path[j]` on an *eye* subpath and its light
+/// endpoint, which is delta if `y_delta`; `fwd_light` is p→ of `path[j]` (its density sampled
+/// from the light side along this path). Connection: 0 through delta vertices, N_L for light
+/// tracing (j = 0), else n_VC + `extra()` (the extra count, evaluated only when needed). Merging
+/// at `path[j]` (j ≥ 1, non-delta) adds [`Counts::merge`] whatever the light endpoint. The one
+/// rule for the counts stored along eye subpaths ([`eye_count`]) and those recomputed at
+/// connection time (`lvc`).
 #[inline]
 pub fn eye_endpoint_count(
     path: &[Vertex],
     j: usize,
     y_delta: bool,
+    fwd_light: f32,
     c: &Counts,
     extra: impl FnOnce() -> f32,
 ) -> f32 {
+    if j == 0 {
+        // The light endpoint cannot be delta for light tracing either; no merging at the camera.
+        return if y_delta { 0.0 } else { c.light_tracing() };
+    }
+    if delta_within(path, j) {
+        return 0.0;
+    }
+    let merge = c.merge(fwd_light);
     if y_delta {
-        // The light endpoint cannot be delta (also for light tracing, j = 0).
-        0.0
-    } else if j == 0 {
-        c.h.apply(c.n_l)
-    } else if delta_within(path, j) {
-        0.0
+        merge
     } else {
-        c.h.apply(c.n_vc + extra())
+        c.connection(extra()) + merge
     }
 }
 
@@ -506,7 +558,10 @@ pub fn eye_endpoint_count(
 /// endpoint `path[j+1]`, as stored (index of the light endpoint assumed ≥ 2).
 #[inline]
 pub fn eye_count(path: &[Vertex], j: usize, c: &Counts) -> f32 {
-    eye_endpoint_count(path, j, delta_within(path, j + 1), c, || path[j].extra)
+    let fwd_light = path[j].rev;
+    eye_endpoint_count(path, j, delta_within(path, j + 1), fwd_light, c, || {
+        path[j].extra
+    })
 }
 
 /// Fills W (`partial`) along an eye subpath: W(z_1) = 0, W(z_n) = c(z_{n−2}) + u(z_{n−2})·W(z_{n−1}).
