@@ -88,3 +88,126 @@ fn vcm_bit_identical_on_one_and_two_threads() {
     let b = render_on_threads(&s, &mut vcm(8, MergeOptions::default()), 2);
     assert!(bit_equal(&a, &b), "vcm differs between 1 and 2 threads");
 }
+
+/// Loads the Cornell-box caustic scene (glass sphere and mirror) at the reference's settings
+/// (refs/refs.json "cbox_caustic": 32×32, max_depth 6, scene's tent filter) with its reference
+/// (image, variance of the mean).
+fn cbox_caustic_with_reference() -> (bslc_core::LoadedScene, (Vec<f32>, Vec<f32>)) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let reference = match bslc_imageio::read_exr(root.join("refs/cbox_caustic.exr")) {
+        Ok(i) => i,
+        Err(e) => panic!("{e}"),
+    };
+    let mean = reference
+        .to_rgb_interleaved()
+        .expect("reference has R, G, B");
+    let ch = |n: &str| reference.channel(n).expect("variance channel").data.clone();
+    let (vr, vg, vb) = (ch("variance.R"), ch("variance.G"), ch("variance.B"));
+    let var: Vec<f32> = (0..vr.len()).flat_map(|i| [vr[i], vg[i], vb[i]]).collect();
+    let s = common::scene_with_filter(
+        "mitsuba3-tutorials-cbox-caustic/cbox.xml",
+        &[],
+        32,
+        32,
+        None,
+    );
+    (s, (mean, var))
+}
+
+/// Relative MSE of image `a` against `b` over pixels with b > 0: mean of (a−b)²/(b² + 1e-4).
+fn rel_mse(a: &[f32], b: &[f32]) -> f64 {
+    let t: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2) / ((y as f64).powi(2) + 1e-4))
+        .sum();
+    t / a.len() as f64
+}
+
+/// Merging only (progressive photon mapping: emitter hits and merges, no connections) against
+/// Mitsuba 3's path-traced reference of the Cornell-box caustic scene, whose floor caustic under
+/// the glass sphere (L-S-S-D-E) only merging and light tracing sample efficiently. Merging is
+/// biased (discs crossing edges and corners lose photons: measured mean −0.8 % at this radius,
+/// r_0 = 1 % of the scene radius shrinking as i^(−1/8)), so the mean tolerance is 1 % + 3
+/// standard errors as for the other caustic comparisons.
+#[test]
+#[ignore = "long: merging-only vs the Mitsuba cbox-caustic reference, 32x32 at 256 passes of 4096 light paths, ~40 s"]
+fn merging_only_matches_mitsuba_cbox_caustic() {
+    let (s, reference) = cbox_caustic_with_reference();
+    let mut v = LvcBptIntegrator::new(settings(6), 4096, 0, NoExtra);
+    v.merge = Some(MergeOptions {
+        radius_factor: 0.01,
+        mode: VcmMode::Vm,
+        ..Default::default()
+    });
+    let img = run(&s, &mut v, 256, 5);
+    eprintln!("relMSE {:.4}", rel_mse(&img.0, &reference.0));
+    common::assert_means_agree("vm vs mitsuba cbox_caustic", &img, &reference);
+    assert!(v.stats.snapshot().merges > 1_000_000);
+}
+
+/// Consistency: at a fixed radius (radius_alpha = 1) the bias of merging is the disc average of
+/// the irradiance minus its value, O(r²) for a smooth integrand. A point light of intensity I at
+/// height h = 1 above an infinite-ish diffuse plane (albedo a) gives E(ρ) = I (1 + ρ²)^(−3/2),
+/// whose disc average at the centre is E(0)·(2/R²)(1 − (1 + R²)^(−1/2)): relative bias
+/// b(R) = −(3/4)R² + O(R⁴), −2.9 % at R = 0.2 and −10.6 % at R = 0.4. A camera at height 0.5
+/// looking straight down with a 1° field of view sees only ρ < 0.005 (E constant to 4e-5), and
+/// max_depth 2 leaves merging as the only technique (point light: no hit; no NEE in `vm`). The
+/// measured bias must match the prediction within 4 standard errors (from the per-pass
+/// variance) at each radius, and b(0.4)/b(0.2) the predicted 3.65 (r² up to the O(R⁴) term).
+#[test]
+fn merging_bias_shrinks_as_r_squared() {
+    let sensor = common::sensor_xml(1.0, "0,0,0.5", "0,0,0", 4);
+    let xml = format!(
+        r#"<scene version="3.0.0">
+  <integrator type="vcm"><integer name="max_depth" value="2"/></integrator>
+  {sensor}
+  <shape type="rectangle">
+    <transform name="to_world"><scale value="20"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5"/></bsdf>
+  </shape>
+  <emitter type="point">
+    <point name="position" x="0" y="0" z="1"/>
+    <rgb name="intensity" value="1"/>
+  </emitter>
+</scene>"#
+    );
+    let s = common::load_xml(&xml);
+    // L at the centre: a/π · I/h².
+    let l0 = 0.5 / std::f64::consts::PI;
+    let mut measured = Vec::new();
+    for r in [0.2f32, 0.4] {
+        let mut v = LvcBptIntegrator::new(settings(2), 30_000, 0, NoExtra);
+        v.merge = Some(MergeOptions {
+            radius: Some(r),
+            alpha: 1.0,
+            mode: VcmMode::Vm,
+            ..Default::default()
+        });
+        let (img, var) = run(&s, &mut v, 128, 11);
+        let n = img.len() as f64;
+        let mean = img.iter().map(|&x| x as f64).sum::<f64>() / n;
+        // The pixels of one pass share its photons: the per-pixel variances of the mean are
+        // fully correlated at worst, so the image mean's s.e. is at most their mean s.e.
+        let se = var.iter().map(|&x| (x as f64).sqrt()).sum::<f64>() / n;
+        let r2 = (r as f64).powi(2);
+        let predicted = (2.0 / r2) * (1.0 - 1.0 / (1.0 + r2).sqrt()) - 1.0;
+        let b = mean / l0 - 1.0;
+        let sb = se / l0;
+        eprintln!("R = {r}: bias {b:.5} ± {sb:.5}, predicted {predicted:.5}");
+        assert!(
+            (b - predicted).abs() <= 4.0 * sb,
+            "R = {r}: bias {b:.5} ± {sb:.5}, predicted {predicted:.5}"
+        );
+        measured.push((b, sb));
+    }
+    let ratio = measured[1].0 / measured[0].0;
+    let ratio_se = ratio
+        * ((measured[0].1 / measured[0].0).powi(2) + (measured[1].1 / measured[1].0).powi(2))
+            .sqrt();
+    eprintln!("b(0.4)/b(0.2) = {ratio:.3} ± {ratio_se:.3} (predicted 3.65; pure r²: 4)");
+    assert!(
+        (ratio - 3.65).abs() <= 4.0 * ratio_se,
+        "{ratio} ± {ratio_se}"
+    );
+}

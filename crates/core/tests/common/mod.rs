@@ -75,14 +75,11 @@ pub fn load_xml(xml: &str) -> LoadedScene {
 /// `integrator` is an XML fragment placed in the scene (may be empty).
 #[allow(dead_code)]
 pub fn inside_sphere_xml(rho: f64, le: f64, integrator: &str) -> String {
+    let sensor = sensor_xml(60.0, "0.1,0.2,0", "1,0.3,0.2", 16);
     format!(
         r#"<scene version="3.0.0">
   {integrator}
-  <sensor type="perspective">
-    <float name="fov" value="60"/>
-    <transform name="to_world"><lookat origin="0.1,0.2,0" target="1,0.3,0.2" up="0,1,0"/></transform>
-    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film>
-  </sensor>
+  {sensor}
   <shape type="sphere">
     <float name="radius" value="2"/>
     <boolean name="flip_normals" value="true"/>
@@ -90,6 +87,19 @@ pub fn inside_sphere_xml(rho: f64, le: f64, integrator: &str) -> String {
     <emitter type="area"><rgb name="radiance" value="{le}"/></emitter>
   </shape>
 </scene>"#
+    )
+}
+
+/// A perspective sensor (field of view `fov` degrees, looking from `origin` at `target`, up +y)
+/// with an n×n box-filtered film.
+#[allow(dead_code)]
+pub fn sensor_xml(fov: f64, origin: &str, target: &str, n: u32) -> String {
+    format!(
+        r#"<sensor type="perspective">
+    <float name="fov" value="{fov}"/>
+    <transform name="to_world"><lookat origin="{origin}" target="{target}" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="{n}"/><integer name="height" value="{n}"/><rfilter type="box"/></film>
+  </sensor>"#
     )
 }
 
