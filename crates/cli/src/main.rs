@@ -17,7 +17,9 @@ mod checkpoint;
 mod compare;
 mod memory;
 
-use bslc_core::integrator::factory::{create_integrator, CullOverrides, IntegratorOverrides};
+use bslc_core::integrator::factory::{
+    create_integrator, CullOverrides, IntegratorOverrides, MergeOverrides,
+};
 use bslc_core::integrator::{Budget, NonFinite, Progress, RenderControl, NON_FINITE_KEY};
 use bslc_core::{build_scene, BuildOptions};
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
@@ -72,7 +74,7 @@ struct RenderArgs {
     /// Output image (.exr, .png or .pfm).
     #[arg(short, long, default_value = "out.exr")]
     output: PathBuf,
-    /// Integrator, overriding the scene's (ao, normals, path, bdpt, lvcbpt, bslc).
+    /// Integrator, overriding the scene's (ao, normals, path, bdpt, lvcbpt, bslc, vcm, bslcvcm).
     #[arg(long)]
     integrator: Option<String>,
     /// Samples per pixel (overrides the scene's sampler).
@@ -124,6 +126,22 @@ struct RenderArgs {
     /// estimate the same image by two estimators; XML `technique`).
     #[arg(long, value_name = "T", help_heading = "Culling (bslc)")]
     technique: Option<String>,
+    /// vcm / bslcvcm: merging radius r_0 in scene units (XML `radius`; default radius-factor ×
+    /// the scene's bounding-sphere radius).
+    #[arg(long, value_name = "R", help_heading = "Merging (vcm, bslcvcm)")]
+    radius: Option<f64>,
+    /// vcm / bslcvcm: r_0 relative to the scene's bounding-sphere radius (XML `radius_factor`,
+    /// default 0.003).
+    #[arg(long, value_name = "F", help_heading = "Merging (vcm, bslcvcm)")]
+    radius_factor: Option<f64>,
+    /// vcm / bslcvcm: exponent a of the radius schedule r_i = r_0·i^((a−1)/2), in (0, 1] (XML
+    /// `radius_alpha`, default 0.75).
+    #[arg(long, value_name = "A", help_heading = "Merging (vcm, bslcvcm)")]
+    radius_alpha: Option<f64>,
+    /// vcm / bslcvcm: techniques: vcm (default), vc (connections only), vm (merging only) (XML
+    /// `mode`).
+    #[arg(long, value_name = "MODE", help_heading = "Merging (vcm, bslcvcm)")]
+    vcm_mode: Option<String>,
     /// Save the render state to FILE every --checkpoint-every seconds and on interrupt (resume
     /// it with --resume FILE).
     #[arg(long, value_name = "FILE", help_heading = "Long renders")]
@@ -317,6 +335,10 @@ fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
         ("no_culling", flag(a.no_culling)),
         ("technique", opt(&a.technique)),
         ("light_paths", opt(&a.light_paths)),
+        ("radius", opt(&a.radius)),
+        ("radius_factor", opt(&a.radius_factor)),
+        ("radius_alpha", opt(&a.radius_alpha)),
+        ("vcm_mode", opt(&a.vcm_mode)),
         ("output", a.output.display().to_string()),
         ("exposure", a.exposure.to_string()),
         ("variance", flag(a.variance)),
@@ -560,6 +582,12 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
             culling: a.no_culling.then_some(false),
             technique: a.technique.clone(),
         },
+        merge: MergeOverrides {
+            radius: a.radius,
+            radius_factor: a.radius_factor,
+            radius_alpha: a.radius_alpha,
+            mode: a.vcm_mode.clone(),
+        },
     };
     let (mut integrator, warnings) = create_integrator(&loaded.desc, loaded.integrator, &overrides)
         .map_err(|d| bad_input(d.render(&loaded.desc.sources)))?;
@@ -572,7 +600,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
     if let Some(n) = a.light_paths {
         if !integrator.set_light_paths(n) {
             return Err(bad_input(format!(
-                "error: --light-paths applies to lvcbpt and bslc, not to {}",
+                "error: --light-paths applies to lvcbpt, bslc, vcm and bslcvcm, not to {}",
                 integrator.name()
             )));
         }

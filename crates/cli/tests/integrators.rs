@@ -76,7 +76,7 @@ fn render(dir: &Path, xml: &str, args: &[&str]) -> Out {
 fn max_depth_carries_over_to_every_integrator() {
     let xml =
         box_scene(r#"<integrator type="path"><integer name="max_depth" value="1"/></integrator>"#);
-    for name in ["path", "bdpt", "lvcbpt", "bslc"] {
+    for name in ["path", "bdpt", "lvcbpt", "bslc", "vcm", "bslcvcm"] {
         let dir = scratch(&format!("depth-{name}"));
         let o = render(&dir, &xml, &["--integrator", name, "--quiet"]);
         assert_eq!(o.code, 0, "{name}: {}", o.stderr);
@@ -100,7 +100,7 @@ fn hide_emitters_carries_over() {
         r#"<integrator type="path"><integer name="max_depth" value="1"/>
         <boolean name="hide_emitters" value="true"/></integrator>"#,
     );
-    for name in ["bdpt", "lvcbpt", "bslc"] {
+    for name in ["bdpt", "lvcbpt", "bslc", "vcm", "bslcvcm"] {
         let dir = scratch(&format!("hide-{name}"));
         let o = render(&dir, &xml, &["--integrator", name, "--quiet"]);
         assert_eq!(o.code, 0, "{name}: {}", o.stderr);
@@ -117,7 +117,7 @@ fn hide_emitters_carries_over() {
 fn rr_depth_carries_over() {
     let xml =
         box_scene(r#"<integrator type="path"><integer name="rr_depth" value="0"/></integrator>"#);
-    for name in ["path", "bdpt", "lvcbpt", "bslc"] {
+    for name in ["path", "bdpt", "lvcbpt", "bslc", "vcm", "bslcvcm"] {
         let dir = scratch(&format!("rr-{name}"));
         let o = render(&dir, &xml, &["--integrator", name]);
         assert_eq!(o.code, 2, "{name}: {}", o.stderr);
@@ -162,4 +162,59 @@ fn properties_of_the_replaced_type_are_one_warning() {
     let o = render(&dir, &xml, &["--integrator", "bslc"]);
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(!o.stderr.contains("warning"), "{}", o.stderr);
+}
+
+/// The merging options of `vcm` / `bslcvcm`: an invalid XML value is an error at its scene
+/// location, an invalid command-line value names the option, and the command-line options are
+/// refused for integrators that do not merge; valid ones render.
+#[test]
+fn merging_options_are_checked() {
+    let bad_mode =
+        box_scene(r#"<integrator type="vcm"><string name="mode" value="ppm"/></integrator>"#);
+    let dir = scratch("vcm-mode");
+    let o = render(&dir, &bad_mode, &[]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("mode must be vcm, vc or vm, not 'ppm'")
+            && o.stderr.contains("scene.xml:2:"),
+        "{}",
+        o.stderr
+    );
+    let xml = box_scene(r#"<integrator type="vcm"/>"#);
+    let dir = scratch("vcm-cli");
+    for (args, msg) in [
+        (
+            &["--radius=-1"][..],
+            "radius must be a positive finite number",
+        ),
+        (
+            &["--radius-alpha", "1.5"][..],
+            "radius_alpha must be in (0, 1]",
+        ),
+        (
+            &["--integrator", "path", "--vcm-mode", "vm"][..],
+            "apply to the vcm and bslcvcm integrators only",
+        ),
+    ] {
+        let o = render(&dir, &xml, args);
+        assert_eq!(o.code, 2, "{args:?}: {}", o.stderr);
+        assert!(o.stderr.contains(msg), "{args:?}: {}", o.stderr);
+    }
+    for name in ["vcm", "bslcvcm"] {
+        let o = render(
+            &dir,
+            &xml,
+            &[
+                "--integrator",
+                name,
+                "--radius",
+                "0.05",
+                "--vcm-mode",
+                "vm",
+                "--quiet",
+            ],
+        );
+        assert_eq!(o.code, 0, "{name}: {}", o.stderr);
+        assert!(o.rgb.iter().any(|&v| v > 0.0), "{name}: black image");
+    }
 }

@@ -219,6 +219,7 @@ impl NativeScene {
                 culling,
                 technique,
             },
+            ..Default::default()
         };
         let (mut integ, warnings) = create_integrator(&loaded.desc, loaded.integrator, &overrides)
             .map_err(|d| integrator_error(&d, &loaded))?;

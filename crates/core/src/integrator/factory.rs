@@ -34,6 +34,28 @@ pub struct IntegratorOverrides {
     pub aovs: bool,
     /// Culling options of `bslc` (command line), applied over the XML properties.
     pub cull: CullOverrides,
+    /// Merging options of `vcm` / `bslcvcm` (command line), applied over the XML properties.
+    pub merge: MergeOverrides,
+}
+
+/// Command-line values of the merging options of `vcm` and `bslcvcm` (`None`: keep the XML value
+/// or the default), checked like the XML properties of the same name.
+#[derive(Clone, Debug, Default)]
+pub struct MergeOverrides {
+    pub radius: Option<f64>,
+    pub radius_factor: Option<f64>,
+    pub radius_alpha: Option<f64>,
+    pub mode: Option<String>,
+}
+
+impl MergeOverrides {
+    /// Whether any option is set.
+    pub fn any(&self) -> bool {
+        self.radius.is_some()
+            || self.radius_factor.is_some()
+            || self.radius_alpha.is_some()
+            || self.mode.is_some()
+    }
 }
 
 /// Command-line values of `bslc`'s options (`None`: keep the XML value or the default). Strings
@@ -137,6 +159,12 @@ pub fn create_integrator(
     if name != "bslc" && name != "bslcvcm" && overrides.cull.any() {
         return Err(Diagnostic::error(
             format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc and bslcvcm integrators only, not '{name}'"),
+            None,
+        ));
+    }
+    if name != "vcm" && name != "bslcvcm" && overrides.merge.any() {
+        return Err(Diagnostic::error(
+            format!("merging options (radius, radius_factor, radius_alpha, vcm mode) apply to the vcm and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }

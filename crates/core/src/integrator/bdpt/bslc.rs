@@ -522,11 +522,11 @@ pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagno
 
 /// Where an option's value came from: the command line (no span: the message names the option)
 /// or an XML property (its value's span).
-type Sourced<T> = Option<(T, Option<bslc_scene::Span>)>;
+pub(crate) type Sourced<T> = Option<(T, Option<bslc_scene::Span>)>;
 
 /// Option `name`: the command-line value if given, else the XML property read by `read`, else
 /// None. Returns the value with the span to report an invalid value at.
-fn cli_or_xml<'a, T>(
+pub(crate) fn cli_or_xml<'a, T>(
     cli: Option<T>,
     props: Option<&Props<'a>>,
     name: &str,

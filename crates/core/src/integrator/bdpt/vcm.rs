@@ -36,11 +36,12 @@
 //! Determinism: the grid is built sequentially from the cache, which is in path-index order;
 //! merging draws no random numbers.
 
+use super::bslc::cli_or_xml;
 use super::lvc::LvcBptIntegrator;
 use super::mis::{eye_sum, ratio, weight_among};
 use super::vertex::{Counts, Vertex};
 use super::{accumulate, ExtraCount, LocalStats};
-use crate::integrator::factory::{AnyIntegrator, IntegratorArgs};
+use crate::integrator::factory::{AnyIntegrator, IntegratorArgs, MergeOverrides};
 use crate::integrator::{NonFinite, Technique};
 use crate::scene::Scene;
 use bslc_bsdf::TransportMode;
@@ -306,42 +307,41 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     }
 }
 
-/// Reads the merging options (see the module docs).
-pub(crate) fn merge_options(props: Option<&Props>, name: &str) -> Result<MergeOptions, Diagnostic> {
+/// Reads the merging options (see the module docs): XML properties, then the command-line
+/// overrides (an invalid override has no span; the message names the option).
+pub(crate) fn merge_options(
+    props: Option<&Props>,
+    ov: &MergeOverrides,
+    name: &str,
+) -> Result<MergeOptions, Diagnostic> {
     let mut o = MergeOptions::default();
-    let Some(p) = props else {
-        return Ok(o);
-    };
-    let span = |n: &str| p.property(n).map(|x| x.value_span);
     let positive = |v: f64| v > 0.0 && v.is_finite() && v <= f32::MAX as f64;
-    if let Some(r) = p.float("radius")? {
-        if !positive(r) {
-            return Err(Diagnostic::error(
-                format!("{name}: radius must be a positive finite number, not {r}"),
-                span("radius"),
-            ));
+    let float = |p: &Props, n: &str| p.float(n);
+    for (key, cli) in [("radius", ov.radius), ("radius_factor", ov.radius_factor)] {
+        if let Some((r, span)) = cli_or_xml(cli, props, key, float)? {
+            if !positive(r) {
+                return Err(Diagnostic::error(
+                    format!("{name}: {key} must be a positive finite number, not {r}"),
+                    span,
+                ));
+            }
+            if key == "radius" {
+                o.radius = Some(r as f32);
+            } else {
+                o.radius_factor = r as f32;
+            }
         }
-        o.radius = Some(r as f32);
     }
-    if let Some(r) = p.float("radius_factor")? {
-        if !positive(r) {
-            return Err(Diagnostic::error(
-                format!("{name}: radius_factor must be a positive finite number, not {r}"),
-                span("radius_factor"),
-            ));
-        }
-        o.radius_factor = r as f32;
-    }
-    if let Some(a) = p.float("radius_alpha")? {
+    if let Some((a, span)) = cli_or_xml(ov.radius_alpha, props, "radius_alpha", float)? {
         if !(a > 0.0 && a <= 1.0) {
             return Err(Diagnostic::error(
                 format!("{name}: radius_alpha must be in (0, 1], not {a}"),
-                span("radius_alpha"),
+                span,
             ));
         }
         o.alpha = a as f32;
     }
-    if let Some(m) = p.string("mode")? {
+    if let Some((m, span)) = cli_or_xml(ov.mode.as_deref(), props, "mode", |p, n| p.string(n))? {
         o.mode = match m {
             "vcm" => VcmMode::Vcm,
             "vc" => VcmMode::Vc,
@@ -349,7 +349,7 @@ pub(crate) fn merge_options(props: Option<&Props>, name: &str) -> Result<MergeOp
             other => {
                 return Err(Diagnostic::error(
                     format!("{name}: mode must be vcm, vc or vm, not '{other}'"),
-                    span("mode"),
+                    span,
                 ))
             }
         };
@@ -362,13 +362,13 @@ pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagno
     let set = super::bdpt_settings(a.props, a.overrides)?;
     let (lp, nc) = super::lvc::cache_counts(a.props)?;
     let mut lvc = LvcBptIntegrator::new(set, lp, nc, super::NoExtra);
-    lvc.merge = Some(merge_options(a.props, "vcm")?);
+    lvc.merge = Some(merge_options(a.props, &a.overrides.merge, "vcm")?);
     Ok(AnyIntegrator::Lvc(Box::new(lvc)))
 }
 
 /// Reads `bslcvcm`: the settings of `bslc` and the merging options.
 pub(crate) fn from_props_culling(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
-    let merge = merge_options(a.props, "bslcvcm")?;
+    let merge = merge_options(a.props, &a.overrides.merge, "bslcvcm")?;
     let mut any = super::bslc::from_props(a)?;
     if let AnyIntegrator::Bslc(b) = &mut any {
         b.inner.merge = Some(merge);
