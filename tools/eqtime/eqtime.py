@@ -9,8 +9,10 @@ Methods (a config's "methods" list; strings "kind:name" or objects with id/kind/
                         (crates/python; same images, no subprocess or EXR metadata round-trip),
                         else with the binary (`--backend cli` forces the binary)
   mitsuba:<integrator>  Mitsuba 3 (path, ptracer, ...) via peer_mitsuba.py, if `mitsuba` imports
-  luxcore:<engine>      LuxCore (PATHCPU, BIDIRCPU, ...) via peer_luxcore.py + the mi2lux converter,
-                        if `pyluxcore` imports
+  luxcore:<engine>      LuxCore (PATHCPU, BIDIRCPU, BIDIRVMCPU, ...) via peer_luxcore.py + the mi2lux
+                        converter, if `pyluxcore` imports; a BIDIRVMCPU method object may carry
+                        "bidirvm": {"radius_factor", "radius_alpha", "light_paths"} (its start
+                        radius scale, alpha and light paths per pass, e.g. matched to bslc's vcm)
 Budget semantics: a budget T is the wall time of the whole run including preprocessing (scene load,
 BVH build, Mitsuba's JIT). bslc is given `--time T - setup`, where setup is measured once per
 scene by a 1-spp probe (wall time minus the EXR's `render_time`); every run records its wall time,
@@ -291,11 +293,15 @@ def peer_render(cfg, s, m, budget, seed, out):
         return r
     if m["kind"] == "luxcore":
         args["engine"] = m["integrator"]
+        # BIDIRVMCPU's radius settings (see peer_luxcore.py), e.g. matched to bslc's vcm.
+        if m.get("bidirvm"):
+            args["bidirvm"] = m["bidirvm"]
         args["workdir"] = os.path.join(os.path.dirname(out), "lux-" + s["id"])
         r = run_peer("peer_luxcore.py", args, timeout=budget * 4 + 120)
         if r.get("ok"):
-            r["command"] = "peer_luxcore.py (LuxCore %s, %s via mi2lux, max_depth %s)" % (
-                r.get("renderer", ""), m["integrator"], args["max_depth"])
+            r["command"] = "peer_luxcore.py (LuxCore %s, %s via mi2lux, max_depth %s%s)" % (
+                r.get("renderer", ""), m["integrator"], args["max_depth"],
+                ", bidirvm %s" % json.dumps(m["bidirvm"], sort_keys=True) if m.get("bidirvm") else "")
         return r
     return {"ok": False, "error": "unknown method kind '%s'" % m["kind"]}
 

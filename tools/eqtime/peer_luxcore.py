@@ -9,7 +9,7 @@ the bottom row and sits one row lower than Mitsuba's image (shifted back up here
 explicitly, and the process ends with os._exit.
 
 Usage: peer_luxcore.py JSON_ARGS  (keys: scene, params, engine, max_depth, budget, seed, threads,
-                                    out, workdir)
+                                    out, workdir, bidirvm)
 """
 import hashlib
 import json
@@ -80,6 +80,17 @@ def main():
     ]
     if a.get("threads"):
         cfg.append("native.threads.count = %d" % int(a["threads"]))
+    # BIDIRVMCPU (LuxCore's VCM): start radius as a fraction of the scene's bounding-sphere radius,
+    # radius-reduction exponent and light paths per pass, set to match bslc's `vcm` when the
+    # method asks (keys radius_factor, radius_alpha, light_paths; LuxCore's own defaults otherwise:
+    # 0.003, 0.95, 16384).
+    vm = a.get("bidirvm") or {}
+    if engine == "BIDIRVMCPU":
+        for key, prop in (("radius_factor", "bidirvm.startradius.scale"),
+                          ("radius_alpha", "bidirvm.alpha"),
+                          ("light_paths", "bidirvm.lightpath.count")):
+            if key in vm:
+                cfg.append("%s = %s" % (prop, vm[key]))
     sp = pyluxcore.Properties()
     sp.SetFromString(scn)
     scene = pyluxcore.Scene()
@@ -107,7 +118,7 @@ def main():
     write_pfm(a["out"], img)
     print(json.dumps({"ok": True, "spp": int(spp), "wall": total, "setup": setup,
                       "render_time": total - setup, "renderer": "luxcore " + pyluxcore.Version(),
-                      "engine": engine, "depth": depth, "convert_time": convert_time, "notes": info["notes"],
+                      "engine": engine, "depth": depth, "bidirvm": vm if engine == "BIDIRVMCPU" else None, "convert_time": convert_time, "notes": info["notes"],
                       "size": [w, h]}), flush=True)
 
 
