@@ -1,4 +1,4 @@
-//! Every emitter type under every bidirectional integrator (`bdpt`, `lvcbpt`, `bslc`) against
+//! Every emitter type under every bidirectional integrator (`bdpt`, `lvcbpt`, `bslc`, `vcm`; `bslcvcm` on the area light) against
 //! the Mitsuba 3.9.1 references of refs/ (path-traced by Mitsuba, see refs/README.md): area,
 //! point, spot, directional, constant and envmap, one reference scene each.
 //!
@@ -214,6 +214,15 @@ cases! {
     envmap_bdpt: "envmap", ENVMAP, "bdpt", 128, false;
     envmap_lvcbpt: "envmap", ENVMAP, "lvcbpt", 128, false;
     envmap_bslc: "envmap", ENVMAP, "bslc", 128, false;
+    // Vertex merging at its default radius (0.003 of the scene radius: bias far below the
+    // tolerance at these sample counts).
+    point_vcm: "pointlight", POINT, "vcm", 128, false;
+    spot_vcm: "spot_direct", SPOT, "vcm", 512, false;
+    area_vcm: "arealight", AREA, "vcm", 128, false;
+    directional_vcm: "directional_direct", DIRECTIONAL, "vcm", 256, false;
+    constant_vcm: "constant", CONSTANT, "vcm", 128, false;
+    envmap_vcm: "envmap", ENVMAP, "vcm", 128, false;
+    area_bslcvcm: "arealight", AREA, "bslcvcm", 128, false;
 }
 
 // Long tier: 1024 spp and the 8×8 block Z-test, which catches regional biases such as the

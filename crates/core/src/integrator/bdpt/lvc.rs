@@ -23,6 +23,11 @@
 //! contrib·w_s/c_s (the regular one contrib·w_s·(n_VC/c_s)/n_VC; the extra one, whose sampling
 //! multiplicity is n_extra, contrib·w_s·(n_extra/c_s)/n_extra). With n_extra = 0 the regular
 //! weight is used unchanged (bit-identical to plain LVC-BPT).
+//!
+//! Vertex merging (`vcm`, `bslcvcm`: [`LvcBptIntegrator::merge`], module [`super::vcm`]) is one
+//! more count per vertex, η·p→_j ([`Counts::merge`]), in every count above; the light pass then
+//! also builds the pass's range-search grid, and every non-delta eye vertex merges after its
+//! connections (no random numbers: the connection stream is that of LVC-BPT).
 
 use super::mis::{eye_sum, light_sum, weight_among, weight_from_sums};
 use super::vcm::{HashGrid, MergeOptions, VcmMode};

@@ -14,7 +14,7 @@
 //! MIS: one balance (or power) heuristic over every technique, in the count-factor form of
 //! [`super::mis`]: merging at x_j is one more count (η·p→_j)^β at index j beside the connection's
 //! c_j (module docs of `mis`, `Counts::merge`); the stored Q/W partials of `lvc` carry it, and the
-//! merge's own weight is [`LvcBptIntegrator::merge_weight`]. Merging is valid exactly at the
+//! merge's own weight is `LvcBptIntegrator::merge_weight`. Merging is valid exactly at the
 //! non-delta interior vertices (the same rule `delta_within` applies in every sum, and the one
 //! the sampling uses: delta eye vertices do not merge, delta light vertices are not cached). With
 //! the culling hook (`bslcvcm`) the count N_L·P of the culling technique sits beside n_VC and η
