@@ -361,7 +361,7 @@ fn culling_options_are_checked() {
         &xml,
         &[],
         &["--cull-c", "4"],
-        "apply to the bslc integrator only",
+        "apply to the bslc and bslcvcm integrators only",
         None,
     );
     let dir = scratch("cull-opts");

@@ -172,7 +172,7 @@ def test_errors_of_the_scene_integrator_and_bad_arguments(tmp_path, sdg):
         scene.render(time=-1.0)
     with pytest.raises(ValueError, match="integrator 'nope'"):
         scene.render(integrator="nope", spp=1)
-    with pytest.raises(ValueError, match="bslc integrator only"):
+    with pytest.raises(ValueError, match="bslc and bslcvcm integrators only"):
         scene.render(integrator="path", spp=1, c=0.1)
     with pytest.raises(ValueError, match="rng"):
         scene.render(integrator="bslc", spp=1, rng="bogus")
