@@ -130,6 +130,10 @@ struct RenderArgs {
     /// the scene's bounding-sphere radius).
     #[arg(long, value_name = "R", help_heading = "Merging (vcm, bslcvcm)")]
     radius: Option<f64>,
+    /// vcm / bslcvcm: r_0 in pixel footprints at the depth of the scene's centre (XML
+    /// `radius_pixels`; used when --radius is not given).
+    #[arg(long, value_name = "K", help_heading = "Merging (vcm, bslcvcm)")]
+    radius_pixels: Option<f64>,
     /// vcm / bslcvcm: r_0 relative to the scene's bounding-sphere radius (XML `radius_factor`,
     /// default 0.003).
     #[arg(long, value_name = "F", help_heading = "Merging (vcm, bslcvcm)")]
@@ -336,6 +340,7 @@ fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
         ("technique", opt(&a.technique)),
         ("light_paths", opt(&a.light_paths)),
         ("radius", opt(&a.radius)),
+        ("radius_pixels", opt(&a.radius_pixels)),
         ("radius_factor", opt(&a.radius_factor)),
         ("radius_alpha", opt(&a.radius_alpha)),
         ("vcm_mode", opt(&a.vcm_mode)),
@@ -584,6 +589,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
         },
         merge: MergeOverrides {
             radius: a.radius,
+            radius_pixels: a.radius_pixels,
             radius_factor: a.radius_factor,
             radius_alpha: a.radius_alpha,
             mode: a.vcm_mode.clone(),

@@ -257,3 +257,43 @@ fn merging_bias_follows_the_radius_schedule() {
         "bias did not fall: {early:?} -> {late:?}"
     );
 }
+
+/// `radius_pixels`: r_0 = k pixel footprints at the depth of the scene's centre. On
+/// [`point_light_plane`] (centre at the plane, depth 0.5, fov_x 1°, 4 pixels) one footprint is
+/// 2·tan(0.5°)·0.5/4 = 2.1817e-3; the XML value reaches the integrator, and `radius` wins.
+#[test]
+fn radius_in_pixel_footprints() {
+    use bslc_core::integrator::factory::{create_integrator, AnyIntegrator, IntegratorOverrides};
+    let s = point_light_plane();
+    let footprint = 2.0 * (0.5f64.to_radians()).tan() * 0.5 / 4.0;
+    let o = MergeOptions {
+        radius_pixels: Some(2.0),
+        ..Default::default()
+    };
+    let r = o.base_radius(&s.scene) as f64;
+    assert!(
+        (r - 2.0 * footprint).abs() < 1e-6 * footprint,
+        "{r} vs {}",
+        2.0 * footprint
+    );
+    let o = MergeOptions {
+        radius: Some(0.1),
+        ..o
+    };
+    assert_eq!(o.base_radius(&s.scene), 0.1);
+    let ov = IntegratorOverrides {
+        merge: bslc_core::integrator::factory::MergeOverrides {
+            radius_pixels: Some(3.0),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (integ, _) = match create_integrator(&s.desc, s.integrator, &ov) {
+        Ok(x) => x,
+        Err(e) => panic!("{}", e.message),
+    };
+    let AnyIntegrator::Lvc(v) = integ else {
+        panic!("vcm is not an LVC integrator");
+    };
+    assert_eq!(v.merge.and_then(|m| m.radius_pixels), Some(3.0));
+}

@@ -43,6 +43,7 @@ pub struct IntegratorOverrides {
 #[derive(Clone, Debug, Default)]
 pub struct MergeOverrides {
     pub radius: Option<f64>,
+    pub radius_pixels: Option<f64>,
     pub radius_factor: Option<f64>,
     pub radius_alpha: Option<f64>,
     pub mode: Option<String>,
@@ -52,6 +53,7 @@ impl MergeOverrides {
     /// Whether any option is set.
     pub fn any(&self) -> bool {
         self.radius.is_some()
+            || self.radius_pixels.is_some()
             || self.radius_factor.is_some()
             || self.radius_alpha.is_some()
             || self.mode.is_some()
@@ -164,7 +166,7 @@ pub fn create_integrator(
     }
     if name != "vcm" && name != "bslcvcm" && overrides.merge.any() {
         return Err(Diagnostic::error(
-            format!("merging options (radius, radius_factor, radius_alpha, vcm mode) apply to the vcm and bslcvcm integrators only, not '{name}'"),
+            format!("merging options (radius, radius_pixels, radius_factor, radius_alpha, vcm mode) apply to the vcm and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }

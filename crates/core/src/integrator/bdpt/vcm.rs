@@ -29,8 +29,9 @@
 //! Consistency: merging is biased for r > 0; the bias of a smooth integrand is O(r²) and
 //! vanishes with the schedule r_i → 0 (a ∈ (0, 1)). Options (XML properties, besides all of
 //! `lvcbpt`, and for `bslcvcm` all of `bslc`): `radius` (float, r_0 in scene units; default
-//! `radius_factor` × the scene's bounding-sphere radius), `radius_factor` (float, default
-//! [`DEFAULT_RADIUS_FACTOR`]), `radius_alpha` (float in (0, 1], default 0.75; 1 keeps r fixed),
+//! `radius_pixels` footprints, else `radius_factor` × the scene's bounding-sphere radius),
+//! `radius_pixels` (float, r_0 in pixel footprints at the depth of the scene's centre),
+//! `radius_factor` (float, default [`DEFAULT_RADIUS_FACTOR`]), `radius_alpha` (float in (0, 1], default 0.75; 1 keeps r fixed),
 //! `mode` ("vcm" | "vc" | "vm").
 //!
 //! Determinism: the grid is built sequentially from the cache, which is in path-index order;
@@ -78,8 +79,11 @@ impl VcmMode {
 /// Merging options of `vcm` / `bslcvcm`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MergeOptions {
-    /// r_0 in scene units; None: `radius_factor` × the scene's bounding-sphere radius.
+    /// r_0 in scene units; None: `radius_pixels` footprints, else `radius_factor` × the scene's
+    /// bounding-sphere radius.
     pub radius: Option<f32>,
+    /// r_0 in pixel footprints at the depth of the scene's bounding-sphere centre.
+    pub radius_pixels: Option<f32>,
     pub radius_factor: f32,
     /// a of r_i = r_0 · i^((a−1)/2).
     pub alpha: f32,
@@ -90,6 +94,7 @@ impl Default for MergeOptions {
     fn default() -> Self {
         MergeOptions {
             radius: None,
+            radius_pixels: None,
             radius_factor: DEFAULT_RADIUS_FACTOR,
             alpha: DEFAULT_RADIUS_ALPHA,
             mode: VcmMode::Vcm,
@@ -98,10 +103,22 @@ impl Default for MergeOptions {
 }
 
 impl MergeOptions {
-    /// r_0 of the scene.
+    /// r_0 of the scene: `radius`, else `radius_pixels` × the width of one pixel's footprint at
+    /// the depth of the bounding-sphere centre (2·tan(fov_x/2)·depth/width; the depth along the
+    /// view axis, at least 1 % of the scene radius), else `radius_factor` × the scene radius.
     pub fn base_radius(&self, scene: &Scene) -> f32 {
-        self.radius
-            .unwrap_or(self.radius_factor * scene.bounds_radius)
+        if let Some(r) = self.radius {
+            return r;
+        }
+        if let Some(k) = self.radius_pixels {
+            let cam = &scene.camera;
+            let depth = cam
+                .forward
+                .dot(scene.bounds_center - cam.origin)
+                .max(0.01 * scene.bounds_radius);
+            return k * 2.0 * cam.tan_half_x * depth / cam.width.max(1) as f32;
+        }
+        self.radius_factor * scene.bounds_radius
     }
 
     /// r_i of pass `pass` (0-based; i = pass + 1).
@@ -317,7 +334,11 @@ pub(crate) fn merge_options(
     let mut o = MergeOptions::default();
     let positive = |v: f64| v > 0.0 && v.is_finite() && v <= f32::MAX as f64;
     let float = |p: &Props, n: &str| p.float(n);
-    for (key, cli) in [("radius", ov.radius), ("radius_factor", ov.radius_factor)] {
+    for (key, cli) in [
+        ("radius", ov.radius),
+        ("radius_factor", ov.radius_factor),
+        ("radius_pixels", ov.radius_pixels),
+    ] {
         if let Some((r, span)) = cli_or_xml(cli, props, key, float)? {
             if !positive(r) {
                 return Err(Diagnostic::error(
@@ -325,10 +346,10 @@ pub(crate) fn merge_options(
                     span,
                 ));
             }
-            if key == "radius" {
-                o.radius = Some(r as f32);
-            } else {
-                o.radius_factor = r as f32;
+            match key {
+                "radius" => o.radius = Some(r as f32),
+                "radius_pixels" => o.radius_pixels = Some(r as f32),
+                _ => o.radius_factor = r as f32,
             }
         }
     }
