@@ -20,7 +20,7 @@ pub enum AnyIntegrator {
     Ao(AoIntegrator),
     Path(PathIntegrator),
     Bdpt(BdptIntegrator),
-    Lvc(LvcBptIntegrator<NoExtra>),
+    Lvc(Box<LvcBptIntegrator<NoExtra>>),
     Bslc(Box<BslcIntegrator>),
 }
 
@@ -34,6 +34,30 @@ pub struct IntegratorOverrides {
     pub aovs: bool,
     /// Culling options of `bslc` (command line), applied over the XML properties.
     pub cull: CullOverrides,
+    /// Merging options of `vcm` / `bslcvcm` (command line), applied over the XML properties.
+    pub merge: MergeOverrides,
+}
+
+/// Command-line values of the merging options of `vcm` and `bslcvcm` (`None`: keep the XML value
+/// or the default), checked like the XML properties of the same name.
+#[derive(Clone, Debug, Default)]
+pub struct MergeOverrides {
+    pub radius: Option<f64>,
+    pub radius_pixels: Option<f64>,
+    pub radius_factor: Option<f64>,
+    pub radius_alpha: Option<f64>,
+    pub mode: Option<String>,
+}
+
+impl MergeOverrides {
+    /// Whether any option is set.
+    pub fn any(&self) -> bool {
+        self.radius.is_some()
+            || self.radius_pixels.is_some()
+            || self.radius_factor.is_some()
+            || self.radius_alpha.is_some()
+            || self.mode.is_some()
+    }
 }
 
 /// Command-line values of `bslc`'s options (`None`: keep the XML value or the default). Strings
@@ -94,6 +118,8 @@ pub static INTEGRATORS: Registry<IntegratorCtor> = Registry::new(
         ("bdpt", super::bdpt::classic::from_props),
         ("lvcbpt", super::bdpt::lvc::from_props),
         ("bslc", super::bdpt::bslc::from_props),
+        ("vcm", super::bdpt::vcm::from_props),
+        ("bslcvcm", super::bdpt::vcm::from_props_culling),
     ],
 );
 
@@ -136,9 +162,15 @@ pub fn create_integrator(
     // in one warning below.
     let replaced = xml_type.as_deref().filter(|t| *t != name.as_str());
     let props = node.map(|n| Props::new(desc, n));
-    if name != "bslc" && overrides.cull.any() {
+    if name != "bslc" && name != "bslcvcm" && overrides.cull.any() {
         return Err(Diagnostic::error(
-            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc integrator only, not '{name}'"),
+            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc and bslcvcm integrators only, not '{name}'"),
+            None,
+        ));
+    }
+    if name != "vcm" && name != "bslcvcm" && overrides.merge.any() {
+        return Err(Diagnostic::error(
+            format!("merging options (radius, radius_pixels, radius_factor, radius_alpha, vcm mode) apply to the vcm and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }
@@ -239,7 +271,9 @@ impl AnyIntegrator {
             AnyIntegrator::Ao(i) => render_with(scene, i, budget, seed, control, progress),
             AnyIntegrator::Path(i) => render_with(scene, i, budget, seed, control, progress),
             AnyIntegrator::Bdpt(i) => render_with(scene, i, budget, seed, control, progress),
-            AnyIntegrator::Lvc(i) => render_with(scene, i, budget, seed, control, progress),
+            AnyIntegrator::Lvc(i) => {
+                render_with(scene, i.as_mut(), budget, seed, control, progress)
+            }
             AnyIntegrator::Bslc(i) => {
                 render_with(scene, i.as_mut(), budget, seed, control, progress)
             }
