@@ -304,7 +304,7 @@ fn veach_mis() {
 /// Paths of infinite emitters (docs/algorithm.md §c, "Infinite emitters"): light subpaths from
 /// the bounding disk, eye subpaths escaping to the environment, NEE toward it. Every technique,
 /// the emitter hit of the escape included, must still sum to 1.
-fn sun_mirror(params: &[(&str, &str)], name: &str) -> [Summary; 3] {
+fn sun_mirror(params: &[(&str, &str)], name: &str) -> [Summary; 5] {
     let s = common::scene("test/sun_mirror/scene.xml", params, 48, 36);
     let out = check_scene(name, &s.scene, 4000, 8);
     assert_ok(name, &out, 1000, 20);
@@ -323,6 +323,7 @@ fn sun_mirror_envmap() {
         "sun_mirror envmap 1e-2",
     );
     assert!(out[2].culled > 50, "{:?}", out[2]);
+    assert!(out[3].merged > 50 && out[4].merged > 50, "{:?}", &out[3..]);
     let s = common::scene(
         "test/sun_mirror/scene.xml",
         &[("sky", "sun_envmap")],
@@ -330,10 +331,7 @@ fn sun_mirror_envmap() {
         36,
     );
     let name = "sun_mirror envmap 1e-3";
-    for (integ, sm) in ["bdpt", "lvcbpt", "bslc"]
-        .iter()
-        .zip(check_scene(name, &s.scene, 4000, 8))
-    {
+    for (integ, sm) in INTEGRATORS.iter().zip(check_scene(name, &s.scene, 4000, 8)) {
         assert!(sm.paths >= 1000, "{name} {integ}: {sm:?}");
         assert_eq!(sm.exact_over, 0, "{name} {integ}: {sm:?}");
         assert_eq!(sm.exact_unreplayable, 0, "{name} {integ}: {sm:?}");
