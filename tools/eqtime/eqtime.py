@@ -178,6 +178,8 @@ class BslcPy(Bslc):
             a = args.pop(0)
             if a == "--no-culling":
                 out["culling"] = False
+            elif a == "--cull-isotropic":
+                out["anisotropic"] = False
             elif a in self.OPTIONS and args:
                 name, conv = self.OPTIONS[a]
                 out[name] = conv(args.pop(0))

@@ -122,11 +122,13 @@ impl RoughConductor {
         ))
     }
 
-    /// Some(lobe) for an isotropic GGX distribution.
+    /// Some(lobe) for a GGX distribution (α_u ≠ α_v included: anisotropic lobes are culled with
+    /// their own bound, docs/algorithm.md §b.8).
     pub fn ggx_reflection_lobe(&self) -> Option<GgxLobe> {
         let d = &self.distribution;
-        (d.ty == MicrofacetType::Ggx && d.is_isotropic()).then(|| GgxLobe {
-            alpha: d.alpha_u,
+        (d.ty == MicrofacetType::Ggx).then(|| GgxLobe {
+            alpha_u: d.alpha_u,
+            alpha_v: d.alpha_v,
             ks: max_component(self.specular_reflectance),
         })
     }

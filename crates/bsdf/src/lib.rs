@@ -210,11 +210,14 @@ impl BsdfSample {
     }
 }
 
-/// Isotropic GGX reflection lobe of a BSDF, for the culling technique's lobe q (docs/algorithm.md §b.2).
+/// GGX reflection lobe of a BSDF, for the culling technique's lobe q (docs/algorithm.md §b.2,
+/// anisotropic lobes §b.8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GgxLobe {
-    /// GGX roughness α (already clamped to ≥ 1e-4).
-    pub alpha: f32,
+    /// GGX roughness α_u along the shading frame's s axis (already clamped to ≥ 1e-4).
+    pub alpha_u: f32,
+    /// GGX roughness α_v along the shading frame's t axis (equal to `alpha_u` when isotropic).
+    pub alpha_v: f32,
     /// Specular albedo scalar: the maximum channel of the lobe's `specular_reflectance` (the
     /// Fresnel factor is bounded by 1, as the culling design prescribes).
     pub ks: f32,
@@ -357,8 +360,8 @@ impl Bsdf {
         self.model.flags().is_delta_only()
     }
 
-    /// Isotropic GGX reflection lobe if this BSDF has one (roughconductor with GGX and
-    /// α_u = α_v; roughplastic's specular layer with GGX); None otherwise.
+    /// GGX reflection lobe if this BSDF has one (roughconductor with GGX, isotropic or not;
+    /// roughplastic's specular layer with GGX); None otherwise.
     pub fn ggx_reflection_lobe(&self) -> Option<GgxLobe> {
         match &self.model {
             BsdfModel::RoughConductor(b) => b.ggx_reflection_lobe(),

@@ -335,7 +335,8 @@ impl RoughPlastic {
     /// The specular layer as a GGX lobe (None for Beckmann).
     pub fn ggx_reflection_lobe(&self) -> Option<GgxLobe> {
         (self.distribution.ty == MicrofacetType::Ggx).then(|| GgxLobe {
-            alpha: self.distribution.alpha_u,
+            alpha_u: self.distribution.alpha_u,
+            alpha_v: self.distribution.alpha_v,
             ks: max_component(self.specular_reflectance),
         })
     }

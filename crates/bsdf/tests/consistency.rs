@@ -405,13 +405,19 @@ fn flags_and_lobes() {
     assert_eq!(
         rc.ggx_reflection_lobe(),
         Some(GgxLobe {
-            alpha: 0.2,
+            alpha_u: 0.2,
+            alpha_v: 0.2,
             ks: 1.0
         })
     );
+    // Anisotropic GGX is eligible with both roughnesses (docs/algorithm.md §b.8).
     assert_eq!(
         rough_conductor(MicrofacetType::Ggx, 0.2, 0.3, true).ggx_reflection_lobe(),
-        None
+        Some(GgxLobe {
+            alpha_u: 0.2,
+            alpha_v: 0.3,
+            ks: 1.0
+        })
     );
     assert_eq!(
         rough_conductor(MicrofacetType::Beckmann, 0.2, 0.2, true).ggx_reflection_lobe(),
@@ -423,7 +429,8 @@ fn flags_and_lobes() {
     assert_eq!(
         rp.ggx_reflection_lobe(),
         Some(GgxLobe {
-            alpha: 1e-4,
+            alpha_u: 1e-4,
+            alpha_v: 1e-4,
             ks: 0.9
         })
     );

@@ -120,6 +120,10 @@ struct RenderArgs {
     /// `culling` = false).
     #[arg(long, help_heading = "Culling (bslc)")]
     no_culling: bool,
+    /// bslc: cull anisotropic GGX lobes with the isotropic lobe of α_u instead of their own
+    /// (comparison baseline; XML `anisotropic` = false).
+    #[arg(long, help_heading = "Culling (bslc)")]
+    cull_isotropic: bool,
     /// bslc: techniques in the image: mis (default), cull_only, regular_cull_class (the last two
     /// estimate the same image by two estimators; XML `technique`).
     #[arg(long, value_name = "T", help_heading = "Culling (bslc)")]
@@ -315,6 +319,7 @@ fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
         ("alpha_max", opt(&a.alpha_max)),
         ("cull_rng", opt(&a.cull_rng)),
         ("no_culling", flag(a.no_culling)),
+        ("cull_isotropic", flag(a.cull_isotropic)),
         ("technique", opt(&a.technique)),
         ("light_paths", opt(&a.light_paths)),
         ("output", a.output.display().to_string()),
@@ -341,7 +346,7 @@ fn options_to_argv(options: &[(String, String)]) -> Vec<String> {
                     argv.push(d.to_string());
                 }
             }
-            "strict" | "aovs" | "no_culling" | "variance" => {
+            "strict" | "aovs" | "no_culling" | "cull_isotropic" | "variance" => {
                 argv.push(format!("--{}", id.replace('_', "-")))
             }
             _ => {
@@ -558,6 +563,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
             alpha_max: a.alpha_max,
             rng: a.cull_rng.clone(),
             culling: a.no_culling.then_some(false),
+            anisotropic: a.cull_isotropic.then_some(false),
             technique: a.technique.clone(),
         },
     };

@@ -402,6 +402,7 @@ fn culling_options_are_checked() {
             "--cull-rng",
             "f64",
             "--no-culling",
+            "--cull-isotropic",
             "--technique",
             "cull_only",
         ],

@@ -15,7 +15,7 @@ const CBOX: &str = "mitsuba3-cbox/cbox.xml";
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
 
 mod common;
-use common::{render_on_threads, run, scene};
+use common::{assert_means_agree, render_on_threads, run, scene};
 
 fn settings(max_depth: i32) -> BdptSettings {
     BdptSettings {
@@ -324,12 +324,14 @@ fn bslc_options_from_xml() {
     let r = bslc_from_xml(
         r#"<float name="c" value="0.5"/><float name="alpha_max" value="0.2"/>
            <string name="rng" value="f64"/><boolean name="culling" value="false"/>
-           <string name="technique" value="cull_only"/>"#,
+           <string name="technique" value="cull_only"/>
+           <boolean name="anisotropic" value="false"/>"#,
     );
     match r {
         Ok((AnyIntegrator::Bslc(b), warnings)) => {
             let o = b.inner.hook.opts;
             assert_eq!(warnings, 0);
+            assert!(!o.anisotropic && BslcOptions::default().anisotropic);
             assert_eq!(o.c, 0.5);
             assert_eq!(o.alpha_max, 0.2);
             assert_eq!(o.rng, RandomVariant::NonStratifiedF64);
@@ -359,5 +361,125 @@ fn bslc_options_from_xml() {
         r#"<string name="technique" value="cull"/>"#,
     ] {
         assert!(bslc_from_xml(bad).is_err(), "{bad} accepted");
+    }
+}
+
+/// Brushed-mirror variant of sdg-mirror-caustic (α_u = 1e-4 horizontal, α_v = 1e-2 vertical).
+const SDG_BRUSHED: &str = "sdg-mirror-caustic/scene_brushed.xml";
+
+/// The anisotropic culling lobe of a real eye vertex follows its BSDF (docs/algorithm.md §b.8):
+/// at a point of the brushed mirror seen from the camera, for directions sampled from the BSDF,
+/// f·|cos θ_i| ≤ q (q drops only Fresnel and masking, both ≤ 1; k_s = 1), and q/(f·|cos θ_i|)
+/// stays near 1/(F G) across the whole lobe (its wide axis included). The isotropic lobe of α_u
+/// (`anisotropic` = false) misses most of those directions.
+#[test]
+fn anisotropic_lobe_follows_the_bsdf() {
+    use bslc_bsdf::TransportMode;
+    use bslc_core::integrator::bdpt::bslc::eye_lobe;
+    use bslc_core::integrator::bdpt::vertex::{Vertex, VertexKind};
+    use bslc_math::{Pcg32, Rgb, Vec3};
+    let s = scene(SDG_BRUSHED, &[], 8, 6);
+    let sc = &s.scene;
+    let cam = Vec3::new(0.0, 1.6, -1.0);
+    let d = (Vec3::new(0.1, 1.0, -2.0) - cam).normalize();
+    let its = sc
+        .intersect(&bslc_accel::Ray::new(cam, d, f32::INFINITY))
+        .expect("the camera sees the mirror");
+    let z = Vertex {
+        its,
+        wo: -d,
+        beta: Rgb::ONE,
+        fwd: 1.0,
+        rev: 1.0,
+        fwd_prev: 1.0,
+        g_prev: 1.0,
+        prev_dist: 1.0,
+        prev_p: cam,
+        extra: 0.0,
+        partial: 0.0,
+        nee_ratio: 0.0,
+        light: 0,
+        index: 1,
+        flags: 0,
+        kind: VertexKind::Surface,
+    };
+    let opts = BslcOptions::default();
+    let lobe = eye_lobe(sc, &z, z.wo, &opts).expect("eligible");
+    assert!(lobe.is_anisotropic());
+    let iso = eye_lobe(
+        sc,
+        &z,
+        z.wo,
+        &BslcOptions {
+            anisotropic: false,
+            ..opts
+        },
+    )
+    .expect("eligible");
+    assert!(!iso.is_anisotropic());
+    let bsdf = z.bsdf(sc);
+    let mut rng = Pcg32::new(5, 14);
+    let (mut n, mut iso_small) = (0, 0);
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for _ in 0..4000 {
+        let u = [rng.next_f32(), rng.next_f32()];
+        let Some(smp) = bsdf.sample(z.wo, rng.next_f32(), u, TransportMode::Radiance) else {
+            continue;
+        };
+        let wi = smp.wi.normalize();
+        let f = bsdf.eval(z.wo, wi, TransportMode::Radiance);
+        let fc = bslc_math::max_component(f) as f64 * wi.dot(its.frame.n).abs() as f64;
+        if !(fc > 0.0) {
+            continue;
+        }
+        let q = lobe.q(wi.as_dvec3());
+        let ratio = q / fc;
+        lo = lo.min(ratio);
+        hi = hi.max(ratio);
+        n += 1;
+        iso_small += usize::from(iso.q(wi.as_dvec3()) < 0.01 * fc);
+    }
+    eprintln!(
+        "q/(f cos) over {n} BSDF samples: [{lo}, {hi}]; isotropic lobe < 1% of f cos: {iso_small}"
+    );
+    assert!(n > 3000, "{n}");
+    // f32 evaluation of the BSDF: allow 1e-3 below the bound.
+    assert!(lo >= 0.999, "q below f·cos: {lo}");
+    // Aluminium Fresnel ≈ 0.9 and G ≈ 1 at this view: q/(f cos) ≈ 1/(F G) everywhere.
+    assert!(hi < 1.25, "q far above f·cos: {hi}");
+    assert!(
+        iso_small > n / 2,
+        "isotropic lobe of α_u covers the lobe: {iso_small}/{n}"
+    );
+}
+
+/// `bslc` with anisotropic lobes estimates the same image as `lvcbpt` on the brushed mirror (and
+/// so does the isotropic-α_u baseline), with culling active: per-pixel Z-tests and image means
+/// within 1 % + 3 standard errors (the caustic seen in a brushed mirror is heavy-tailed for
+/// `lvcbpt` at this sample count, so a bare 1 % mean test would test its noise).
+#[test]
+fn bslc_matches_lvcbpt_brushed_mirror() {
+    let s = scene(SDG_BRUSHED, &[], 24, 18);
+    let reference = run(&s, &mut lvc(8), 1024, 1);
+    for anisotropic in [true, false] {
+        let mut b = bslc(
+            8,
+            BslcOptions {
+                c: 1.0,
+                anisotropic,
+                ..Default::default()
+            },
+        );
+        let img = run(&s, &mut b, 1024, 2);
+        let t = b.cull_totals();
+        assert!(
+            t.traversals > 10_000 && t.cull.accepted > 100,
+            "culling inactive: {t:?}"
+        );
+        assert_means_agree(
+            &format!("brushed, anisotropic = {anisotropic}"),
+            &reference,
+            &img,
+        );
     }
 }

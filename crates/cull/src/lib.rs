@@ -18,10 +18,11 @@
 //! Building: [`CullBvh::build`] runs the shared binned-SAH builder of `bslc-accel` over the
 //! points (zero-extent boxes, [`cull_build_config`]) and converts its tree
 //! ([`topology_from_binary`]); [`CullBvh::from_topology`] accepts any other binary topology.
-//! The node test combines three conservative tests (all must pass): Arvo's test in the
-//! stretched space of the spheroid (§b.6), an out-of-plane slab that bounds the lobe ≈ cos θ_v
-//! tighter than the spheroid at oblique incidence (proved in [`lobe`]), and the world AABB of the
-//! spheroid. Measured costs and their growth with the cache size: `examples/cullbench.rs`.
+//! The node test combines conservative tests (all must pass): Arvo's test in the stretched space
+//! of the spheroid (§b.6), slabs — for an isotropic lobe one out-of-plane slab that bounds the
+//! lobe ≈ cos θ_v tighter than the spheroid at oblique incidence, for an anisotropic lobe two
+//! slabs across and along its wide axis (§b.8; both proved in [`lobe`]) — and the world AABB of
+//! the spheroid. Measured costs and their growth with the cache size: `examples/cullbench.rs`.
 
 // `!(x > 0.0)`-style tests are deliberate throughout: they treat NaN like the failing side.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

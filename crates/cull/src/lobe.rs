@@ -24,6 +24,14 @@
 //!   `S²/(α²+(1−α²)S²) ≤ 1/(1−α²)`, `S/(α²+(1−α²)S²) ≤ 1/(2α sqrt(1−α²))` give `W`. ∎ It is
 //!   used only when `W < B` (i.e. not near normal incidence or for α → 1); `tests/bounds.rs`
 //!   checks it numerically and that it is nearly attained for small α.
+//! * Anisotropic lobes \[D, docs/algorithm.md §b.8\] ([`EyeLobe::new_anisotropic`]): `D` is the
+//!   anisotropic GGX NDF with α_u along the tangent `s`, α_v along `t = n × s`, and `q` keeps the
+//!   form `k_s D(h)/(4|n·v|)`. The bounding region is the intersection of three proved bounds,
+//!   with three distinct extents: the spheroid of the isotropic lobe of α_M = max(α_u, α_v) with
+//!   `k_s` scaled by α_M/α_m (tight along `r`, the peak is reproduced exactly), and two slabs
+//!   `|w_k·(x − z)| ≤ s W(w_k)` across `r` — `w₂` along the image of the rough tangent axis
+//!   under the reflection's Jacobian, `w₁ = r × w₂` across it — with the general support bound
+//!   `W(w)` of [`slab_bound`] (valid for any unit `w`; proof in docs/algorithm.md §b.8).
 //!
 //! Precision choice: everything here is evaluated in **f64** from the f32 inputs. For α = 1e‑4 the
 //! lobe is 1e‑4 rad wide and `D` varies over 16 orders of magnitude; in f32 the half-vector's
@@ -83,6 +91,12 @@ pub struct Spheroid {
     /// the acceptance region of scale `s` (see [`EyeLobe::new`] for the bound); `∞` when the slab
     /// would not be tighter than the spheroid (`W ≥ B`).
     pub slab_half: f64,
+    /// Unit normal of a second slab (anisotropic lobes: `w₂`, along the wide axis of the lobe;
+    /// the first slab is then `w₁`, across the narrow one). Unused (`slab2_half = ∞`) for
+    /// isotropic lobes.
+    pub slab2_normal: DVec3,
+    /// Half-width of the second slab at scale 1 (`∞` = no second slab).
+    pub slab2_half: f64,
 }
 
 impl Spheroid {
@@ -108,10 +122,12 @@ impl Spheroid {
         )
     }
 
-    /// Exact point-in-slab test: `|slab_normal · (x − z)| ≤ s W` (true when `W = ∞`). Test oracle.
+    /// Exact point-in-slab test: `|slab_normal · (x − z)| ≤ s W` (true when `W = ∞`), and the
+    /// same for the second slab. Test oracle.
     #[inline]
     pub fn in_slab(&self, s: f64, x: DVec3) -> bool {
         (self.slab_normal.dot(x - self.focus)).abs() <= s * self.slab_half
+            && (self.slab2_normal.dot(x - self.focus)).abs() <= s * self.slab2_half
     }
 
     /// Exact point-in-`E(s)` test (`E(s)` = `E₁` scaled by `s` about the focus). Test oracle.
@@ -134,12 +150,76 @@ pub struct EyeLobe {
     v: DVec3,
     s: DVec3,
     t: DVec3,
+    /// α_m = min(α_u, α_v) (the isotropic α).
     alpha: f64,
+    /// α_M = max(α_u, α_v).
+    alpha_max: f64,
+    /// (α_u, α_v) along (s, t).
+    alpha_uv: (f64, f64),
     alpha2: f64,
+    /// Weights of `h_x²`, `h_y²` in the NDF denominator: (α_m²/α_u², α_m²/α_v²), exactly (1, 1)
+    /// when isotropic.
+    wx: f64,
+    wy: f64,
     cos_v: f64,
-    /// `k_s α² / (4 π |n·v|)`: `q = norm · |h|⁴ / (h_x² + h_y² + α² h_z²)²`.
+    /// `k_s α_m⁴ / (4 π α_u α_v |n·v|)` (isotropic: `k_s α²/(4π|n·v|)`):
+    /// `q = norm · |h|⁴ / (wx h_x² + wy h_y² + α_m² h_z²)²`.
     norm: f64,
     spheroid: Spheroid,
+}
+
+/// The normalised inputs of a lobe: (z, n, v, n·v), or None if not eligible (see
+/// [`EyeLobe::new`]).
+fn lobe_inputs(z: Vec3, n: Vec3, v: Vec3, alpha: f32, k_s: f32) -> Option<(DVec3, DVec3, f64)> {
+    if !(z.is_finite() && n.is_finite() && v.is_finite()) {
+        return None;
+    }
+    if !(alpha > 0.0 && alpha <= 1.0 && k_s > 0.0 && k_s.is_finite()) {
+        return None;
+    }
+    let n_len = n.as_dvec3().length();
+    let v_len = v.as_dvec3().length();
+    if !(n_len > 0.0 && v_len > 0.0) {
+        return None;
+    }
+    let n_d = n.as_dvec3() / n_len;
+    let v_d = v.as_dvec3() / v_len;
+    let cos_v = n_d.dot(v_d);
+    if !(cos_v >= MIN_COS_V) {
+        return None;
+    }
+    Some((n_d, v_d, cos_v))
+}
+
+/// Support bound of an anisotropic GGX lobe in direction `w` (docs/algorithm.md §b.8):
+/// `sqrt(q(ω)) |ω·w| ≤ W(w)` for every ω, with (all components in the frame (s, t, n), α_u along
+/// s, β = sqrt(k_s/(4π α_u α_v n·v)) = the peak of sqrt(q)):
+///
+/// `W = 2β(|v_s w_s − c_v w_n| α_u² + |v_s w_t + v_t w_s| α_u α_v/2 + |v_t w_t − c_v w_n| α_v²
+///        + |v_s w_n + c_v w_s| α_u/2 + |v_t w_n + c_v w_t| α_v/2) + β |2 c_v w_n − v·w|`.
+///
+/// Valid for any unit `w` and 0 < α_u, α_v ≤ 1; tight (up to ≈ 2) when `w ⊥ r`, where the last
+/// term vanishes.
+#[allow(clippy::too_many_arguments)]
+pub fn slab_bound(
+    w: DVec3,
+    s: DVec3,
+    t: DVec3,
+    n: DVec3,
+    v: DVec3,
+    alpha_u: f64,
+    alpha_v: f64,
+    k_s: f64,
+) -> f64 {
+    let cv = v.dot(n);
+    let (vs, vt) = (v.dot(s), v.dot(t));
+    let (ws, wt, wn) = (w.dot(s), w.dot(t), w.dot(n));
+    let beta = (k_s / (4.0 * std::f64::consts::PI * alpha_u * alpha_v * cv)).sqrt();
+    let quad = (vs * ws - cv * wn).abs() * alpha_u * alpha_u
+        + (vs * wt + vt * ws).abs() * alpha_u * alpha_v * 0.5
+        + (vt * wt - cv * wn).abs() * alpha_v * alpha_v;
+    let lin = (vs * wn + cv * ws).abs() * alpha_u * 0.5 + (vt * wn + cv * wt).abs() * alpha_v * 0.5;
+    2.0 * beta * (quad + lin) + beta * (2.0 * cv * wn - v.dot(w)).abs()
 }
 
 impl EyeLobe {
@@ -153,23 +233,7 @@ impl EyeLobe {
     /// spheroid bound (its proof needs `1 − α² ≥ 0`); the roughness cap α_max of the integrator is
     /// the caller's business. Precision is validated down to α = 1e‑4 (and works for smaller α).
     pub fn new(z: Vec3, n: Vec3, v: Vec3, alpha: f32, k_s: f32) -> Option<EyeLobe> {
-        if !(z.is_finite() && n.is_finite() && v.is_finite()) {
-            return None;
-        }
-        if !(alpha > 0.0 && alpha <= 1.0 && k_s > 0.0 && k_s.is_finite()) {
-            return None;
-        }
-        let n_len = n.as_dvec3().length();
-        let v_len = v.as_dvec3().length();
-        if !(n_len > 0.0 && v_len > 0.0) {
-            return None;
-        }
-        let n_d = n.as_dvec3() / n_len;
-        let v_d = v.as_dvec3() / v_len;
-        let cos_v = n_d.dot(v_d);
-        if !(cos_v >= MIN_COS_V) {
-            return None;
-        }
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha, k_s)?;
         let alpha = alpha as f64;
         let ks = k_s as f64;
         let alpha2 = alpha * alpha;
@@ -184,10 +248,79 @@ impl EyeLobe {
             s,
             t,
             alpha,
+            alpha_max: alpha,
+            alpha_uv: (alpha, alpha),
             alpha2,
+            wx: 1.0,
+            wy: 1.0,
             cos_v,
             norm,
             spheroid,
+        })
+    }
+
+    /// Anisotropic lobe (docs/algorithm.md §b.8): as [`EyeLobe::new`], with GGX roughness
+    /// `alpha_u` along `tangent` (projected onto the tangent plane of `n`; it is the shading
+    /// frame's s axis, the BSDF's α_u direction) and `alpha_v` along `n × s`. Both α must be in
+    /// (0, 1]; None also when the tangent is (numerically) parallel to `n` or not finite. With
+    /// `alpha_u == alpha_v` this is exactly [`EyeLobe::new`] (same q bit for bit, same bound).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_anisotropic(
+        z: Vec3,
+        n: Vec3,
+        tangent: Vec3,
+        v: Vec3,
+        alpha_u: f32,
+        alpha_v: f32,
+        k_s: f32,
+    ) -> Option<EyeLobe> {
+        if alpha_u == alpha_v {
+            return Self::new(z, n, v, alpha_u, k_s);
+        }
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha_u, k_s)?;
+        if !(alpha_v > 0.0 && alpha_v <= 1.0 && tangent.is_finite()) {
+            return None;
+        }
+        let tg = tangent.as_dvec3();
+        let s_un = tg - tg.dot(n_d) * n_d;
+        let s_len = s_un.length();
+        if !(s_len > 1e-6 * tg.length()) {
+            return None;
+        }
+        let s = s_un / s_len;
+        let t = n_d.cross(s);
+        let (au, av) = (alpha_u as f64, alpha_v as f64);
+        let (am, a_big) = (au.min(av), au.max(av));
+        let ks = k_s as f64;
+        let norm = ks * (am * am) * (am * am) / (4.0 * std::f64::consts::PI * au * av * cos_v);
+        // D ≤ (α_M/α_m) D_iso(α_M): the isotropic spheroid of α_M with k_s scaled (§b.8).
+        let mut sph = Self::make_spheroid(z.as_dvec3(), n_d, v_d, cos_v, a_big, ks * a_big / am);
+        // Slabs: w₂ along the image J·ℓ of the rough tangent axis ℓ under the reflection's
+        // Jacobian at h = n (dω = 2((v·dh) n + (n·v) dh)), w₁ = r × w₂ across it.
+        let l = if au >= av { s } else { t };
+        let jl = (v_d.dot(l) * n_d + cos_v * l).normalize();
+        let w1 = sph.axis.cross(jl).normalize();
+        let bound = |w: DVec3| slab_bound(w, s, t, n_d, v_d, au, av, ks);
+        sph.slab_normal = w1;
+        sph.slab_half = bound(w1);
+        sph.slab2_normal = jl;
+        sph.slab2_half = bound(jl);
+        Some(EyeLobe {
+            z,
+            z_d: z.as_dvec3(),
+            n: n_d,
+            v: v_d,
+            s,
+            t,
+            alpha: am,
+            alpha_max: a_big,
+            alpha_uv: (au, av),
+            alpha2: am * am,
+            wx: (am / au) * (am / au),
+            wy: (am / av) * (am / av),
+            cos_v,
+            norm,
+            spheroid: sph,
         })
     }
 
@@ -232,6 +365,8 @@ impl EyeLobe {
             p: b * b / a,
             slab_normal,
             slab_half,
+            slab2_normal: t1,
+            slab2_half: f64::INFINITY,
         }
     }
 
@@ -241,10 +376,34 @@ impl EyeLobe {
         &self.spheroid
     }
 
-    /// GGX roughness α.
+    /// GGX roughness α (anisotropic lobes: α_m = min(α_u, α_v)).
     #[inline]
     pub fn alpha(&self) -> f64 {
         self.alpha
+    }
+
+    /// max(α_u, α_v) (α when isotropic).
+    #[inline]
+    pub fn alpha_max(&self) -> f64 {
+        self.alpha_max
+    }
+
+    /// (α_u, α_v) along ([`EyeLobe::tangent`], `n × tangent`).
+    #[inline]
+    pub fn alpha_uv(&self) -> (f64, f64) {
+        self.alpha_uv
+    }
+
+    /// True when α_u ≠ α_v.
+    #[inline]
+    pub fn is_anisotropic(&self) -> bool {
+        self.alpha_uv.0 != self.alpha_uv.1
+    }
+
+    /// The lobe's tangent frame (s, t): s is the α_u direction (arbitrary when isotropic).
+    #[inline]
+    pub fn tangent(&self) -> (DVec3, DVec3) {
+        (self.s, self.t)
     }
 
     /// `n·v` (after normalisation).
@@ -285,11 +444,14 @@ impl EyeLobe {
     /// The GGX NDF `D(h)` for the normalised half vector of `v` and unit ω (test helper).
     pub fn ndf(&self, w: DVec3) -> f64 {
         let (h2, den) = self.half_vector_terms(w);
-        self.alpha2 * h2 * h2 / (std::f64::consts::PI * den * den)
+        let (au, av) = self.alpha_uv;
+        self.alpha2 * self.alpha2 * h2 * h2 / (std::f64::consts::PI * au * av * den * den)
     }
 
-    /// For the unnormalised half vector h = v + ω in the lobe's frame: (|h|², h_x² + h_y² + α² h_z²),
-    /// so that D(h) = α² |h|⁴ / (π (h_x² + h_y² + α² h_z²)²) without normalising h.
+    /// For the unnormalised half vector h = v + ω in the lobe's frame:
+    /// (|h|², wx h_x² + wy h_y² + α_m² h_z²), so that
+    /// D(h) = α_m⁴ |h|⁴ / (π α_u α_v (wx h_x² + wy h_y² + α_m² h_z²)²) without normalising h
+    /// (isotropic: wx = wy = 1 and D = α² |h|⁴ / (π (h_x² + h_y² + α² h_z²)²)).
     #[inline(always)]
     fn half_vector_terms(&self, w: DVec3) -> (f64, f64) {
         let h = self.v + w;
@@ -297,7 +459,7 @@ impl EyeLobe {
         let hy = h.dot(self.t);
         let hz = h.dot(self.n);
         let h2 = hx * hx + hy * hy + hz * hz;
-        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        let den = self.wx * (hx * hx) + self.wy * (hy * hy) + self.alpha2 * hz * hz;
         (h2, den)
     }
 

@@ -29,7 +29,9 @@
 //! more conservative tests must pass as well (each is a necessary condition for the box to meet
 //! the acceptance region, so their conjunction is still conservative): the box must meet the
 //! out-of-plane slab `|b·(x − z)| ≤ s W` of [`Spheroid::slab_half`] (a proved bound of the lobe,
-//! ≈ cos θ_v times narrower than the spheroid across the plane of incidence), and the world AABB
+//! ≈ cos θ_v times narrower than the spheroid across the plane of incidence; for an anisotropic
+//! lobe the slab across its narrow axis, plus a second one along its wide axis,
+//! [`Spheroid::slab2_half`], docs/algorithm.md §b.8), and the world AABB
 //! of `E(s)` (centre `z + s A e r`, half-extents `s sqrt(A² r_j² + B²(1 − r_j²))`). Everything is
 //! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
@@ -120,6 +122,10 @@ pub struct NodeTest {
     slab: DVec3,
     slab_abs: DVec3,
     w2: f64,
+    /// The second slab (anisotropic lobes, §b.8), same layout.
+    slab2: DVec3,
+    slab2_abs: DVec3,
+    w2b: f64,
     /// World-space AABB of `E(1)` relative to z: centre `A e r`, half-extents
     /// `sqrt(A² r_j² + B² (1 − r_j²))` (inflated); `E(s)`'s box is `s` times this.
     wc: DVec3,
@@ -144,11 +150,10 @@ impl NodeTest {
                 world_half(sph, sph.axis.y),
                 world_half(sph, sph.axis.z),
             ),
-            w2: if sph.slab_half < 1e100 {
-                sph.slab_half * sph.slab_half * (1.0 + NODE_TEST_MARGIN)
-            } else {
-                1e300
-            },
+            w2: slab_w2(sph.slab_half),
+            slab2: sph.slab2_normal,
+            slab2_abs: sph.slab2_normal.abs(),
+            w2b: slab_w2(sph.slab2_half),
         }
     }
 
@@ -195,11 +200,13 @@ impl NodeTest {
         let d1 = (t1.abs() - h1).max(0.0);
         let d2 = (t2.abs() - h2).max(0.0);
         let db = (self.slab.dot(center).abs() - self.slab_abs.dot(half)).max(0.0);
+        let db2 = (self.slab2.dot(center).abs() - self.slab2_abs.dot(half)).max(0.0);
         let world = ((center - self.wc * s).abs() - half - self.wh * s)
             .cmple(DVec3::ZERO)
             .all();
         (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
             & (db * db <= s2 * self.w2)
+            & (db2 * db2 <= s2 * self.w2b)
             & world
     }
 }
@@ -222,8 +229,11 @@ impl NodeTest {
         let d1 = self.rows[1].dot(c);
         let d2 = self.rows[2].dot(c);
         let db = self.slab.dot(c);
+        let db2 = self.slab2.dot(c);
         let s2 = s * s;
-        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN)) & (db * db <= s2 * self.w2)
+        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
+            & (db * db <= s2 * self.w2)
+            & (db2 * db2 <= s2 * self.w2b)
     }
 
     /// [`NodeTest::intersects_scaled`] for the two child boxes of an inner node at once
@@ -256,21 +266,35 @@ impl NodeTest {
             }
             let tb = self.slab.x * c[0] + self.slab.y * c[1] + self.slab.z * c[2];
             let eb = self.slab_abs.x * h[0] + self.slab_abs.y * h[1] + self.slab_abs.z * h[2];
+            let tb2 = self.slab2.x * c[0] + self.slab2.y * c[1] + self.slab2.z * c[2];
+            let eb2 = self.slab2_abs.x * h[0] + self.slab2_abs.y * h[1] + self.slab2_abs.z * h[2];
             let sk = s[k];
             let d0 = ((sk * self.e - t[0]).abs() - e[0]).max(0.0);
             let d1 = (t[1].abs() - e[1]).max(0.0);
             let d2 = (t[2].abs() - e[2]).max(0.0);
             let db = (tb.abs() - eb).max(0.0);
+            let db2 = (tb2.abs() - eb2).max(0.0);
             let mut world = true;
             for j in 0..3 {
                 world &= (c[j] - self.wc[j] * sk).abs() <= h[j] + self.wh[j] * sk;
             }
             let hit = (d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN))
                 & (db * db <= sk * sk * self.w2)
+                & (db2 * db2 <= sk * sk * self.w2b)
                 & world;
             out[k] = inside | !(sk < 1e150) | hit;
         }
         out
+    }
+}
+
+/// `W²(1 + margin)` of a slab of half-width `w` at scale 1 (1e300 = no slab: `w` infinite or
+/// not below 1e100).
+fn slab_w2(w: f64) -> f64 {
+    if w < 1e100 {
+        w * w * (1.0 + NODE_TEST_MARGIN)
+    } else {
+        1e300
     }
 }
 

@@ -16,13 +16,19 @@ const ALPHAS: [f32; 7] = [1e-4, 1e-3, 1e-2, 0.1, 0.3, 0.7, 1.0];
 const COS_V: [f64; 6] = [1.0, 0.9, 0.5, 0.1, 0.01, 1e-3];
 
 fn lobe_with(alpha: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
+    let (n, v) = normal_view_with(cos_v, rng);
+    EyeLobe::new(Vec3::ZERO, n, v.as_vec3(), alpha, 0.5 + rng.next_f32()).unwrap()
+}
+
+/// A random normal and a view direction at `n·v = cos_v`, random azimuth.
+fn normal_view_with(cos_v: f64, rng: &mut Pcg32) -> (Vec3, DVec3) {
     let n = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
     let f = Frame::from_normal(n);
     let st = (1.0 - cos_v * cos_v).max(0.0).sqrt();
     let ph = 2.0 * std::f64::consts::PI * rng.next_f64();
     let v_loc = DVec3::new(st * ph.cos(), st * ph.sin(), cos_v);
     let v = f.s.as_dvec3() * v_loc.x + f.t.as_dvec3() * v_loc.y + n.as_dvec3() * v_loc.z;
-    EyeLobe::new(Vec3::ZERO, n, v.as_vec3(), alpha, 0.5 + rng.next_f32()).unwrap()
+    (n, v)
 }
 
 /// Ratio sqrt(q)/ρ_E for direction ω (unit).
@@ -356,6 +362,29 @@ fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
     best
 }
 
+/// Box half-extents log-uniform over `decades` decades below 1, per axis.
+fn log_extents(rng: &mut Pcg32, decades: f64) -> DVec3 {
+    DVec3::new(
+        10f64.powf(-decades * rng.next_f64()),
+        10f64.powf(-decades * rng.next_f64()),
+        10f64.powf(-decades * rng.next_f64()),
+    )
+}
+
+/// The 8 corners of the box `[lo, hi]` and `interior` uniform points inside it.
+fn box_points(rng: &mut Pcg32, lo: Vec3, hi: Vec3, interior: usize) -> Vec<DVec3> {
+    (0..8 + interior)
+        .map(|i| {
+            let t = if i < 8 {
+                DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
+            } else {
+                DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
+            };
+            lo.as_dvec3() + (hi - lo).as_dvec3() * t
+        })
+        .collect()
+}
+
 #[test]
 fn node_test_is_conservative_and_reports_false_positives() {
     let mut rng = Pcg32::new(64, 1);
@@ -376,26 +405,15 @@ fn node_test_is_conservative_and_reports_false_positives() {
         let u = unit_ball(&mut rng) * 1.5;
         let centre = sph.focus
             + s * (sph.axis * sph.a * (u.x + sph.e) + sph.t1 * sph.b * u.y + sph.t2 * sph.b * u.z);
-        let ext = DVec3::new(
-            10f64.powf(-4.0 * rng.next_f64()),
-            10f64.powf(-4.0 * rng.next_f64()),
-            10f64.powf(-4.0 * rng.next_f64()),
-        ) * (s * sph.a);
+        let ext = log_extents(&mut rng, 4.0) * (s * sph.a);
         let lo = (centre - ext).as_vec3();
         let hi = (centre + ext).as_vec3();
         let got = test.intersects(lo, hi, m);
         let d2 = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3());
         // Sampled-point oracle: corners and random interior points.
-        let mut sampled_inside = false;
-        for i in 0..8 + 24 {
-            let t = if i < 8 {
-                DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
-            } else {
-                DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
-            };
-            let p = lo.as_dvec3() + (hi - lo).as_dvec3() * t;
-            sampled_inside |= sph.contains(s, p) && sph.in_slab(s, p);
-        }
+        let sampled_inside = box_points(&mut rng, lo, hi, 24)
+            .iter()
+            .any(|&p| sph.contains(s, p) && sph.in_slab(s, p));
         // Exact box–slab test (the slab bounds the acceptance region too, see lobe.rs).
         let (cb, hb) = ((lo + hi).as_dvec3() * 0.5, (hi - lo).as_dvec3() * 0.5);
         let meets_slab = (sph.slab_normal.dot(cb - sph.focus)).abs()
@@ -425,4 +443,260 @@ fn node_test_is_conservative_and_reports_false_positives() {
     println!("node test: {hits} intersecting, {exact_miss} disjoint, false-positive rate {fp:.4}");
     // Performance sanity bound, not a correctness property.
     assert!(fp < 0.5, "false-positive rate {fp}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Anisotropic lobes (docs/algorithm.md §b.8).
+
+/// (α_u, α_v) pairs: ratios up to 100 either way, down to α = 1e-4 and up to α = 1.
+const ANISO: [(f32, f32); 8] = [
+    (1e-4, 1e-2),
+    (1e-2, 1e-4),
+    (1e-3, 1e-2),
+    (0.1, 1e-3),
+    (0.01, 1.0),
+    (0.3, 0.03),
+    (1e-4, 3e-4),
+    (0.5, 0.05),
+];
+
+/// An anisotropic lobe at the origin with random n, `n·v = cos_v` and a random tangent.
+fn aniso_lobe_with(au: f32, av: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
+    let (n, v) = normal_view_with(cos_v, rng);
+    let tangent = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+    let ks = 0.5 + rng.next_f32();
+    EyeLobe::new_anisotropic(Vec3::ZERO, n, tangent, v.as_vec3(), au, av, ks).unwrap()
+}
+
+/// Directions of an anisotropic lobe's core and fringe: half vectors with slopes
+/// (α_u x, α_v y) about n, (x, y) uniform in [−k, k]², reflected about v; plus uniform ones.
+fn lobe_directions(lobe: &EyeLobe, rng: &mut Pcg32, count: usize) -> Vec<DVec3> {
+    let (s, t) = lobe.tangent();
+    let (n, v) = (lobe.normal(), lobe.view());
+    let (au, av) = lobe.alpha_uv();
+    (0..count)
+        .map(|i| {
+            if i % 5 == 0 {
+                return square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
+            }
+            let k = [0.3, 1.0, 3.0, 30.0][i % 4];
+            let x = (2.0 * rng.next_f64() - 1.0) * k * au;
+            let y = (2.0 * rng.next_f64() - 1.0) * k * av;
+            let h = (s * x + t * y + n).normalize();
+            (2.0 * v.dot(h) * h - v).normalize()
+        })
+        .collect()
+}
+
+/// The oracle: q is the anisotropic GGX NDF (α_u along the lobe's s, α_v along t) over
+/// 4 n·v, times k_s, computed independently from the normalised half vector; α_u = α_v gives
+/// exactly the isotropic lobe.
+#[test]
+fn anisotropic_q_is_the_ggx_ndf() {
+    let mut rng = Pcg32::new(71, 1);
+    for &(au, av) in &ANISO {
+        for &cv in &COS_V {
+            let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+            let (s, t) = lobe.tangent();
+            let (n, v) = (lobe.normal(), lobe.view());
+            let r = lobe.mirror();
+            let ks = lobe.q(r) * 4.0 * std::f64::consts::PI * (au as f64) * (av as f64) * cv;
+            for w in lobe_directions(&lobe, &mut rng, 500) {
+                if w.dot(n) <= 0.0 {
+                    assert_eq!(lobe.q(w), 0.0);
+                    continue;
+                }
+                let h = (v + w).normalize();
+                let (x, y, z) = (h.dot(s) / au as f64, h.dot(t) / av as f64, h.dot(n));
+                let d = 1.0
+                    / (std::f64::consts::PI
+                        * au as f64
+                        * av as f64
+                        * (x * x + y * y + z * z).powi(2));
+                let q = ks * d / (4.0 * cv);
+                assert!(
+                    (lobe.q(w) / q - 1.0).abs() < 1e-9,
+                    "({au}, {av}) cv={cv}: q {} vs {q}",
+                    lobe.q(w)
+                );
+            }
+        }
+    }
+    // Isotropic input: the very same lobe as EyeLobe::new.
+    let (n, v) = (Vec3::new(0.1, 0.2, 0.9), Vec3::new(0.5, -0.1, 0.7));
+    let a = EyeLobe::new(Vec3::ONE, n, v, 1e-3, 0.7).unwrap();
+    let b = EyeLobe::new_anisotropic(Vec3::ONE, n, Vec3::X, v, 1e-3, 1e-3, 0.7).unwrap();
+    assert_eq!(a.spheroid(), b.spheroid());
+    let w = a.mirror();
+    assert_eq!(a.q(w).to_bits(), b.q(w).to_bits());
+    // A tangent parallel to n is rejected, not silently replaced.
+    assert!(
+        EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::Z, Vec3::Z, 1e-3, 1e-2, 1.0).is_none()
+    );
+}
+
+/// The bound of §b.8 against the exact lobe over random frames, α ratios up to 100 and views
+/// down to n·v = 1e-3: every point sqrt(q(ω)) ω of the polar plot lies inside the spheroid and
+/// both slabs; the peak is attained exactly; and for narrow lobes the slabs are tight (some
+/// direction reaches a good fraction of each half-width: the bound has three distinct extents
+/// that follow the lobe, it is not the isotropic spheroid of α_M in disguise).
+#[test]
+fn anisotropic_lobe_is_bounded() {
+    let mut rng = Pcg32::new(72, 1);
+    let (mut worst_sph, mut worst_slab): (f64, f64) = (0.0, 0.0);
+    let mut tight = Vec::new();
+    for &(au, av) in &ANISO {
+        for &cv in &COS_V {
+            for _ in 0..10 {
+                let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+                let sph = *lobe.spheroid();
+                let n = lobe.normal();
+                assert!(sph.slab_half.is_finite() && sph.slab2_half.is_finite());
+                let (mut best1, mut best2): (f64, f64) = (0.0, 0.0);
+                for w in lobe_directions(&lobe, &mut rng, 1500) {
+                    if w.dot(n) <= 0.0 {
+                        continue;
+                    }
+                    let x = lobe.q(w).sqrt();
+                    let rs = x / sph.radial(w);
+                    assert!(
+                        rs <= 1.0 + 1e-5,
+                        "({au}, {av}) cv={cv}: spheroid ratio {rs}"
+                    );
+                    let r1 = x * w.dot(sph.slab_normal).abs() / sph.slab_half;
+                    let r2 = x * w.dot(sph.slab2_normal).abs() / sph.slab2_half;
+                    assert!(
+                        r1 <= 1.0 + 1e-9 && r2 <= 1.0 + 1e-9,
+                        "({au}, {av}) cv={cv}: slab ratios {r1} {r2}"
+                    );
+                    worst_sph = worst_sph.max(rs);
+                    worst_slab = worst_slab.max(r1.max(r2));
+                    best1 = best1.max(r1);
+                    best2 = best2.max(r2);
+                }
+                let r = lobe.mirror();
+                let peak = sph.a * (1.0 + sph.e);
+                assert!((lobe.q(r).sqrt() / peak - 1.0).abs() < 1e-9);
+                if au.max(av) <= 1e-2 && cv >= 0.1 {
+                    tight.push((best1, best2));
+                    assert!(
+                        best1 >= 0.2 && best2 >= 0.4,
+                        "({au}, {av}) cv={cv}: slabs loose: {best1} {best2}"
+                    );
+                }
+            }
+        }
+    }
+    let m1 = tight.iter().map(|t| t.0).sum::<f64>() / tight.len() as f64;
+    let m2 = tight.iter().map(|t| t.1).sum::<f64>() / tight.len() as f64;
+    println!(
+        "max sqrt(q)/ρ_E = {worst_sph}, max slab ratio = {worst_slab}; mean attained fraction \
+         of W₁ {m1:.3}, of W₂ {m2:.3} (narrow lobes)"
+    );
+}
+
+/// The consequence used by culling, for anisotropic lobes: ξ < P(z, y) ⇒ y in the scaled
+/// spheroid and both scaled slabs, and the vertex pre-test never rejects an accepted vertex.
+#[test]
+fn anisotropic_accepted_vertices_lie_in_the_scaled_region() {
+    let mut rng = Pcg32::new(73, 1);
+    let mut accepted = 0;
+    for k in 0..1600 {
+        let (au, av) = ANISO[k % ANISO.len()];
+        let cv = COS_V[(k / ANISO.len()) % COS_V.len()];
+        let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+        let sph = *lobe.spheroid();
+        let xi = rng.next_f32().max(1e-7);
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let test = NodeTest::new(&sph, c);
+        let s = (c as f64 / xi as f64).sqrt();
+        for w in lobe_directions(&lobe, &mut rng, 60) {
+            // A point at a random fraction of the lobe's radius in direction ω (most accepted),
+            // and one just beyond it.
+            let x = lobe.q(w).sqrt() * s;
+            for f in [rng.next_f64(), 0.999, 1.001] {
+                let y = (w * x * f).as_vec3();
+                if xi < accept_prob(&lobe, y, c) {
+                    accepted += 1;
+                    let yd = y.as_dvec3();
+                    assert!(sph.contains(s * (1.0 + 1e-6), yd), "({au}, {av}) outside");
+                    assert!(sph.in_slab(s * (1.0 + 1e-6), yd), "({au}, {av}) off slab");
+                    assert!(test.point_may_accept(y, xi), "({au}, {av}) pre-rejected");
+                }
+            }
+        }
+    }
+    assert!(accepted > 20_000, "{accepted}");
+}
+
+/// Node test against the exact acceptance region for anisotropic lobes: a box that contains a
+/// point y with ξ = m < P(z, y) (sampled: corners and interior points) must pass and meet the
+/// bounding region; boxes exactly disjoint from it (spheroid by the distance oracle, slabs by
+/// projection) must mostly fail (false-positive rate printed, with the share of them that only
+/// the slabs remove).
+#[test]
+fn anisotropic_node_test_is_conservative() {
+    let mut rng = Pcg32::new(74, 1);
+    let (mut hits, mut misses, mut fp, mut iso_pass) = (0u64, 0u64, 0u64, 0u64);
+    for k in 0..8000 {
+        let (au, av) = ANISO[k % ANISO.len()];
+        let cv = COS_V[(k / ANISO.len()) % COS_V.len()];
+        let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+        let sph = *lobe.spheroid();
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let m = rng.next_f32().max(1e-7);
+        let s = (c as f64 / m as f64).sqrt();
+        let test = NodeTest::new(&sph, c);
+        // Box around a point at up to 1.5× the lobe radius in a lobe direction, extents
+        // log-uniform from 1e-5 to 1 of the lobe's peak radius.
+        let dirs = lobe_directions(&lobe, &mut rng, 1);
+        let w = dirs[0];
+        let rad = lobe.q(lobe.mirror()).sqrt() * s;
+        // Half of them shifted off the lobe by up to the spheroid's minor semi-axis (inside the
+        // spheroid but mostly off the slabs).
+        let shift = if k % 2 == 0 {
+            unit_ball(&mut rng) * (s * sph.b)
+        } else {
+            DVec3::ZERO
+        };
+        let centre = w * (lobe.q(w).sqrt() * s * 1.5 * rng.next_f64()) + shift;
+        let ext = log_extents(&mut rng, 5.0) * (rad * 0.1);
+        let (lo, hi) = ((centre - ext).as_vec3(), (centre + ext).as_vec3());
+        let got = test.intersects(lo, hi, m);
+        let accepted_inside = box_points(&mut rng, lo, hi, 40)
+            .iter()
+            .any(|&p| m < accept_prob(&lobe, p.as_vec3(), c));
+        // Exact disjointness from the bounding region: the box misses the spheroid (exact
+        // distance oracle) or one of the slabs (exact: projection interval).
+        let (cb, hb) = ((lo + hi).as_dvec3() * 0.5, (hi - lo).as_dvec3() * 0.5);
+        let meets =
+            |nrm: DVec3, half: f64| (nrm.dot(cb - sph.focus)).abs() - nrm.abs().dot(hb) <= s * half;
+        let meets_sph = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3()) <= s * s;
+        let disjoint = !meets_sph
+            || !meets(sph.slab_normal, sph.slab_half)
+            || !meets(sph.slab2_normal, sph.slab2_half);
+        if accepted_inside {
+            hits += 1;
+            assert!(
+                got,
+                "({au}, {av}) cv={cv}: box with an accepted point culled"
+            );
+            assert!(
+                !disjoint,
+                "({au}, {av}) cv={cv}: accepted point outside the bound"
+            );
+        } else if disjoint {
+            misses += 1;
+            fp += u64::from(got);
+            iso_pass += u64::from(meets_sph);
+        }
+    }
+    assert!(hits > 1000 && misses > 1000, "hits {hits}, misses {misses}");
+    println!(
+        "anisotropic node test: {hits} boxes with accepted points (all passed), {misses} outside \
+         the bounding region: false-positive rate {:.3}; {:.3} of those meet the spheroid and \
+         are culled by a slab only",
+        fp as f64 / misses as f64,
+        iso_pass as f64 / misses as f64
+    );
 }

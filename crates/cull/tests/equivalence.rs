@@ -14,7 +14,9 @@ mod common;
 use bslc_cull::{CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::warp::square_to_uniform_sphere;
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points};
+use common::{
+    aniso_lobe_aimed_at, c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points,
+};
 use glam::Vec3;
 
 struct Case {
@@ -25,7 +27,22 @@ struct Case {
 const ALPHAS: [f32; 5] = [0.3, 1e-1, 1e-2, 1e-3, 1e-4];
 const COS_V: [f64; 5] = [1.0, 0.7, 0.2, 0.02, 1e-3];
 
+/// (α_u, α_v) of the anisotropic cases (docs/algorithm.md §b.8): ratios up to 100 either way.
+const ANISO: [(f32, f32); 5] = [
+    (1e-4, 1e-2),
+    (1e-2, 1e-4),
+    (1e-3, 1e-1),
+    (0.3, 0.03),
+    (1e-4, 1e-3),
+];
+
 fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
+    cases_of(points, count, seed, false)
+}
+
+/// Random cases; `aniso` makes every aimed lobe anisotropic (α_u = the case's α, α_v from
+/// [`ANISO`]).
+fn cases_of(points: &[Vec3], count: usize, seed: u64, aniso: bool) -> Vec<Case> {
     let mut rng = Pcg32::new(seed, 3);
     let mut out = Vec::new();
     while out.len() < count {
@@ -40,7 +57,12 @@ fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
         } else {
             let cos_v = COS_V[(k / ALPHAS.len()) % COS_V.len()];
             let ks = 0.5 + rng.next_f32();
-            lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks)
+            if aniso {
+                let (au, av) = ANISO[(k / 3) % ANISO.len()];
+                aniso_lobe_aimed_at(&mut rng, z, target, au, av, cos_v, ks)
+            } else {
+                lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks)
+            }
         };
         let Some(lobe) = lobe else { continue };
         // P at the target log-uniform in [1e-3, 1e3] (capped at 1 for the target itself).
@@ -183,6 +205,49 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
     assert!(
         total_accepted > 2000,
         "cases too trivial: {total_accepted} accepted"
+    );
+}
+
+/// Anisotropic lobes (α ratios up to 100, grazing views): precomputed and on-the-fly culled
+/// traversals accept exactly the brute-force set, and culling skips nodes.
+#[test]
+fn anisotropic_culled_equals_brute_force() {
+    let n = 3000;
+    let mut rng = Pcg32::new(19, 2);
+    let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let (mut total, mut culled_cases, mut count) = (0usize, 0usize, 0usize);
+    for (b, leaf_max) in [4usize, 0].into_iter().enumerate() {
+        let (bvh, _) = build(n, leaf_max, 500 + b as u64, Some(&xi));
+        let pts: Vec<Vec3> = bvh
+            .vertices()
+            .iter()
+            .map(|v| Vec3::from_array(v.pos))
+            .collect();
+        for (k, case) in cases_of(&pts, 150, 600 + b as u64, true).iter().enumerate() {
+            let (got, stats) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
+            total += assert_brute_force(&bvh, case, &xi, &got, "anisotropic precomputed");
+            count += 1;
+            if (stats.nodes_visited as usize) < bvh.node_count() / 2 {
+                culled_cases += 1;
+            }
+            let key = hash_u64(&[7, b as u64, k as u64]);
+            let (culled, _) = run(&bvh, case, RandomVariant::SemiStratified, key, true);
+            let (all, _) = run(&bvh, case, RandomVariant::SemiStratified, key, false);
+            assert_eq!(culled, all, "anisotropic semi-stratified case {k}");
+            let mut xs = vec![f32::NAN; n];
+            bvh.assign(
+                RandomVariant::SemiStratified,
+                key,
+                |_, _| {},
+                |i, x| xs[i as usize] = x,
+            );
+            total += assert_brute_force(&bvh, case, &xs, &culled, "anisotropic semi-stratified");
+        }
+    }
+    assert!(total > 2000, "cases too trivial: {total} accepted");
+    assert!(
+        culled_cases * 2 > count,
+        "culling rarely skipped nodes: {culled_cases}/{count}"
     );
 }
 

@@ -22,6 +22,11 @@ struct Cache {
 /// plane, which get P = 0 and contrib 0: other techniques cover them). `kind` 0: contrib ∝ q/d²
 /// times a random factor; kind 1: random contrib on every vertex with P ≥ 1e-3 (0 elsewhere).
 fn cache(kind: u32, seed: u64) -> Cache {
+    cache_with(kind, seed, None)
+}
+
+/// As [`cache`]; `aniso = Some((α_u, α_v))` makes the lobe anisotropic (α_u along x).
+fn cache_with(kind: u32, seed: u64, aniso: Option<(f32, f32)>) -> Cache {
     let mut rng = Pcg32::new(seed, 4);
     let pts: Vec<Vec3> = surface_points(2000, 4, &mut rng)
         .into_iter()
@@ -37,7 +42,11 @@ fn cache(kind: u32, seed: u64) -> Cache {
     let target = pts[7];
     let r = target.normalize();
     let v = 2.0 * r.z * Vec3::Z - r;
-    let lobe = EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9).unwrap();
+    let lobe = match aniso {
+        None => EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9),
+        Some((au, av)) => EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::X, v, au, av, 0.9),
+    }
+    .unwrap();
     // Aim for Σ P ≈ 20 accepted connections.
     let c1 = c_for_target(&lobe, target, 1.0);
     let sum1: f64 = pts.iter().map(|&y| accept_prob(&lobe, y, c1) as f64).sum();
@@ -154,6 +163,17 @@ fn estimator_is_unbiased_non_stratified() {
 #[test]
 fn estimator_is_unbiased_precomputed() {
     check(&cache(0, 4), RandomVariant::Precomputed, 3000);
+}
+
+/// Anisotropic lobes (docs/algorithm.md §b.8), ratio 10 and 100 either way.
+#[test]
+fn estimator_is_unbiased_anisotropic() {
+    for (k, aniso) in [(0.01, 0.1), (0.1, 0.001)].into_iter().enumerate() {
+        for kind in 0..2 {
+            let c = cache_with(kind, 20 + k as u64, Some(aniso));
+            check(&c, RandomVariant::SemiStratified, 20_000);
+        }
+    }
 }
 
 #[test]

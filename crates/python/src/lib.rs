@@ -161,7 +161,7 @@ impl NativeScene {
     #[pyo3(signature = (
         integrator=None, spp=None, time=None, seed=0, threads=None, max_depth=None, aovs=false,
         c=None, alpha_max=None, rng=None, culling=None, technique=None, first_pass=0,
-        progress=None
+        progress=None, anisotropic=None
     ))]
     fn render<'py>(
         &self,
@@ -180,6 +180,7 @@ impl NativeScene {
         technique: Option<String>,
         first_pass: u32,
         progress: Option<Py<PyAny>>,
+        anisotropic: Option<bool>,
     ) -> PyResult<(NativeFilm, Bound<'py, PyDict>)> {
         let loaded = self.loaded.clone();
         if spp == Some(0) {
@@ -218,6 +219,7 @@ impl NativeScene {
                 rng,
                 culling,
                 technique,
+                anisotropic,
             },
         };
         let (mut integ, warnings) = create_integrator(&loaded.desc, loaded.integrator, &overrides)

@@ -45,6 +45,7 @@ pub struct CullOverrides {
     pub rng: Option<String>,
     pub culling: Option<bool>,
     pub technique: Option<String>,
+    pub anisotropic: Option<bool>,
 }
 
 impl CullOverrides {
@@ -55,6 +56,7 @@ impl CullOverrides {
             || self.rng.is_some()
             || self.culling.is_some()
             || self.technique.is_some()
+            || self.anisotropic.is_some()
     }
 }
 
@@ -134,7 +136,7 @@ pub fn create_integrator(
     let props = node.map(|n| Props::new(desc, n));
     if name != "bslc" && overrides.cull.any() {
         return Err(Diagnostic::error(
-            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc integrator only, not '{name}'"),
+            format!("culling options (c, alpha_max, rng, culling, technique, anisotropic) apply to the bslc integrator only, not '{name}'"),
             None,
         ));
     }

@@ -132,6 +132,28 @@ pub fn lobe_aimed_at(
     cos_v: f64,
     k_s: f32,
 ) -> Option<EyeLobe> {
+    let (n, v) = aimed_normal_view(rng, z, target, cos_v)?;
+    EyeLobe::new(z, n.as_vec3(), v.as_vec3(), alpha, k_s)
+}
+
+/// As [`lobe_aimed_at`] for an anisotropic lobe (α_u along a random tangent, α_v across it).
+#[allow(clippy::too_many_arguments)]
+pub fn aniso_lobe_aimed_at(
+    rng: &mut Pcg32,
+    z: Vec3,
+    target: Vec3,
+    alpha_u: f32,
+    alpha_v: f32,
+    cos_v: f64,
+    k_s: f32,
+) -> Option<EyeLobe> {
+    let (n, v) = aimed_normal_view(rng, z, target, cos_v)?;
+    let tangent = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+    EyeLobe::new_anisotropic(z, n.as_vec3(), tangent, v.as_vec3(), alpha_u, alpha_v, k_s)
+}
+
+/// (n, v) with `n·v = cos_v` whose mirror direction points from `z` at `target`.
+fn aimed_normal_view(rng: &mut Pcg32, z: Vec3, target: Vec3, cos_v: f64) -> Option<(DVec3, DVec3)> {
     let r = (target.as_dvec3() - z.as_dvec3()).normalize();
     // n makes angle θ with r, where cos θ = n·r = n·v.
     let th = cos_v.clamp(-1.0, 1.0).acos();
@@ -145,7 +167,7 @@ pub fn lobe_aimed_at(
     };
     let n = r * th.cos() + perp * th.sin();
     let v = 2.0 * n.dot(r) * n - r;
-    EyeLobe::new(z, n.as_vec3(), v.as_vec3(), alpha, k_s)
+    Some((n, v))
 }
 
 /// Random lobe at `z` with random n and v in n's hemisphere (v's polar angle uniform in cos).

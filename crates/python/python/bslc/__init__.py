@@ -46,7 +46,7 @@ __version__ = _native.VERSION
 #: of the ``bslc`` integrator, as the command line's ``--cull-c`` ... flags). Every other
 #: integrator property is read from the scene's ``<integrator>`` (parametrise it with ``$name``
 #: and pass the value to :func:`load`).
-INTEGRATOR_OPTIONS = ("c", "alpha_max", "rng", "culling", "technique")
+INTEGRATOR_OPTIONS = ("c", "alpha_max", "rng", "culling", "technique", "anisotropic")
 
 ProgressArg = Union[None, bool, Callable[[int, Optional[int], float], Any]]
 
@@ -224,8 +224,8 @@ class Scene:
         does not depend on it). ``progress``: None = a tqdm bar when tqdm is installed, False =
         none, or a callable ``(done, total, seconds)``. ``first_pass``: render passes
         ``[first_pass, first_pass + spp)`` of the frame (what :mod:`bslc.dask` distributes).
-        ``integrator_options``: ``c``, ``alpha_max``, ``rng``, ``culling``, ``technique`` of
-        the ``bslc`` integrator.
+        ``integrator_options``: ``c``, ``alpha_max``, ``rng``, ``culling``, ``technique``,
+        ``anisotropic`` of the ``bslc`` integrator.
         """
         result = self._render(
             integrator, spp, time, seed, threads, max_depth, aovs, progress, first_pass,
@@ -271,7 +271,7 @@ class Scene:
             if spp is not None:
                 raise ValueError("give spp or time, not both")
         for name, kind in (("c", (int, float)), ("alpha_max", (int, float)), ("rng", str),
-                           ("culling", bool), ("technique", str)):
+                           ("culling", bool), ("technique", str), ("anisotropic", bool)):
             v = options.get(name)
             if v is not None and (not isinstance(v, kind) or (kind != bool and isinstance(v, bool))):
                 raise TypeError(f"integrator option {name} has the wrong type {type(v).__name__}")
@@ -284,7 +284,7 @@ class Scene:
                 c=None if options.get("c") is None else float(options["c"]),
                 alpha_max=None if options.get("alpha_max") is None else float(options["alpha_max"]),
                 rng=options.get("rng"), culling=options.get("culling"),
-                technique=options.get("technique"),
+                technique=options.get("technique"), anisotropic=options.get("anisotropic"),
             )
         finally:
             bar.close()

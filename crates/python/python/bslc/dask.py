@@ -190,7 +190,7 @@ def render(
     single-threaded worker process per core) for this call. ``chunks``: see
     :func:`split_passes`. ``threads``: render threads per task (a Dask worker with n threads
     runs n tasks at once, so 1 fills it). ``options``: integrator options (``c``,
-    ``alpha_max``, ``rng``, ``culling``, ``technique``). ``assets``: ``"bytes"`` or
+    ``alpha_max``, ``rng``, ``culling``, ``technique``, ``anisotropic``). ``assets``: ``"bytes"`` or
     ``"shared"`` (see the module docs). ``retries``: reruns of a range whose worker was lost or
     failed. ``merge``: ``"tree"`` merges the ranges' films on the workers, ``fan_in`` at a time,
     and sends the client one film; ``"client"`` sends every range's film to the client, which

@@ -43,7 +43,8 @@
 //! C of P = min(C q/d², 1), in scene units², absolute — not normalised by N_L; default
 //! [`DEFAULT_C`]), `alpha_max` (float, default 0.15), `rng` ("semi_stratified" default | "f32" |
 //! "f64" | "precomputed"), `culling` (bool, default true; false visits every node: same accepted
-//! set, for verification).
+//! set, for verification), `anisotropic` (bool, default true; false culls anisotropic GGX lobes
+//! with the isotropic lobe of α_u, the baseline of docs/culling.md's brushed-mirror figure).
 
 use super::lvc::Techniques;
 use super::lvc::{LvcBptIntegrator, LvcScratch};
@@ -82,6 +83,10 @@ pub struct BslcOptions {
     pub rng: RandomVariant,
     /// false: visit every node (verification; same accepted set).
     pub culling: bool,
+    /// true (default): anisotropic GGX lobes are culled with their own lobe and bound
+    /// (docs/algorithm.md §b.8); false: with the isotropic lobe of α_u (the comparison
+    /// baseline; eligibility still by max(α_u, α_v) ≤ `alpha_max`).
+    pub anisotropic: bool,
 }
 
 impl Default for BslcOptions {
@@ -91,6 +96,7 @@ impl Default for BslcOptions {
             alpha_max: DEFAULT_ALPHA_MAX,
             rng: RandomVariant::SemiStratified,
             culling: true,
+            anisotropic: true,
         }
     }
 }
@@ -143,16 +149,18 @@ pub struct CullHook {
 
 /// The culling lobe of vertex `z` viewing `view` (unit, toward its eye-side neighbour), or None
 /// if z is not culling-eligible (not a non-delta surface vertex with a GGX reflection lobe of
-/// α ≤ `alpha_max`, or `view` below the surface). The single construction used by the traversal
-/// and every MIS count.
-pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, alpha_max: f32) -> Option<EyeLobe> {
+/// max(α_u, α_v) ≤ `alpha_max`, or `view` below the surface). Anisotropic lobes use the shading
+/// frame's s axis as the α_u direction (the BSDF's local x, docs/algorithm.md §b.8), or the
+/// isotropic lobe of α_u when `opts.anisotropic` is false. The single construction used by the
+/// traversal and every MIS count.
+pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, opts: &BslcOptions) -> Option<EyeLobe> {
     if z.kind != VertexKind::Surface || z.delta() {
         return None;
     }
     let shape = scene.shapes.get(z.its.shape as usize)?;
     let bsdf = scene.materials.get(shape.material as usize)?.bsdf(z.its.uv);
     let g = bsdf.ggx_reflection_lobe()?;
-    if !(g.alpha <= alpha_max) {
+    if !(g.alpha_u.max(g.alpha_v) <= opts.alpha_max) {
         return None;
     }
     let mut n = z.its.frame.n;
@@ -160,7 +168,14 @@ pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, alpha_max: f32) -> Option
     if bsdf.two_sided && n.dot(view) < 0.0 {
         n = -n;
     }
-    EyeLobe::new(z.p(), n, view, g.alpha, g.ks)
+    if opts.anisotropic {
+        // (α_u = α_v gives exactly the isotropic lobe.) Mirroring n keeps s, and the NDF is
+        // symmetric under t → −t, so the flipped frame describes the same lobe.
+        let s = z.its.frame.s;
+        EyeLobe::new_anisotropic(z.p(), n, s, view, g.alpha_u, g.alpha_v, g.ks)
+    } else {
+        EyeLobe::new(z.p(), n, view, g.alpha_u, g.ks)
+    }
 }
 
 impl CullHook {
@@ -182,7 +197,7 @@ impl CullHook {
         if self.disabled || !y.is_finite() {
             return 0.0;
         }
-        match eye_lobe(scene, z, view, self.opts.alpha_max) {
+        match eye_lobe(scene, z, view, &self.opts) {
             Some(lobe) => self.n_l * accept_prob(&lobe, y, self.opts.c),
             None => 0.0,
         }
@@ -218,7 +233,7 @@ impl ExtraCount for CullHook {
         if self.disabled || self.bvh.is_empty() {
             return;
         }
-        let Some(lobe) = eye_lobe(scene, z, z.wo, self.opts.alpha_max) else {
+        let Some(lobe) = eye_lobe(scene, z, z.wo, &self.opts) else {
             return;
         };
         scratch.totals.traversals += 1;
@@ -574,6 +589,9 @@ pub(crate) fn bslc_options(
     }
     if let Some((b, _)) = cli_or_xml(ov.culling, props, "culling", |p, n| p.bool(n))? {
         o.culling = b;
+    }
+    if let Some((b, _)) = cli_or_xml(ov.anisotropic, props, "anisotropic", |p, n| p.bool(n))? {
+        o.anisotropic = b;
     }
     Ok(o)
 }
