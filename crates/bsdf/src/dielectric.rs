@@ -16,8 +16,8 @@
 use crate::fresnel::{fresnel_dielectric, fresnel_dielectric_pair, fresnel_transmittance_pair};
 use crate::microfacet::{Microfacet, MicrofacetType};
 use crate::util::{half_vector, reflect, reflect_z};
-use crate::{BsdfFlags, BsdfSample, BxdfModel, TransportMode};
-use bslc_math::{Rgb, Vec3};
+use crate::{BsdfFlags, BsdfSample, BxdfModel, GgxTransmission, TransportMode};
+use bslc_math::{max_component, Rgb, Vec3};
 
 /// Smooth dielectric interface (delta reflection + delta transmission).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,6 +124,16 @@ impl RoughDielectric {
             specular_reflectance,
             specular_transmittance,
         }
+    }
+
+    /// Some(lobe) for an isotropic GGX distribution (docs/algorithm.md §b.9).
+    pub fn ggx_transmission_lobe(&self) -> Option<GgxTransmission> {
+        let d = &self.distribution;
+        (d.ty == MicrofacetType::Ggx && d.is_isotropic()).then(|| GgxTransmission {
+            alpha: d.alpha_u,
+            eta: self.eta,
+            kt: max_component(self.specular_transmittance),
+        })
     }
 
     /// The distribution used for sampling given cos θo (Walter's widened lobe without VNDF).

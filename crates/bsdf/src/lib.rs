@@ -223,6 +223,19 @@ pub struct GgxLobe {
     pub ks: f32,
 }
 
+/// Isotropic GGX transmission lobe of a rough dielectric, for the culling technique's
+/// transmitted lobe q_t (docs/algorithm.md §b.9).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GgxTransmission {
+    /// GGX roughness α (already clamped to ≥ 1e-4).
+    pub alpha: f32,
+    /// Relative IOR int_ior/ext_ior (the side the shading normal points to is the exterior).
+    pub eta: f32,
+    /// Transmission scale: the maximum channel of `specular_transmittance` (Fresnel and
+    /// masking are bounded by 1).
+    pub kt: f32,
+}
+
 /// The interface every BSDF model implements (local frame; see the crate docs for conventions).
 pub trait BxdfModel {
     /// Lobes this BSDF has.
@@ -366,6 +379,15 @@ impl Bsdf {
         match &self.model {
             BsdfModel::RoughConductor(b) => b.ggx_reflection_lobe(),
             BsdfModel::RoughPlastic(b) => b.ggx_reflection_lobe(),
+            _ => None,
+        }
+    }
+
+    /// Isotropic GGX transmission lobe if this BSDF has one (roughdielectric with GGX and
+    /// α_u = α_v); None otherwise.
+    pub fn ggx_transmission_lobe(&self) -> Option<GgxTransmission> {
+        match &self.model {
+            BsdfModel::RoughDielectric(b) => b.ggx_transmission_lobe(),
             _ => None,
         }
     }

@@ -12,7 +12,7 @@
 //!   throughput with the *shading* cosine: weight = f · |wi·n_s| / pdf. (Radiance mode needs no
 //!   correction.) pdfs are never corrected (they are densities of the sampling procedure).
 
-use crate::{Bsdf, BsdfFlags, BsdfSample, BxdfModel, GgxLobe, TransportMode};
+use crate::{Bsdf, BsdfFlags, BsdfSample, BxdfModel, GgxLobe, GgxTransmission, TransportMode};
 use bslc_math::{Frame, Rgb, Vec3};
 
 /// A BSDF placed in the world at a hit point.
@@ -49,6 +49,10 @@ impl SurfaceBsdf {
     #[inline]
     pub fn ggx_reflection_lobe(&self) -> Option<GgxLobe> {
         self.bsdf.ggx_reflection_lobe()
+    }
+    #[inline]
+    pub fn ggx_transmission_lobe(&self) -> Option<GgxTransmission> {
+        self.bsdf.ggx_transmission_lobe()
     }
 
     /// True if the world pair is consistent between the shading and geometric normals.

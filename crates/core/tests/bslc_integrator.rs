@@ -37,6 +37,26 @@ fn bslc(max_depth: i32, opts: BslcOptions) -> BslcIntegrator {
     ))
 }
 
+/// (image, variance of the mean) of a render.
+type Render = (Vec<f32>, Vec<f32>);
+
+/// `lvcbpt` (`spp_ref` spp, seed 1) and `bslc` with `opts` but C = 1 (1024 spp, seed 2) on `s`:
+/// (lvcbpt image, bslc image, bslc's culling totals).
+fn lvcbpt_and_bslc(
+    s: &bslc_core::LoadedScene,
+    spp_ref: u32,
+    opts: BslcOptions,
+) -> (
+    Render,
+    Render,
+    bslc_core::integrator::bdpt::bslc::CullTotals,
+) {
+    let reference = run(s, &mut lvc(8), spp_ref, 1);
+    let mut b = bslc(8, BslcOptions { c: 1.0, ..opts });
+    let img = run(s, &mut b, 1024, 2);
+    (reference, img, b.cull_totals())
+}
+
 fn assert_agree(name: &str, a: &(Vec<f32>, Vec<f32>), b: &(Vec<f32>, Vec<f32>)) {
     let rep = compare(&a.0, &a.1, &b.0, Some(&b.1), 0.01);
     eprintln!("{name}: {}", rep.summary());
@@ -52,18 +72,9 @@ fn bit_equal(a: &[f32], b: &[f32]) -> bool {
 #[test]
 fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
     let s = scene(SDG, &[("mirror_alpha", "0.01")], 24, 18);
-    let reference = run(&s, &mut lvc(8), 2048, 1);
     // C = 1: about half an accepted vertex per glossy eye vertex at this N_L (432), so the
     // culling technique carries a large share of the caustic.
-    let mut b = bslc(
-        8,
-        BslcOptions {
-            c: 1.0,
-            ..Default::default()
-        },
-    );
-    let img = run(&s, &mut b, 1024, 2);
-    let t = b.cull_totals();
+    let (reference, img, t) = lvcbpt_and_bslc(&s, 2048, BslcOptions::default());
     eprintln!(
         "sdg bslc: traversals {}, accepted {}, nodes {}",
         t.traversals, t.cull.accepted, t.cull.nodes_visited
@@ -100,18 +111,66 @@ fn bslc_matches_lvcbpt_sdg_mirror_caustic() {
 /// culling accept ≈ 1 vertex per glossy eye vertex. Also checks the shadow-ray statistics.
 #[test]
 fn cull_only_matches_regular_connections_in_its_class() {
-    use bslc_core::integrator::bdpt::lvc::Techniques;
     let s = scene(SDG, &[("mirror_alpha", "0.1")], 24, 18);
+    cull_only_vs_regular_in_class(&s, 2048, 512);
+}
+
+/// Behind the frosted pane (α = 0.1): the culling technique over transmission lobes
+/// (docs/algorithm.md §b.9) alone, weight 1, against the exact sum of its class given the pass
+/// (`regular_cull_class_all`, every cached vertex connected), paired: the same seed gives the same
+/// light and eye paths, so the two differ only by the roulette, whose expectation is that sum.
+#[test]
+fn cull_only_matches_its_class_sum_through_frosted_glass() {
+    let s = scene(FROSTED, &[("pane_alpha", "0.1")], 24, 18);
+    cull_only_vs_class_sum_paired(&s);
+}
+
+/// The same paired test on the brushed mirror (anisotropic lobes, docs/algorithm.md §b.8).
+#[test]
+fn cull_only_matches_its_class_sum_on_the_brushed_mirror() {
+    let s = scene(SDG_BRUSHED, &[], 24, 18);
+    cull_only_vs_class_sum_paired(&s);
+}
+
+/// `cull_only` against `regular_cull_class_all` (C = 16), same seed: per-pixel Z-tests with
+/// independent-sample variances (which overstate the paired difference's: conservative) and
+/// means within 1 % (the pairing removes the light paths' heavy tail, which makes an unpaired
+/// comparison of these caustics swing by several %).
+fn cull_only_vs_class_sum_paired(s: &bslc_core::LoadedScene) {
+    use bslc_core::integrator::bdpt::lvc::Techniques;
+    let opts = BslcOptions {
+        c: 16.0,
+        ..Default::default()
+    };
+    let mut all = bslc(8, opts);
+    all.inner.techniques = Techniques::RegularInExtraClassAll;
+    let reference = run(s, &mut all, SPP_PAIRED, 12);
+    let mut cull = bslc(8, opts);
+    cull.inner.techniques = Techniques::ExtraOnly;
+    let img = run(s, &mut cull, SPP_PAIRED, 12);
+    assert!(cull.cull_totals().cull.accepted > 1000);
+    let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    assert!(mean(&reference.0) > 1e-3, "empty class");
+    assert_agree("cull only vs its class sum (paired)", &img, &reference);
+}
+
+/// Samples per pixel of the paired tests.
+const SPP_PAIRED: u32 = 256;
+
+/// `cull_only` (C = 16) against `regular_cull_class` on `s` (spp of each), with the shadow-ray
+/// statistics.
+fn cull_only_vs_regular_in_class(s: &bslc_core::LoadedScene, spp_regular: u32, spp_cull: u32) {
+    use bslc_core::integrator::bdpt::lvc::Techniques;
     let opts = BslcOptions {
         c: 16.0,
         ..Default::default()
     };
     let mut regular = bslc(8, opts);
     regular.inner.techniques = Techniques::RegularInExtraClass;
-    let reference = run(&s, &mut regular, 2048, 11);
+    let reference = run(s, &mut regular, spp_regular, 11);
     let mut cull = bslc(8, opts);
     cull.inner.techniques = Techniques::ExtraOnly;
-    let img = run(&s, &mut cull, 512, 12);
+    let img = run(s, &mut cull, spp_cull, 12);
     let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
     // The class is a real part of the image, not empty.
     assert!(
@@ -126,7 +185,7 @@ fn cull_only_matches_regular_connections_in_its_class() {
     );
     assert_agree("cull only vs regular in its class", &img, &reference);
     // Statistics: every selection is connected at most once; occluded ones trace a ray and
-    // connect nothing (the sdg caustic sphere occludes part of the floor from the mirror).
+    // connect nothing (the caustic sphere occludes part of the floor).
     let st = cull.inner.stats.snapshot();
     let t = cull.cull_totals();
     eprintln!(
@@ -366,26 +425,32 @@ fn bslc_options_from_xml() {
 
 /// Brushed-mirror variant of sdg-mirror-caustic (α_u = 1e-4 horizontal, α_v = 1e-2 vertical).
 const SDG_BRUSHED: &str = "sdg-mirror-caustic/scene_brushed.xml";
+/// The glass-ball caustic behind a frosted pane (roughdielectric α = 1e-3).
+const FROSTED: &str = "test/frosted_pane/scene.xml";
 
-/// The anisotropic culling lobe of a real eye vertex follows its BSDF (docs/algorithm.md §b.8):
-/// at a point of the brushed mirror seen from the camera, for directions sampled from the BSDF,
-/// f·|cos θ_i| ≤ q (q drops only Fresnel and masking, both ≤ 1; k_s = 1), and q/(f·|cos θ_i|)
-/// stays near 1/(F G) across the whole lobe (its wide axis included). The isotropic lobe of α_u
-/// (`anisotropic` = false) misses most of those directions.
-#[test]
-fn anisotropic_lobe_follows_the_bsdf() {
-    use bslc_bsdf::TransportMode;
-    use bslc_core::integrator::bdpt::bslc::eye_lobe;
+/// The eye vertex where the ray from `o` toward `target` first meets a surface of `s`, seen
+/// from `o` (camera ray, index 1), after `skip` delta interfaces passed straight through.
+fn eye_vertex_at(
+    s: &bslc_core::LoadedScene,
+    o: bslc_math::Vec3,
+    target: bslc_math::Vec3,
+    skip: usize,
+) -> bslc_core::integrator::bdpt::vertex::Vertex {
     use bslc_core::integrator::bdpt::vertex::{Vertex, VertexKind};
-    use bslc_math::{Pcg32, Rgb, Vec3};
-    let s = scene(SDG_BRUSHED, &[], 8, 6);
-    let sc = &s.scene;
-    let cam = Vec3::new(0.0, 1.6, -1.0);
-    let d = (Vec3::new(0.1, 1.0, -2.0) - cam).normalize();
-    let its = sc
-        .intersect(&bslc_accel::Ray::new(cam, d, f32::INFINITY))
-        .expect("the camera sees the mirror");
-    let z = Vertex {
+    use bslc_math::Rgb;
+    let d = (target - o).normalize();
+    let mut org = o;
+    let mut its = None;
+    for _ in 0..=skip {
+        let hit = s
+            .scene
+            .intersect(&bslc_accel::Ray::new(org, d, f32::INFINITY))
+            .expect("the ray hits the scene");
+        org = hit.spawn_point(d);
+        its = Some(hit);
+    }
+    let its = its.unwrap();
+    Vertex {
         its,
         wo: -d,
         beta: Rgb::ONE,
@@ -394,7 +459,7 @@ fn anisotropic_lobe_follows_the_bsdf() {
         fwd_prev: 1.0,
         g_prev: 1.0,
         prev_dist: 1.0,
-        prev_p: cam,
+        prev_p: o,
         extra: 0.0,
         partial: 0.0,
         nee_ratio: 0.0,
@@ -402,47 +467,70 @@ fn anisotropic_lobe_follows_the_bsdf() {
         index: 1,
         flags: 0,
         kind: VertexKind::Surface,
-    };
-    let opts = BslcOptions::default();
-    let lobe = eye_lobe(sc, &z, z.wo, &opts).expect("eligible");
-    assert!(lobe.is_anisotropic());
-    let iso = eye_lobe(
-        sc,
-        &z,
-        z.wo,
-        &BslcOptions {
-            anisotropic: false,
-            ..opts
-        },
-    )
-    .expect("eligible");
-    assert!(!iso.is_anisotropic());
-    let bsdf = z.bsdf(sc);
-    let mut rng = Pcg32::new(5, 14);
-    let (mut n, mut iso_small) = (0, 0);
+    }
+}
+
+/// For directions sampled from z's BSDF (of the lobe's side: reflection or transmission), the
+/// range of q/(f·|cos θ_i|) and the number of samples for which `other`'s q is below 1 % of
+/// f·|cos θ_i|.
+fn lobe_over_bsdf(
+    s: &bslc_core::LoadedScene,
+    z: &bslc_core::integrator::bdpt::vertex::Vertex,
+    lobe: &bslc_cull::EyeLobe,
+    other: Option<&bslc_cull::EyeLobe>,
+) -> (f64, f64, usize, usize) {
+    use bslc_bsdf::TransportMode;
+    let bsdf = z.bsdf(&s.scene);
+    let mut rng = bslc_math::Pcg32::new(5, 14);
+    let (mut n, mut other_small) = (0, 0);
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for _ in 0..4000 {
+    for _ in 0..8000 {
         let u = [rng.next_f32(), rng.next_f32()];
         let Some(smp) = bsdf.sample(z.wo, rng.next_f32(), u, TransportMode::Radiance) else {
             continue;
         };
         let wi = smp.wi.normalize();
+        // Only the lobe's side (a rough dielectric's reflection is not culled).
+        let far = (wi.dot(lobe.normal().as_vec3()) < 0.0) == lobe.is_transmission();
         let f = bsdf.eval(z.wo, wi, TransportMode::Radiance);
-        let fc = bslc_math::max_component(f) as f64 * wi.dot(its.frame.n).abs() as f64;
-        if !(fc > 0.0) {
+        let fc = bslc_math::max_component(f) as f64 * wi.dot(z.its.frame.n).abs() as f64;
+        if !(fc > 0.0 && far) {
             continue;
         }
-        let q = lobe.q(wi.as_dvec3());
-        let ratio = q / fc;
+        let ratio = lobe.q(wi.as_dvec3()) / fc;
         lo = lo.min(ratio);
         hi = hi.max(ratio);
         n += 1;
-        iso_small += usize::from(iso.q(wi.as_dvec3()) < 0.01 * fc);
+        if let Some(o) = other {
+            other_small += usize::from(o.q(wi.as_dvec3()) < 0.01 * fc);
+        }
     }
-    eprintln!(
-        "q/(f cos) over {n} BSDF samples: [{lo}, {hi}]; isotropic lobe < 1% of f cos: {iso_small}"
-    );
-    assert!(n > 3000, "{n}");
+    eprintln!("q/(f cos) over {n} BSDF samples: [{lo}, {hi}]; other lobe < 1 %: {other_small}");
+    (lo, hi, n, other_small)
+}
+
+/// The anisotropic culling lobe of a real eye vertex follows its BSDF (docs/algorithm.md §b.8):
+/// at a point of the brushed mirror seen from the camera, for directions sampled from the BSDF,
+/// f·|cos θ_i| ≤ q (q drops only Fresnel and masking, both ≤ 1; k_s = 1), and q/(f·|cos θ_i|)
+/// stays near 1/(F G) across the whole lobe (its wide axis included). The isotropic lobe of α_u
+/// (`anisotropic` = false) misses most of those directions.
+#[test]
+fn anisotropic_lobe_follows_the_bsdf() {
+    use bslc_core::integrator::bdpt::bslc::eye_lobe;
+    use bslc_math::Vec3;
+    let s = scene(SDG_BRUSHED, &[], 8, 6);
+    let z = eye_vertex_at(&s, Vec3::new(0.0, 1.6, -1.0), Vec3::new(0.1, 1.0, -2.0), 0);
+    let opts = BslcOptions::default();
+    let lobe = eye_lobe(&s.scene, &z, z.wo, &opts).expect("eligible");
+    assert!(lobe.is_anisotropic());
+    let iso_opts = BslcOptions {
+        anisotropic: false,
+        ..opts
+    };
+    let iso = eye_lobe(&s.scene, &z, z.wo, &iso_opts).expect("eligible");
+    assert!(!iso.is_anisotropic());
+    let (lo, hi, n, iso_small) = lobe_over_bsdf(&s, &z, &lobe, Some(&iso));
+    assert!(n > 6000, "{n}");
     // f32 evaluation of the BSDF: allow 1e-3 below the bound.
     assert!(lo >= 0.999, "q below f·cos: {lo}");
     // Aluminium Fresnel ≈ 0.9 and G ≈ 1 at this view: q/(f cos) ≈ 1/(F G) everywhere.
@@ -453,6 +541,30 @@ fn anisotropic_lobe_follows_the_bsdf() {
     );
 }
 
+/// The transmission lobe of the eye vertex on the frosted face of the pane (reached through the
+/// smooth near face, so seen from inside the glass: η = 1/1.5) follows the BSDF's transmission
+/// (docs/algorithm.md §b.9): q/(f·|cos θ_i|) = 1/((1 − F) G) ≥ 1, close to 1, over the sampled
+/// transmitted directions.
+#[test]
+fn transmission_lobe_follows_the_bsdf() {
+    use bslc_core::integrator::bdpt::bslc::eye_lobe;
+    use bslc_math::Vec3;
+    let s = scene(FROSTED, &[], 8, 6);
+    let z = eye_vertex_at(
+        &s,
+        Vec3::new(0.0, 1.0, -2.2),
+        Vec3::new(-0.1, 0.15, -0.25),
+        1,
+    );
+    let lobe = eye_lobe(&s.scene, &z, z.wo, &BslcOptions::default()).expect("eligible");
+    assert!(lobe.is_transmission());
+    assert!((lobe.eta() - 1.0 / 1.5).abs() < 1e-6, "{}", lobe.eta());
+    let (lo, hi, n, _) = lobe_over_bsdf(&s, &z, &lobe, None);
+    assert!(n > 6000, "{n}");
+    assert!(lo >= 0.999, "q below f·cos: {lo}");
+    assert!(hi < 1.25, "q far above f·cos: {hi}");
+}
+
 /// `bslc` with anisotropic lobes estimates the same image as `lvcbpt` on the brushed mirror (and
 /// so does the isotropic-α_u baseline), with culling active: per-pixel Z-tests and image means
 /// within 1 % + 3 standard errors (the caustic seen in a brushed mirror is heavy-tailed for
@@ -460,26 +572,32 @@ fn anisotropic_lobe_follows_the_bsdf() {
 #[test]
 fn bslc_matches_lvcbpt_brushed_mirror() {
     let s = scene(SDG_BRUSHED, &[], 24, 18);
-    let reference = run(&s, &mut lvc(8), 1024, 1);
-    for anisotropic in [true, false] {
-        let mut b = bslc(
-            8,
-            BslcOptions {
-                c: 1.0,
-                anisotropic,
-                ..Default::default()
-            },
-        );
-        let img = run(&s, &mut b, 1024, 2);
-        let t = b.cull_totals();
-        assert!(
-            t.traversals > 10_000 && t.cull.accepted > 100,
-            "culling inactive: {t:?}"
-        );
-        assert_means_agree(
-            &format!("brushed, anisotropic = {anisotropic}"),
-            &reference,
-            &img,
-        );
-    }
+    let (reference, img, t) = lvcbpt_and_bslc(&s, 1024, BslcOptions::default());
+    assert!(
+        t.traversals > 10_000 && t.cull.accepted > 100,
+        "culling inactive: {t:?}"
+    );
+    assert_means_agree("brushed, anisotropic lobes", &reference, &img);
+    let iso = BslcOptions {
+        c: 1.0,
+        anisotropic: false,
+        ..Default::default()
+    };
+    let mut b = bslc(8, iso);
+    let img = run(&s, &mut b, 1024, 2);
+    assert!(b.cull_totals().cull.accepted > 100);
+    assert_means_agree("brushed, isotropic lobe of α_u", &reference, &img);
+}
+
+/// `bslc` with transmission lobes estimates the same image as `lvcbpt` behind the frosted pane,
+/// with culling active (same checks as on the brushed mirror).
+#[test]
+fn bslc_matches_lvcbpt_frosted_pane() {
+    let s = scene(FROSTED, &[], 24, 18);
+    let (reference, img, t) = lvcbpt_and_bslc(&s, 1024, BslcOptions::default());
+    assert!(
+        t.traversals > 10_000 && t.cull.accepted > 100,
+        "culling inactive: {t:?}"
+    );
+    assert_means_agree("frosted pane", &reference, &img);
 }

@@ -33,6 +33,12 @@
 //!   under the reflection's Jacobian, `w₁ = r × w₂` across it — with the general support bound
 //!   `W(w)` of [`slab_bound`] (valid for any unit `w`; proof in docs/algorithm.md §b.8).
 //!
+//! * Transmission lobes \[D, docs/algorithm.md §b.9\] ([`EyeLobe::new_transmission`]): the
+//!   rough-dielectric GGX transmission `q_t = k_t D(h)|v·u||ω·u|/(|n·v||u|⁴)`, u = v + η ω (Walter
+//!   et al. 2007's half vector and Jacobian, Fresnel and masking replaced by 1), bounded by the
+//!   spheroid of α' = Mα/2 about the refracted direction (M a proved Lipschitz bound of the
+//!   refraction map on a cap of half vectors) united with a tail ball, inside the far half-space.
+//!
 //! Precision choice: everything here is evaluated in **f64** from the f32 inputs. For α = 1e‑4 the
 //! lobe is 1e‑4 rad wide and `D` varies over 16 orders of magnitude; in f32 the half-vector's
 //! tangential components (≈ α) would carry ~1e‑3 relative error from the f32 rounding of `ω`, and
@@ -97,6 +103,52 @@ pub struct Spheroid {
     pub slab2_normal: DVec3,
     /// Half-width of the second slab at scale 1 (`∞` = no second slab).
     pub slab2_half: f64,
+    /// Transmission lobes (§b.9): radius at scale 1 of a ball about z that holds the lobe's
+    /// tail (the region is (spheroid ∩ slabs) ∪ ball); 0 = none.
+    pub ball: f64,
+    /// Transmission lobes: the region lies in the half-space `halfspace · (x − z) ≤ 0` (the far
+    /// side of the interface); zero = no half-space.
+    pub halfspace: DVec3,
+}
+
+/// The spheroid of §b.2 for an isotropic GGX polar plot `sqrt(k_s/(4π c)) · α/(α² cos²(γ/2) +
+/// sin²(γ/2))` about `axis` (γ the angle to it; `c` = n·v for a reflection lobe), without slabs
+/// and without the transmission parts.
+fn spheroid_along(z: DVec3, axis: DVec3, cos_v: f64, alpha: f64, ks: f64) -> Spheroid {
+    let sqrt_pi = std::f64::consts::PI.sqrt();
+    let a = ks.sqrt() * (1.0 + alpha * alpha) / (4.0 * sqrt_pi * alpha * cos_v.sqrt());
+    let b = ks.sqrt() / (2.0 * sqrt_pi * cos_v.sqrt());
+    let e = (1.0 - alpha * alpha) / (1.0 + alpha * alpha);
+    let one_minus_e = 2.0 * alpha * alpha / (1.0 + alpha * alpha);
+    // §b.6 frame: t1 from the world axis with the smallest |r_k|, so one family of box edges is
+    // as aligned as possible with the sphere frame.
+    let ar = axis.abs();
+    let ek = if ar.x <= ar.y && ar.x <= ar.z {
+        DVec3::X
+    } else if ar.y <= ar.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let t1 = (ek - ek.dot(axis) * axis).normalize();
+    let t2 = axis.cross(t1);
+    Spheroid {
+        focus: z,
+        axis,
+        t1,
+        t2,
+        a,
+        b,
+        e,
+        one_minus_e,
+        p: b * b / a,
+        slab_normal: t2,
+        slab_half: f64::INFINITY,
+        slab2_normal: t1,
+        slab2_half: f64::INFINITY,
+        ball: 0.0,
+        halfspace: DVec3::ZERO,
+    }
 }
 
 impl Spheroid {
@@ -128,6 +180,14 @@ impl Spheroid {
     pub fn in_slab(&self, s: f64, x: DVec3) -> bool {
         (self.slab_normal.dot(x - self.focus)).abs() <= s * self.slab_half
             && (self.slab2_normal.dot(x - self.focus)).abs() <= s * self.slab2_half
+    }
+
+    /// Exact point-in-region test at scale `s`: ((`E(s)` ∩ slabs) ∪ ball) ∩ half-space. Test
+    /// oracle.
+    pub fn in_region(&self, s: f64, x: DVec3) -> bool {
+        let d = x - self.focus;
+        ((self.contains(s, x) && self.in_slab(s, x)) || d.length() <= s * self.ball)
+            && self.halfspace.dot(d) <= 0.0
     }
 
     /// Exact point-in-`E(s)` test (`E(s)` = `E₁` scaled by `s` about the focus). Test oracle.
@@ -164,7 +224,11 @@ pub struct EyeLobe {
     cos_v: f64,
     /// `k_s α_m⁴ / (4 π α_u α_v |n·v|)` (isotropic: `k_s α²/(4π|n·v|)`):
     /// `q = norm · |h|⁴ / (wx h_x² + wy h_y² + α_m² h_z²)²`.
+    /// Transmission: `k_t α² / (π |n·v|)`.
     norm: f64,
+    /// Transmission lobe (§b.9): `e = η_ω/η_v`, the IOR of the far side over that of v's side;
+    /// 0 for a reflection lobe.
+    eta_t: f64,
     spheroid: Spheroid,
 }
 
@@ -237,26 +301,44 @@ impl EyeLobe {
         let alpha = alpha as f64;
         let ks = k_s as f64;
         let alpha2 = alpha * alpha;
-        let (s, t) = frame_f64(n_d);
         let norm = ks * alpha2 / (4.0 * std::f64::consts::PI * cos_v);
         let spheroid = Self::make_spheroid(z.as_dvec3(), n_d, v_d, cos_v, alpha, ks);
-        Some(EyeLobe {
+        Some(Self::isotropic(
+            z, n_d, v_d, cos_v, alpha, norm, 0.0, spheroid,
+        ))
+    }
+
+    /// An isotropic lobe (arbitrary tangent frame) from its parts.
+    #[allow(clippy::too_many_arguments)]
+    fn isotropic(
+        z: Vec3,
+        n: DVec3,
+        v: DVec3,
+        cos_v: f64,
+        alpha: f64,
+        norm: f64,
+        eta_t: f64,
+        spheroid: Spheroid,
+    ) -> EyeLobe {
+        let (s, t) = frame_f64(n);
+        EyeLobe {
             z,
             z_d: z.as_dvec3(),
-            n: n_d,
-            v: v_d,
+            n,
+            v,
             s,
             t,
             alpha,
             alpha_max: alpha,
             alpha_uv: (alpha, alpha),
-            alpha2,
+            alpha2: alpha * alpha,
             wx: 1.0,
             wy: 1.0,
             cos_v,
             norm,
+            eta_t,
             spheroid,
-        })
+        }
     }
 
     /// Anisotropic lobe (docs/algorithm.md §b.8): as [`EyeLobe::new`], with GGX roughness
@@ -320,54 +402,86 @@ impl EyeLobe {
             wy: (am / av) * (am / av),
             cos_v,
             norm,
+            eta_t: 0.0,
             spheroid: sph,
         })
     }
 
+    /// Transmission lobe of a rough dielectric (docs/algorithm.md §b.9): isotropic GGX `alpha`,
+    /// `eta` = η_ω/η_v (the IOR of the far side over that of v's side, ≠ 1), transmission scale
+    /// `k_t`. `q(ω) = k_t D(h) |v·u| |ω·u| / (|n·v| |u|⁴)` for ω on the far side (n·ω < 0) with
+    /// u = v + η ω and h = ±u/|u| (n·h > 0) a valid refraction microfacet (v·h > 0 > ω·h), else
+    /// 0: the radiance-mode GGX transmission `f_t |n·ω|` (Walter et al. 2007, eq. 21 with the
+    /// half-vector Jacobian of eq. 17) with Fresnel and masking replaced by 1. None when not
+    /// eligible: bad inputs as [`EyeLobe::new`], `eta` ≤ 0, non-finite or within 1e-4 of 1, v
+    /// beyond the critical angle (no refracted direction at h = n), or the bound's widened α'
+    /// above 1.
+    pub fn new_transmission(
+        z: Vec3,
+        n: Vec3,
+        v: Vec3,
+        alpha: f32,
+        eta: f32,
+        k_t: f32,
+    ) -> Option<EyeLobe> {
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha, k_t)?;
+        let e = eta as f64;
+        if !(e > 0.0 && e.is_finite() && (e - 1.0).abs() > 1e-4) {
+            return None;
+        }
+        let alpha = alpha as f64;
+        let sph = transmission_bound(z.as_dvec3(), n_d, v_d, cos_v, alpha, e, k_t as f64)?;
+        let norm = k_t as f64 * alpha * alpha / (std::f64::consts::PI * cos_v);
+        Some(Self::isotropic(z, n_d, v_d, cos_v, alpha, norm, e, sph))
+    }
+
+    /// True for a transmission lobe ([`EyeLobe::new_transmission`]).
+    #[inline]
+    pub fn is_transmission(&self) -> bool {
+        self.eta_t > 0.0
+    }
+
+    /// η_ω/η_v of a transmission lobe (0 for reflection).
+    #[inline]
+    pub fn eta(&self) -> f64 {
+        self.eta_t
+    }
+
+    /// Transmission `q` (see [`EyeLobe::new_transmission`]).
+    #[inline]
+    fn q_transmission(&self, w: DVec3) -> f64 {
+        if !(w.dot(self.n) < 0.0) {
+            return 0.0;
+        }
+        let u = self.v + self.eta_t * w;
+        let hz = u.dot(self.n);
+        // Orient h = ±u/|u| toward n; each direction must see its own side of the microfacet.
+        let sgn = if hz < 0.0 { -1.0 } else { 1.0 };
+        let (vu, wu) = (sgn * self.v.dot(u), sgn * w.dot(u));
+        if !(vu > 0.0 && wu < 0.0) {
+            return 0.0;
+        }
+        let hx = u.dot(self.s);
+        let hy = u.dot(self.t);
+        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        // D = α² |u|⁴/(π den²); q = k_t D |v·u||ω·u| / (|n·v| |u|⁴) = norm |v·u||ω·u| / den².
+        self.norm * (vu * -wu) / (den * den)
+    }
+
     fn make_spheroid(z: DVec3, n: DVec3, v: DVec3, cos_v: f64, alpha: f64, ks: f64) -> Spheroid {
         let axis = (2.0 * cos_v * n - v).normalize();
-        let sqrt_pi = std::f64::consts::PI.sqrt();
-        let a = ks.sqrt() * (1.0 + alpha * alpha) / (4.0 * sqrt_pi * alpha * cos_v.sqrt());
-        let b = ks.sqrt() / (2.0 * sqrt_pi * cos_v.sqrt());
-        let e = (1.0 - alpha * alpha) / (1.0 + alpha * alpha);
-        let one_minus_e = 2.0 * alpha * alpha / (1.0 + alpha * alpha);
-        // §b.6 frame: t1 from the world axis with the smallest |r_k|, so one family of box edges is
-        // as aligned as possible with the sphere frame.
-        let ar = axis.abs();
-        let ek = if ar.x <= ar.y && ar.x <= ar.z {
-            DVec3::X
-        } else if ar.y <= ar.z {
-            DVec3::Y
-        } else {
-            DVec3::Z
-        };
-        let t1 = (ek - ek.dot(axis) * axis).normalize();
-        let t2 = axis.cross(t1);
+        let mut sph = spheroid_along(z, axis, cos_v, alpha, ks);
         // Out-of-plane slab (see the module doc): W = B (cos θ_v / sqrt(1−α²) + α sin θ_v / (1−α²)).
         let nxv = n.cross(v);
         let sin_v = nxv.length();
         let a2 = alpha * alpha;
+        let b = sph.b;
         let w = b * (cos_v / (1.0 - a2).sqrt() + alpha * sin_v / (1.0 - a2));
-        let (slab_normal, slab_half) = if sin_v > 1e-9 && w < b {
-            (nxv / sin_v, w)
-        } else {
-            (t2, f64::INFINITY)
-        };
-        Spheroid {
-            focus: z,
-            axis,
-            t1,
-            t2,
-            a,
-            b,
-            e,
-            one_minus_e,
-            p: b * b / a,
-            slab_normal,
-            slab_half,
-            slab2_normal: t1,
-            slab2_half: f64::INFINITY,
+        if sin_v > 1e-9 && w < b {
+            sph.slab_normal = nxv / sin_v;
+            sph.slab_half = w;
         }
+        sph
     }
 
     /// The bounding spheroid `E₁` of `sqrt(q)` (§b.2).
@@ -433,6 +547,9 @@ impl EyeLobe {
     /// `q(ω)` for a unit direction ω (f64; ω need not be exactly unit but should be close).
     #[inline(always)]
     pub fn q(&self, w: DVec3) -> f64 {
+        if self.eta_t > 0.0 {
+            return self.q_transmission(w);
+        }
         if !(w.dot(self.n) > 0.0) {
             return 0.0;
         }
@@ -479,6 +596,57 @@ impl EyeLobe {
         }
         c as f64 * q / d2
     }
+}
+
+/// `g(c)² ≥ |dω/dh|²` of the refraction map at `c = v·h` (Snell ratio `r` = η_v/η_ω):
+/// `(r c − c_t)² + r²(1 − r c/c_t)²(1 − c²)`, `c_t = sqrt(1 − r²(1 − c²))` (docs/algorithm.md
+/// §b.9; decreasing in c).
+fn refraction_lipschitz2(c: f64, r: f64) -> f64 {
+    let ct = (1.0 - r * r * (1.0 - c * c)).max(0.0).sqrt();
+    let a = r * c - ct;
+    let b = r * (1.0 - r * c / ct);
+    a * a + b * b * (1.0 - c * c).max(0.0)
+}
+
+/// The bounding region of a transmission lobe (docs/algorithm.md §b.9): the spheroid of the
+/// isotropic lobe of α' = Mα/2 with amplitude (M/2) sqrt(K_t/π) about the refracted direction
+/// (holding every lobe point whose half vector is within θ₁ of n), united with the ball of the
+/// tail beyond θ₁, inside the far half-space. None if v is beyond the critical angle or α' > 1.
+fn transmission_bound(
+    z: DVec3,
+    n: DVec3,
+    v: DVec3,
+    cos_v: f64,
+    alpha: f64,
+    eta: f64,
+    k_t: f64,
+) -> Option<Spheroid> {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let r = 1.0 / eta; // Snell ratio η_v/η_ω
+    let theta_v = cos_v.min(1.0).acos();
+    // Half vectors h with v·h ≥ cos θ_lim refract (no total internal reflection, v·h > 0).
+    let theta_lim = if r > 1.0 { (1.0 / r).asin() } else { FRAC_PI_2 };
+    if !(theta_v < theta_lim) {
+        return None;
+    }
+    let theta_1 = (0.5 * (theta_lim - theta_v)).min(FRAC_PI_4);
+    let c_lo = (theta_v + theta_1).cos();
+    let m = (refraction_lipschitz2(c_lo, r).sqrt() * (1.0 + 1e-9)).max(2.0);
+    let alpha_w = m * alpha * 0.5;
+    if !(alpha_w <= 1.0) {
+        return None;
+    }
+    // sup of |v·u||ω·u|/|u|⁴ over valid pairs: 1/(1 − η)² (at v·h = 1).
+    let k_big = k_t / ((1.0 - eta) * (1.0 - eta) * cos_v);
+    let ct0 = (1.0 - r * r * (1.0 - cos_v * cos_v)).max(0.0).sqrt();
+    let axis = (-r * v + (r * cos_v - ct0) * n).normalize();
+    // Amplitude sqrt(k_s/(4π)) = (M/2) sqrt(K_t/π) with c = 1: k_s = M² K_t.
+    let mut sph = spheroid_along(z, axis, 1.0, alpha_w, m * m * k_big);
+    let (s1, c1) = theta_1.sin_cos();
+    let tail = (k_big / PI).sqrt() * alpha / (alpha * alpha * c1 * c1 + s1 * s1);
+    sph.ball = tail * (1.0 + 1e-9);
+    sph.halfspace = n;
+    Some(sph)
 }
 
 /// THE culling (acceptance) probability `P(z, y) = min(C q(ω)/d², 1)` (§b.2), shared by the roulette,

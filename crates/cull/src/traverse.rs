@@ -32,7 +32,11 @@
 //! ≈ cos θ_v times narrower than the spheroid across the plane of incidence; for an anisotropic
 //! lobe the slab across its narrow axis, plus a second one along its wide axis,
 //! [`Spheroid::slab2_half`], docs/algorithm.md §b.8), and the world AABB
-//! of `E(s)` (centre `z + s A e r`, half-extents `s sqrt(A² r_j² + B²(1 − r_j²))`). Everything is
+//! of `E(s)` (centre `z + s A e r`, half-extents `s sqrt(A² r_j² + B²(1 − r_j²))`). A
+//! transmission lobe (§b.9) adds an alternative and a condition: the box passes if it meets the
+//! conjunction above *or* the tail ball `|x − z| ≤ s ρ_S` ([`Spheroid::ball`]), and it must meet
+//! the far half-space ([`Spheroid::halfspace`]); reflection lobes have neither (no ball, zero
+//! normal), which leaves their test unchanged. Everything is
 //! evaluated in f64 (A/B ≈ 5000 at α = 1e‑4 would amplify f32 rounding of `b − z` into ~1e‑3
 //! relative errors of the minor coordinates), and `s²` is inflated by `1 + NODE_TEST_MARGIN` to
 //! absorb the ≈1e‑7 slack of the lobe bound (measured, `tests/bounds.rs`) and the f32 rounding of
@@ -126,6 +130,13 @@ pub struct NodeTest {
     slab2: DVec3,
     slab2_abs: DVec3,
     w2b: f64,
+    /// Transmission lobes (§b.9): squared tail-ball radius at scale 1 (inflated; −1 = none) and
+    /// the far half-space's normal (zero = none).
+    ball2: f64,
+    half: DVec3,
+    half_abs: DVec3,
+    /// Whether the lobe has the transmission parts at all.
+    transmission: bool,
     /// World-space AABB of `E(1)` relative to z: centre `A e r`, half-extents
     /// `sqrt(A² r_j² + B² (1 − r_j²))` (inflated); `E(s)`'s box is `s` times this.
     wc: DVec3,
@@ -154,7 +165,35 @@ impl NodeTest {
             slab2: sph.slab2_normal,
             slab2_abs: sph.slab2_normal.abs(),
             w2b: slab_w2(sph.slab2_half),
+            ball2: if sph.ball > 0.0 {
+                sph.ball * sph.ball * (1.0 + NODE_TEST_MARGIN)
+            } else {
+                -1.0
+            },
+            half: sph.halfspace,
+            half_abs: sph.halfspace.abs(),
+            transmission: sph.ball > 0.0 || sph.halfspace != DVec3::ZERO,
         }
+    }
+
+    /// The transmission parts (§b.9) for a box of centre `c` and half-extents `h` (relative to
+    /// z) at scale `s`, combined with `core` (the spheroid, slab and world-AABB result):
+    /// `(core ∨ box meets the tail ball) ∧ box meets the far half-space`. Reflection lobes have
+    /// no ball (`ball2 < 0`) and a zero half-space normal, so this is `core`.
+    #[inline(always)]
+    fn with_transmission(&self, core: bool, c: [f64; 3], h: [f64; 3], s2: f64) -> bool {
+        // (Constant per query, so perfectly predicted: reflection lobes pay nothing here.)
+        if !self.transmission {
+            return core;
+        }
+        let mut d2 = 0.0;
+        let mut hd = 0.0;
+        for j in 0..3 {
+            let d = (c[j].abs() - h[j]).max(0.0);
+            d2 += d * d;
+            hd += self.half[j] * c[j] - self.half_abs[j] * h[j];
+        }
+        (core | (d2 <= s2 * self.ball2)) & (hd <= 0.0)
     }
 
     /// Conservative: false if the box `[lo, hi]` certainly misses `E(s)` with `s² = C/m`.
@@ -204,10 +243,11 @@ impl NodeTest {
         let world = ((center - self.wc * s).abs() - half - self.wh * s)
             .cmple(DVec3::ZERO)
             .all();
-        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
+        let core = (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
             & (db * db <= s2 * self.w2)
             & (db2 * db2 <= s2 * self.w2b)
-            & world
+            & world;
+        self.with_transmission(core, center.to_array(), half.to_array(), s2)
     }
 }
 
@@ -231,9 +271,10 @@ impl NodeTest {
         let db = self.slab.dot(c);
         let db2 = self.slab2.dot(c);
         let s2 = s * s;
-        (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
+        let core = (d0 * d0 + d1 * d1 + d2 * d2 <= s2 * (1.0 + NODE_TEST_MARGIN))
             & (db * db <= s2 * self.w2)
-            & (db2 * db2 <= s2 * self.w2b)
+            & (db2 * db2 <= s2 * self.w2b);
+        self.with_transmission(core, c.to_array(), [0.0; 3], s2)
     }
 
     /// [`NodeTest::intersects_scaled`] for the two child boxes of an inner node at once
@@ -278,10 +319,11 @@ impl NodeTest {
             for j in 0..3 {
                 world &= (c[j] - self.wc[j] * sk).abs() <= h[j] + self.wh[j] * sk;
             }
-            let hit = (d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN))
+            let core = (d0 * d0 + d1 * d1 + d2 * d2 <= sk * sk * (1.0 + NODE_TEST_MARGIN))
                 & (db * db <= sk * sk * self.w2)
                 & (db2 * db2 <= sk * sk * self.w2b)
                 & world;
+            let hit = self.with_transmission(core, c, h, sk * sk);
             out[k] = inside | !(sk < 1e150) | hit;
         }
         out

@@ -362,6 +362,15 @@ fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
     best
 }
 
+/// A random roulette query: C log-uniform in [1e-2, 1e2], a node minimum m, the scale
+/// s = sqrt(C/m) and the node test.
+fn random_query(rng: &mut Pcg32, sph: &Spheroid) -> (f32, f32, f64, NodeTest) {
+    let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+    let m = rng.next_f32().max(1e-7);
+    let s = (c as f64 / m as f64).sqrt();
+    (c, m, s, NodeTest::new(sph, c))
+}
+
 /// Box half-extents log-uniform over `decades` decades below 1, per axis.
 fn log_extents(rng: &mut Pcg32, decades: f64) -> DVec3 {
     DVec3::new(
@@ -396,10 +405,7 @@ fn node_test_is_conservative_and_reports_false_positives() {
             continue;
         };
         let sph = *lobe.spheroid();
-        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
-        let m = rng.next_f32().max(1e-7);
-        let s = (c as f64 / m as f64).sqrt();
-        let test = NodeTest::new(&sph, c);
+        let (_, m, s, test) = random_query(&mut rng, &sph);
         // A box around a point of the scaled region [−1.5, 1.5]-ball in test space, extents
         // log-uniform from 1e-4 to 1 of the semi-major axis.
         let u = unit_ball(&mut rng) * 1.5;
@@ -446,7 +452,7 @@ fn node_test_is_conservative_and_reports_false_positives() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Anisotropic lobes (docs/algorithm.md §b.8).
+// Anisotropic lobes (docs/algorithm.md §b.8) and transmission lobes (§b.9).
 
 /// (α_u, α_v) pairs: ratios up to 100 either way, down to α = 1e-4 and up to α = 1.
 const ANISO: [(f32, f32); 8] = [
@@ -460,6 +466,11 @@ const ANISO: [(f32, f32); 8] = [
     (0.5, 0.05),
 ];
 
+/// η_ω/η_v of the transmission tests: into and out of glass, water and diamond.
+const ETAS: [f32; 6] = [1.5, 1.0 / 1.5, 1.33, 1.0 / 1.33, 2.4, 1.0 / 2.4];
+/// GGX α of the transmission tests (α_max = 0.15 is the default cap).
+const T_ALPHAS: [f32; 4] = [1e-4, 1e-3, 1e-2, 0.15];
+
 /// An anisotropic lobe at the origin with random n, `n·v = cos_v` and a random tangent.
 fn aniso_lobe_with(au: f32, av: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
     let (n, v) = normal_view_with(cos_v, rng);
@@ -468,24 +479,57 @@ fn aniso_lobe_with(au: f32, av: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
     EyeLobe::new_anisotropic(Vec3::ZERO, n, tangent, v.as_vec3(), au, av, ks).unwrap()
 }
 
-/// Directions of an anisotropic lobe's core and fringe: half vectors with slopes
-/// (α_u x, α_v y) about n, (x, y) uniform in [−k, k]², reflected about v; plus uniform ones.
+/// A transmission lobe at the origin with random n and `n·v = cos_v` (None beyond the critical
+/// angle or where the bound is not defined).
+fn trans_lobe_with(alpha: f32, eta: f32, cos_v: f64, rng: &mut Pcg32) -> Option<EyeLobe> {
+    let (n, v) = normal_view_with(cos_v, rng);
+    EyeLobe::new_transmission(Vec3::ZERO, n, v.as_vec3(), alpha, eta, 0.5 + rng.next_f32())
+}
+
+/// Test case `k` of the anisotropic (even k) or transmission (odd k) family.
+fn mixed_lobe(k: usize, rng: &mut Pcg32) -> Option<EyeLobe> {
+    let cv = COS_V[(k / 2) % COS_V.len()];
+    if k.is_multiple_of(2) {
+        let (au, av) = ANISO[(k / 2) % ANISO.len()];
+        Some(aniso_lobe_with(au, av, cv, rng))
+    } else {
+        let eta = ETAS[(k / 2) % ETAS.len()];
+        let alpha = T_ALPHAS[(k / 7) % T_ALPHAS.len()];
+        trans_lobe_with(alpha, eta, cv, rng)
+    }
+}
+
+/// Refraction of v (unit, on n's side of the microfacet h) through h with Snell ratio
+/// `r` = η_v/η_ω; None at total internal reflection.
+fn refract(v: DVec3, h: DVec3, r: f64) -> Option<DVec3> {
+    let ci = v.dot(h);
+    let ct2 = 1.0 - r * r * (1.0 - ci * ci);
+    (ct2 > 0.0).then(|| (-r * v + (r * ci - ct2.sqrt()) * h).normalize())
+}
+
+/// Directions of a lobe's core and fringe: half vectors with slopes (α_u x, α_v y) about n,
+/// (x, y) uniform in [−k, k]², reflected about (or refracted through) them; plus uniform ones.
 fn lobe_directions(lobe: &EyeLobe, rng: &mut Pcg32, count: usize) -> Vec<DVec3> {
     let (s, t) = lobe.tangent();
     let (n, v) = (lobe.normal(), lobe.view());
     let (au, av) = lobe.alpha_uv();
-    (0..count)
-        .map(|i| {
-            if i % 5 == 0 {
-                return square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
-            }
-            let k = [0.3, 1.0, 3.0, 30.0][i % 4];
-            let x = (2.0 * rng.next_f64() - 1.0) * k * au;
-            let y = (2.0 * rng.next_f64() - 1.0) * k * av;
-            let h = (s * x + t * y + n).normalize();
-            (2.0 * v.dot(h) * h - v).normalize()
-        })
-        .collect()
+    let mut out = Vec::with_capacity(count);
+    for i in 0..count {
+        if i % 5 == 0 {
+            out.push(square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3());
+            continue;
+        }
+        let k = [0.3, 1.0, 3.0, 30.0][i % 4];
+        let x = (2.0 * rng.next_f64() - 1.0) * k * au;
+        let y = (2.0 * rng.next_f64() - 1.0) * k * av;
+        let h = (s * x + t * y + n).normalize();
+        if lobe.is_transmission() {
+            out.extend(refract(v, h, 1.0 / lobe.eta()));
+        } else {
+            out.push((2.0 * v.dot(h) * h - v).normalize());
+        }
+    }
+    out
 }
 
 /// The oracle: q is the anisotropic GGX NDF (α_u along the lobe's s, α_v along t) over
@@ -535,76 +579,165 @@ fn anisotropic_q_is_the_ggx_ndf() {
     );
 }
 
-/// The bound of §b.8 against the exact lobe over random frames, α ratios up to 100 and views
-/// down to n·v = 1e-3: every point sqrt(q(ω)) ω of the polar plot lies inside the spheroid and
-/// both slabs; the peak is attained exactly; and for narrow lobes the slabs are tight (some
-/// direction reaches a good fraction of each half-width: the bound has three distinct extents
-/// that follow the lobe, it is not the isotropic spheroid of α_M in disguise).
+/// The transmission oracle: for half vectors h sampled about n, ω = refract(v, h) (Snell, built
+/// independently) has q(ω) = k_t D(h) (v·h)|ω·h| r² / (n·v (r v·h − |ω·h|)²), r = 1/η — Walter
+/// et al.'s BTDF (radiance mode) times |n·ω| with F = G = 1; q = 0 on v's side; beyond the
+/// critical angle there is no lobe.
 #[test]
-fn anisotropic_lobe_is_bounded() {
-    let mut rng = Pcg32::new(72, 1);
-    let (mut worst_sph, mut worst_slab): (f64, f64) = (0.0, 0.0);
-    let mut tight = Vec::new();
-    for &(au, av) in &ANISO {
-        for &cv in &COS_V {
-            for _ in 0..10 {
-                let lobe = aniso_lobe_with(au, av, cv, &mut rng);
-                let sph = *lobe.spheroid();
-                let n = lobe.normal();
-                assert!(sph.slab_half.is_finite() && sph.slab2_half.is_finite());
-                let (mut best1, mut best2): (f64, f64) = (0.0, 0.0);
-                for w in lobe_directions(&lobe, &mut rng, 1500) {
-                    if w.dot(n) <= 0.0 {
+fn transmission_q_is_the_ggx_btdf() {
+    let mut rng = Pcg32::new(75, 1);
+    let mut checked = 0;
+    for &eta in &ETAS {
+        for &alpha in &T_ALPHAS {
+            for &cv in &COS_V {
+                let Some(lobe) = trans_lobe_with(alpha, eta, cv, &mut rng) else {
+                    // Only beyond the critical angle (leaving the denser medium).
+                    let sin_v = (1.0 - cv * cv).sqrt();
+                    assert!(eta < 1.0 && sin_v * (1.0 / eta as f64) >= 0.5, "{eta} {cv}");
+                    continue;
+                };
+                let (n, v) = (lobe.normal(), lobe.view());
+                // The lobe's n·v (the f32 inputs round the requested cv).
+                let cv = lobe.cos_v();
+                let (r, a2) = (1.0 / eta as f64, (alpha as f64).powi(2));
+                let h0 = n;
+                let ct0 = (1.0 - r * r * (1.0 - cv * cv)).sqrt();
+                let d0 = 1.0 / (std::f64::consts::PI * a2);
+                let f0 = cv * ct0 * r * r / (cv * (r * cv - ct0).powi(2));
+                let kt = lobe.q(refract(v, h0, r).unwrap()) / (d0 * f0);
+                for w in lobe_directions(&lobe, &mut rng, 400) {
+                    if w.dot(n) >= 0.0 {
+                        assert_eq!(lobe.q(w), 0.0);
                         continue;
                     }
-                    let x = lobe.q(w).sqrt();
-                    let rs = x / sph.radial(w);
+                    // The generalized half vector of (v, ω), oriented to n.
+                    let mut h = (v + eta as f64 * w).normalize();
+                    if h.dot(n) < 0.0 {
+                        h = -h;
+                    }
+                    let (ci, co) = (v.dot(h), w.dot(h));
+                    if !(ci > 0.0 && co < 0.0) {
+                        assert_eq!(lobe.q(w), 0.0);
+                        continue;
+                    }
+                    // (sin² θ_h from the tangential part: no 1 − cos² cancellation.)
+                    let c = h.dot(n);
+                    let st2 = (h - c * n).length_squared();
+                    let d = a2 / (std::f64::consts::PI * (a2 * c * c + st2).powi(2));
+                    let q = kt * d * ci * (-co) * r * r / (cv * (r * ci + co).powi(2));
                     assert!(
-                        rs <= 1.0 + 1e-5,
-                        "({au}, {av}) cv={cv}: spheroid ratio {rs}"
+                        (lobe.q(w) / q - 1.0).abs() < 1e-9,
+                        "η={eta} α={alpha} cv={cv}: q {} vs {q}",
+                        lobe.q(w)
                     );
-                    let r1 = x * w.dot(sph.slab_normal).abs() / sph.slab_half;
-                    let r2 = x * w.dot(sph.slab2_normal).abs() / sph.slab2_half;
-                    assert!(
-                        r1 <= 1.0 + 1e-9 && r2 <= 1.0 + 1e-9,
-                        "({au}, {av}) cv={cv}: slab ratios {r1} {r2}"
-                    );
-                    worst_sph = worst_sph.max(rs);
-                    worst_slab = worst_slab.max(r1.max(r2));
-                    best1 = best1.max(r1);
-                    best2 = best2.max(r2);
-                }
-                let r = lobe.mirror();
-                let peak = sph.a * (1.0 + sph.e);
-                assert!((lobe.q(r).sqrt() / peak - 1.0).abs() < 1e-9);
-                if au.max(av) <= 1e-2 && cv >= 0.1 {
-                    tight.push((best1, best2));
-                    assert!(
-                        best1 >= 0.2 && best2 >= 0.4,
-                        "({au}, {av}) cv={cv}: slabs loose: {best1} {best2}"
-                    );
+                    checked += 1;
                 }
             }
         }
     }
+    assert!(checked > 10_000, "{checked}");
+}
+
+/// The bounds of §b.8 and §b.9 against the exact lobe over random frames (α ratios up to 100,
+/// η into and out of dense media, views down to n·v = 1e-3): every point sqrt(q(ω)) ω of the
+/// polar plot lies in the region; anisotropic lobes also attain their peak exactly and, when
+/// narrow, have slabs that are tight (some direction reaches a good fraction of each half-width:
+/// three distinct extents that follow the lobe, not the isotropic spheroid of α_M in disguise).
+#[test]
+fn anisotropic_and_transmission_lobes_are_bounded() {
+    let mut rng = Pcg32::new(72, 1);
+    let (mut worst_slab, mut trans_lobes): (f64, usize) = (0.0, 0);
+    let mut tight = Vec::new();
+    for k in 0..2 * ANISO.len() * COS_V.len() * 6 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let z = sph.focus;
+        let (mut best1, mut best2): (f64, f64) = (0.0, 0.0);
+        for w in lobe_directions(&lobe, &mut rng, 1500) {
+            let x = lobe.q(w).sqrt();
+            if x == 0.0 {
+                continue;
+            }
+            assert!(
+                sph.in_region(1.0 + 1e-7, z + w * x),
+                "case {k} (transmission {}): lobe point outside the region",
+                lobe.is_transmission()
+            );
+            if !lobe.is_transmission() {
+                let r1 = x * w.dot(sph.slab_normal).abs() / sph.slab_half;
+                let r2 = x * w.dot(sph.slab2_normal).abs() / sph.slab2_half;
+                worst_slab = worst_slab.max(r1.max(r2));
+                best1 = best1.max(r1);
+                best2 = best2.max(r2);
+            }
+        }
+        if lobe.is_transmission() {
+            trans_lobes += 1;
+            continue;
+        }
+        assert!(sph.slab_half.is_finite() && sph.slab2_half.is_finite());
+        let peak = sph.a * (1.0 + sph.e);
+        assert!((lobe.q(lobe.mirror()).sqrt() / peak - 1.0).abs() < 1e-9);
+        let (au, av) = lobe.alpha_uv();
+        if au.max(av) <= 1e-2 && lobe.cos_v() >= 0.1 {
+            tight.push((best1, best2));
+            assert!(
+                best1 >= 0.2 && best2 >= 0.4,
+                "({au}, {av}): slabs loose: {best1} {best2}"
+            );
+        }
+    }
+    assert!(
+        trans_lobes > 100 && tight.len() > 20,
+        "{trans_lobes} {}",
+        tight.len()
+    );
     let m1 = tight.iter().map(|t| t.0).sum::<f64>() / tight.len() as f64;
     let m2 = tight.iter().map(|t| t.1).sum::<f64>() / tight.len() as f64;
     println!(
-        "max sqrt(q)/ρ_E = {worst_sph}, max slab ratio = {worst_slab}; mean attained fraction \
-         of W₁ {m1:.3}, of W₂ {m2:.3} (narrow lobes)"
+        "max slab ratio = {worst_slab}; mean attained fraction of W₁ {m1:.3}, of W₂ {m2:.3} \
+         (narrow anisotropic lobes); {trans_lobes} transmission lobes inside their region"
     );
 }
 
-/// The consequence used by culling, for anisotropic lobes: ξ < P(z, y) ⇒ y in the scaled
-/// spheroid and both scaled slabs, and the vertex pre-test never rejects an accepted vertex.
+/// Transmission peak and tightness: sqrt(q) at the refracted direction against the region's
+/// extent along it (the spheroid's A(1 + e)); printed, and bounded so that the region is a
+/// needle along the lobe rather than a ball.
 #[test]
-fn anisotropic_accepted_vertices_lie_in_the_scaled_region() {
+fn transmission_region_is_a_needle() {
+    let mut rng = Pcg32::new(76, 1);
+    for &eta in &ETAS {
+        for &alpha in &[1e-4f32, 1e-3, 1e-2] {
+            let Some(lobe) = trans_lobe_with(alpha, eta, 0.8, &mut rng) else {
+                continue;
+            };
+            let sph = *lobe.spheroid();
+            let peak = lobe.q(sph.axis).sqrt();
+            let len = sph.a * (1.0 + sph.e);
+            let ratio = peak / len;
+            println!(
+                "η={eta:.3} α={alpha}: peak/extent {ratio:.3}, width/extent {:.2e}, tail ball/extent {:.2e}",
+                sph.b / len,
+                sph.ball / len
+            );
+            assert!(ratio > 0.1 && ratio <= 1.0 + 1e-9, "{ratio}");
+            assert!(sph.b / len < 20.0 * alpha as f64 && sph.ball / len < 10.0 * alpha as f64);
+        }
+    }
+}
+
+/// The consequence used by culling: ξ < P(z, y) ⇒ y in the scaled region, and the vertex
+/// pre-test never rejects an accepted vertex (anisotropic and transmission lobes).
+#[test]
+fn anisotropic_and_transmission_accepted_vertices_lie_in_the_scaled_region() {
     let mut rng = Pcg32::new(73, 1);
-    let mut accepted = 0;
-    for k in 0..1600 {
-        let (au, av) = ANISO[k % ANISO.len()];
-        let cv = COS_V[(k / ANISO.len()) % COS_V.len()];
-        let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+    let mut accepted = [0usize; 2];
+    for k in 0..3200 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
         let sph = *lobe.spheroid();
         let xi = rng.next_f32().max(1e-7);
         let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
@@ -617,86 +750,79 @@ fn anisotropic_accepted_vertices_lie_in_the_scaled_region() {
             for f in [rng.next_f64(), 0.999, 1.001] {
                 let y = (w * x * f).as_vec3();
                 if xi < accept_prob(&lobe, y, c) {
-                    accepted += 1;
+                    accepted[k % 2] += 1;
                     let yd = y.as_dvec3();
-                    assert!(sph.contains(s * (1.0 + 1e-6), yd), "({au}, {av}) outside");
-                    assert!(sph.in_slab(s * (1.0 + 1e-6), yd), "({au}, {av}) off slab");
-                    assert!(test.point_may_accept(y, xi), "({au}, {av}) pre-rejected");
+                    assert!(sph.in_region(s * (1.0 + 1e-6), yd), "case {k}: outside");
+                    assert!(test.point_may_accept(y, xi), "case {k}: pre-rejected");
                 }
             }
         }
     }
-    assert!(accepted > 20_000, "{accepted}");
+    assert!(accepted[0] > 20_000 && accepted[1] > 10_000, "{accepted:?}");
 }
 
-/// Node test against the exact acceptance region for anisotropic lobes: a box that contains a
-/// point y with ξ = m < P(z, y) (sampled: corners and interior points) must pass and meet the
-/// bounding region; boxes exactly disjoint from it (spheroid by the distance oracle, slabs by
-/// projection) must mostly fail (false-positive rate printed, with the share of them that only
-/// the slabs remove).
+/// Node test against the exact acceptance region: a box that contains a point y with
+/// ξ = m < P(z, y) (sampled: corners and interior points) must pass and meet the bounding region;
+/// boxes exactly disjoint from it (spheroid by the distance oracle, slabs and half-space by
+/// projection, ball by distance) must mostly fail (false-positive rate printed, with the share of
+/// them that the spheroid alone would let through).
 #[test]
-fn anisotropic_node_test_is_conservative() {
+fn anisotropic_and_transmission_node_test_is_conservative() {
     let mut rng = Pcg32::new(74, 1);
-    let (mut hits, mut misses, mut fp, mut iso_pass) = (0u64, 0u64, 0u64, 0u64);
-    for k in 0..8000 {
-        let (au, av) = ANISO[k % ANISO.len()];
-        let cv = COS_V[(k / ANISO.len()) % COS_V.len()];
-        let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+    let (mut hits, mut misses, mut fp, mut sph_pass) = (0u64, 0u64, 0u64, 0u64);
+    for k in 0..12000 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
         let sph = *lobe.spheroid();
-        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
-        let m = rng.next_f32().max(1e-7);
-        let s = (c as f64 / m as f64).sqrt();
-        let test = NodeTest::new(&sph, c);
-        // Box around a point at up to 1.5× the lobe radius in a lobe direction, extents
-        // log-uniform from 1e-5 to 1 of the lobe's peak radius.
-        let dirs = lobe_directions(&lobe, &mut rng, 1);
-        let w = dirs[0];
-        let rad = lobe.q(lobe.mirror()).sqrt() * s;
-        // Half of them shifted off the lobe by up to the spheroid's minor semi-axis (inside the
-        // spheroid but mostly off the slabs).
-        let shift = if k % 2 == 0 {
+        let (c, m, s, test) = random_query(&mut rng, &sph);
+        // Box around a point at up to 1.5× the lobe radius in a lobe direction, half of them
+        // shifted off the lobe by up to the spheroid's minor semi-axis (inside the spheroid but
+        // mostly off the slabs); extents log-uniform from 1e-5 to 1 of a tenth of the peak radius.
+        let dirs = lobe_directions(&lobe, &mut rng, 2);
+        let Some(&w) = dirs.last() else { continue };
+        let rad = lobe.q(sph.axis).sqrt() * s;
+        let shift = if k % 4 < 2 {
             unit_ball(&mut rng) * (s * sph.b)
         } else {
             DVec3::ZERO
         };
-        let centre = w * (lobe.q(w).sqrt() * s * 1.5 * rng.next_f64()) + shift;
+        let centre = sph.focus + w * (lobe.q(w).sqrt() * s * 1.5 * rng.next_f64()) + shift;
         let ext = log_extents(&mut rng, 5.0) * (rad * 0.1);
         let (lo, hi) = ((centre - ext).as_vec3(), (centre + ext).as_vec3());
         let got = test.intersects(lo, hi, m);
         let accepted_inside = box_points(&mut rng, lo, hi, 40)
             .iter()
             .any(|&p| m < accept_prob(&lobe, p.as_vec3(), c));
-        // Exact disjointness from the bounding region: the box misses the spheroid (exact
-        // distance oracle) or one of the slabs (exact: projection interval).
-        let (cb, hb) = ((lo + hi).as_dvec3() * 0.5, (hi - lo).as_dvec3() * 0.5);
-        let meets =
-            |nrm: DVec3, half: f64| (nrm.dot(cb - sph.focus)).abs() - nrm.abs().dot(hb) <= s * half;
+        // Exact disjointness from the bounding region.
+        let (cb, hb) = (
+            (lo + hi).as_dvec3() * 0.5 - sph.focus,
+            (hi - lo).as_dvec3() * 0.5,
+        );
+        let meets = |nrm: DVec3, half: f64| nrm.dot(cb).abs() - nrm.abs().dot(hb) <= s * half;
         let meets_sph = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3()) <= s * s;
-        let disjoint = !meets_sph
-            || !meets(sph.slab_normal, sph.slab_half)
-            || !meets(sph.slab2_normal, sph.slab2_half);
+        let core = meets_sph
+            && meets(sph.slab_normal, sph.slab_half)
+            && meets(sph.slab2_normal, sph.slab2_half);
+        let ball_d = (cb.abs() - hb).max(DVec3::ZERO).length();
+        let in_half = sph.halfspace.dot(cb) - sph.halfspace.abs().dot(hb) <= 0.0;
+        let disjoint = !((core || ball_d <= s * sph.ball) && in_half);
         if accepted_inside {
             hits += 1;
-            assert!(
-                got,
-                "({au}, {av}) cv={cv}: box with an accepted point culled"
-            );
-            assert!(
-                !disjoint,
-                "({au}, {av}) cv={cv}: accepted point outside the bound"
-            );
+            assert!(got, "case {k}: box with an accepted point culled");
+            assert!(!disjoint, "case {k}: accepted point outside the bound");
         } else if disjoint {
             misses += 1;
             fp += u64::from(got);
-            iso_pass += u64::from(meets_sph);
+            sph_pass += u64::from(meets_sph);
         }
     }
     assert!(hits > 1000 && misses > 1000, "hits {hits}, misses {misses}");
+    let fpr = fp as f64 / misses as f64;
     println!(
-        "anisotropic node test: {hits} boxes with accepted points (all passed), {misses} outside \
-         the bounding region: false-positive rate {:.3}; {:.3} of those meet the spheroid and \
-         are culled by a slab only",
-        fp as f64 / misses as f64,
-        iso_pass as f64 / misses as f64
+        "node test: {hits} boxes with accepted points (all passed), {misses} outside the \
+         bounding region: false-positive rate {fpr:.3}; {:.3} of those meet the spheroid",
+        sph_pass as f64 / misses as f64
     );
+    assert!(fpr < 0.5, "{fpr}");
 }

@@ -16,6 +16,7 @@ use bslc_math::warp::square_to_uniform_sphere;
 use bslc_math::{hash_u64, Pcg32};
 use common::{
     aniso_lobe_aimed_at, c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points,
+    trans_lobe_aimed_at,
 };
 use glam::Vec3;
 
@@ -36,17 +37,32 @@ const ANISO: [(f32, f32); 5] = [
     (1e-4, 1e-3),
 ];
 
-fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
-    cases_of(points, count, seed, false)
+/// η_ω/η_v of the transmission cases (docs/algorithm.md §b.9).
+const ETAS: [f32; 4] = [1.5, 1.0 / 1.5, 1.33, 1.0 / 2.4];
+
+/// Which lobes [`cases_of`] aims.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Isotropic,
+    /// (α_u, α_v) from [`ANISO`].
+    Anisotropic,
+    /// Rough-dielectric transmission with η from [`ETAS`].
+    Transmission,
 }
 
-/// Random cases; `aniso` makes every aimed lobe anisotropic (α_u = the case's α, α_v from
-/// [`ANISO`]).
-fn cases_of(points: &[Vec3], count: usize, seed: u64, aniso: bool) -> Vec<Case> {
+fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
+    cases_of(points, count, seed, Kind::Isotropic)
+}
+
+/// Random cases with lobes of `kind` (isotropic: α from [`ALPHAS`]).
+fn cases_of(points: &[Vec3], count: usize, seed: u64, kind: Kind) -> Vec<Case> {
     let mut rng = Pcg32::new(seed, 3);
     let mut out = Vec::new();
+    // Lobes that do not exist (transmission beyond the critical angle) move on to the next
+    // parameters, so that no case index can repeat forever.
+    let mut missing = 0;
     while out.len() < count {
-        let k = out.len();
+        let k = out.len() + missing;
         let alpha = ALPHAS[k % ALPHAS.len()];
         let target = points[rng.next_below(points.len() as u32) as usize];
         let dir = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
@@ -57,14 +73,22 @@ fn cases_of(points: &[Vec3], count: usize, seed: u64, aniso: bool) -> Vec<Case> 
         } else {
             let cos_v = COS_V[(k / ALPHAS.len()) % COS_V.len()];
             let ks = 0.5 + rng.next_f32();
-            if aniso {
-                let (au, av) = ANISO[(k / 3) % ANISO.len()];
-                aniso_lobe_aimed_at(&mut rng, z, target, au, av, cos_v, ks)
-            } else {
-                lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks)
+            match kind {
+                Kind::Anisotropic => {
+                    let (au, av) = ANISO[(k / 3) % ANISO.len()];
+                    aniso_lobe_aimed_at(&mut rng, z, target, au, av, cos_v, ks)
+                }
+                Kind::Transmission => {
+                    let eta = ETAS[(k / 3) % ETAS.len()];
+                    trans_lobe_aimed_at(&mut rng, z, target, alpha.min(0.15), eta, cos_v)
+                }
+                Kind::Isotropic => lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks),
             }
         };
-        let Some(lobe) = lobe else { continue };
+        let Some(lobe) = lobe else {
+            missing += usize::from(kind == Kind::Transmission);
+            continue;
+        };
         // P at the target log-uniform in [1e-3, 1e3] (capped at 1 for the target itself).
         let p_target = 10f64.powf(rng.next_f64() * 6.0 - 3.0);
         let c = c_for_target(&lobe, target, p_target);
@@ -208,10 +232,11 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
     );
 }
 
-/// Anisotropic lobes (α ratios up to 100, grazing views): precomputed and on-the-fly culled
-/// traversals accept exactly the brute-force set, and culling skips nodes.
+/// Anisotropic lobes (α ratios up to 100, grazing views) and transmission lobes (into and out
+/// of dense media): precomputed and on-the-fly culled traversals accept exactly the
+/// brute-force set, and culling skips nodes.
 #[test]
-fn anisotropic_culled_equals_brute_force() {
+fn anisotropic_and_transmission_culled_equals_brute_force() {
     let n = 3000;
     let mut rng = Pcg32::new(19, 2);
     let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
@@ -223,7 +248,9 @@ fn anisotropic_culled_equals_brute_force() {
             .iter()
             .map(|v| Vec3::from_array(v.pos))
             .collect();
-        for (k, case) in cases_of(&pts, 150, 600 + b as u64, true).iter().enumerate() {
+        let mut all = cases_of(&pts, 150, 600 + b as u64, Kind::Anisotropic);
+        all.extend(cases_of(&pts, 150, 700 + b as u64, Kind::Transmission));
+        for (k, case) in all.iter().enumerate() {
             let (got, stats) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
             total += assert_brute_force(&bvh, case, &xi, &got, "anisotropic precomputed");
             count += 1;
@@ -244,7 +271,7 @@ fn anisotropic_culled_equals_brute_force() {
             total += assert_brute_force(&bvh, case, &xs, &culled, "anisotropic semi-stratified");
         }
     }
-    assert!(total > 2000, "cases too trivial: {total} accepted");
+    assert!(total > 4000, "cases too trivial: {total} accepted");
     assert!(
         culled_cases * 2 > count,
         "culling rarely skipped nodes: {culled_cases}/{count}"

@@ -8,7 +8,7 @@ mod common;
 
 use bslc_cull::{accept_prob, CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, median_topology, surface_points};
+use common::{c_for_target, median_topology, refraction_pair, surface_points};
 use glam::Vec3;
 
 struct Cache {
@@ -22,11 +22,21 @@ struct Cache {
 /// plane, which get P = 0 and contrib 0: other techniques cover them). `kind` 0: contrib ∝ q/d²
 /// times a random factor; kind 1: random contrib on every vertex with P ≥ 1e-3 (0 elsewhere).
 fn cache(kind: u32, seed: u64) -> Cache {
-    cache_with(kind, seed, None)
+    cache_with(kind, seed, Lobe::Isotropic)
 }
 
-/// As [`cache`]; `aniso = Some((α_u, α_v))` makes the lobe anisotropic (α_u along x).
-fn cache_with(kind: u32, seed: u64, aniso: Option<(f32, f32)>) -> Cache {
+/// The lobe of [`cache_with`].
+#[derive(Clone, Copy)]
+enum Lobe {
+    Isotropic,
+    /// (α_u, α_v), α_u along x.
+    Anisotropic(f32, f32),
+    /// (α, η): rough-dielectric transmission refracting toward the target.
+    Transmission(f32, f32),
+}
+
+/// As [`cache`] with another lobe aimed at the same vertex.
+fn cache_with(kind: u32, seed: u64, lobe: Lobe) -> Cache {
     let mut rng = Pcg32::new(seed, 4);
     let pts: Vec<Vec3> = surface_points(2000, 4, &mut rng)
         .into_iter()
@@ -42,9 +52,15 @@ fn cache_with(kind: u32, seed: u64, aniso: Option<(f32, f32)>) -> Cache {
     let target = pts[7];
     let r = target.normalize();
     let v = 2.0 * r.z * Vec3::Z - r;
-    let lobe = match aniso {
-        None => EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9),
-        Some((au, av)) => EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::X, v, au, av, 0.9),
+    let lobe = match lobe {
+        Lobe::Isotropic => EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9),
+        Lobe::Anisotropic(au, av) => {
+            EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::X, v, au, av, 0.9)
+        }
+        Lobe::Transmission(alpha, eta) => {
+            let (n, v) = refraction_pair(&mut rng, r.as_dvec3(), eta as f64, 0.9).unwrap();
+            EyeLobe::new_transmission(Vec3::ZERO, n.as_vec3(), v.as_vec3(), alpha, eta, 0.9)
+        }
     }
     .unwrap();
     // Aim for Σ P ≈ 20 accepted connections.
@@ -165,12 +181,19 @@ fn estimator_is_unbiased_precomputed() {
     check(&cache(0, 4), RandomVariant::Precomputed, 3000);
 }
 
-/// Anisotropic lobes (docs/algorithm.md §b.8), ratio 10 and 100 either way.
+/// Anisotropic lobes (docs/algorithm.md §b.8, ratios 10 and 100) and transmission lobes
+/// (§b.9, into and out of glass).
 #[test]
-fn estimator_is_unbiased_anisotropic() {
-    for (k, aniso) in [(0.01, 0.1), (0.1, 0.001)].into_iter().enumerate() {
+fn estimator_is_unbiased_anisotropic_and_transmission() {
+    let lobes = [
+        Lobe::Anisotropic(0.01, 0.1),
+        Lobe::Anisotropic(0.1, 0.001),
+        Lobe::Transmission(0.05, 1.5),
+        Lobe::Transmission(0.05, 1.0 / 1.5),
+    ];
+    for (k, lobe) in lobes.into_iter().enumerate() {
         for kind in 0..2 {
-            let c = cache_with(kind, 20 + k as u64, Some(aniso));
+            let c = cache_with(kind, 20 + k as u64, lobe);
             check(&c, RandomVariant::SemiStratified, 20_000);
         }
     }

@@ -152,6 +152,52 @@ pub fn aniso_lobe_aimed_at(
     EyeLobe::new_anisotropic(z, n.as_vec3(), tangent, v.as_vec3(), alpha_u, alpha_v, k_s)
 }
 
+/// A transmission lobe (`eta` = η_ω/η_v) at `z` with `n·v = cos_v` whose refracted direction
+/// points from `z` at `target`; None beyond the critical angle or in degenerate draws.
+pub fn trans_lobe_aimed_at(
+    rng: &mut Pcg32,
+    z: Vec3,
+    target: Vec3,
+    alpha: f32,
+    eta: f32,
+    cos_v: f64,
+) -> Option<EyeLobe> {
+    let t = (target.as_dvec3() - z.as_dvec3()).normalize();
+    let (n, v) = refraction_pair(rng, t, eta as f64, cos_v)?;
+    EyeLobe::new_transmission(
+        z,
+        n.as_vec3(),
+        v.as_vec3(),
+        alpha,
+        eta,
+        0.5 + rng.next_f32(),
+    )
+}
+
+/// (n, v) with `n·v = cos_v` such that v refracts (Snell ratio 1/eta) into the unit direction
+/// `t`; None beyond the critical angle.
+pub fn refraction_pair(rng: &mut Pcg32, t: DVec3, eta: f64, cos_v: f64) -> Option<(DVec3, DVec3)> {
+    let sin_v = (1.0 - cos_v * cos_v).max(0.0).sqrt();
+    let sin_t = sin_v / eta;
+    if !(sin_t < 1.0) {
+        return None;
+    }
+    let cos_t = (1.0 - sin_t * sin_t).sqrt();
+    let a = square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3();
+    let perp = a - a.dot(t) * t;
+    if perp.length_squared() < 1e-6 {
+        return None;
+    }
+    let n = -cos_t * t + sin_t * perp.normalize();
+    let lat = t - t.dot(n) * n;
+    let p = if lat.length_squared() > 1e-24 {
+        lat.normalize()
+    } else {
+        DVec3::ZERO
+    };
+    Some((n, cos_v * n - sin_v * p))
+}
+
 /// (n, v) with `n·v = cos_v` whose mirror direction points from `z` at `target`.
 fn aimed_normal_view(rng: &mut Pcg32, z: Vec3, target: Vec3, cos_v: f64) -> Option<(DVec3, DVec3)> {
     let r = (target.as_dvec3() - z.as_dvec3()).normalize();

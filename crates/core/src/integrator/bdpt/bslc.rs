@@ -4,9 +4,11 @@
 //! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
 //! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
 //! V_B = {y ∈ V : light index ≥ 2} (V holds only non-delta surface vertices). At every glossy eye
-//! vertex z — its BSDF's GGX reflection lobe exists with α ≤ `alpha_max`, z non-delta — the lobe
-//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below, v = z's `wo`,
-//! k_s of the lobe) runs the hierarchical roulette; each accepted y (probability
+//! vertex z — its BSDF's GGX reflection lobe exists with max(α_u, α_v) ≤ `alpha_max` (anisotropic
+//! lobes: docs/algorithm.md §b.8), or its rough-dielectric GGX transmission lobe with
+//! α ≤ `alpha_max` (culled over the transmitted lobe only, §b.9), z non-delta — the lobe
+//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below or toward v for
+//! a dielectric, v = z's `wo`, k_s or k_t of the lobe) runs the hierarchical roulette; each accepted y (probability
 //! P = [`bslc_cull::accept_prob`]) is connected by `lvc`, which weights it with the combined count
 //! c_s = n_VC + N_L·P split by the share N_L·P/c_s (module docs of `lvc`).
 //!
@@ -149,7 +151,8 @@ pub struct CullHook {
 
 /// The culling lobe of vertex `z` viewing `view` (unit, toward its eye-side neighbour), or None
 /// if z is not culling-eligible (not a non-delta surface vertex with a GGX reflection lobe of
-/// max(α_u, α_v) ≤ `alpha_max`, or `view` below the surface). Anisotropic lobes use the shading
+/// max(α_u, α_v) ≤ `alpha_max` or an isotropic GGX rough-dielectric transmission lobe of
+/// α ≤ `alpha_max`, or `view` below the surface, or beyond the critical angle). Anisotropic lobes use the shading
 /// frame's s axis as the α_u direction (the BSDF's local x, docs/algorithm.md §b.8), or the
 /// isotropic lobe of α_u when `opts.anisotropic` is false. The single construction used by the
 /// traversal and every MIS count.
@@ -159,6 +162,21 @@ pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, opts: &BslcOptions) -> Op
     }
     let shape = scene.shapes.get(z.its.shape as usize)?;
     let bsdf = scene.materials.get(shape.material as usize)?.bsdf(z.its.uv);
+    if let Some(g) = bsdf.ggx_transmission_lobe() {
+        // Rough dielectric: cull over the transmitted lobe only (light vertices behind the
+        // interface; docs/algorithm.md §b.9). n is turned to view's side; η is then the far
+        // side's IOR over view's.
+        if !(g.alpha <= opts.alpha_max) {
+            return None;
+        }
+        let n = z.its.frame.n;
+        let (n, eta) = if n.dot(view) >= 0.0 {
+            (n, g.eta)
+        } else {
+            (-n, 1.0 / g.eta)
+        };
+        return EyeLobe::new_transmission(z.p(), n, view, g.alpha, eta, g.kt);
+    }
     let g = bsdf.ggx_reflection_lobe()?;
     if !(g.alpha_u.max(g.alpha_v) <= opts.alpha_max) {
         return None;
