@@ -24,6 +24,20 @@
 //!   `S²/(α²+(1−α²)S²) ≤ 1/(1−α²)`, `S/(α²+(1−α²)S²) ≤ 1/(2α sqrt(1−α²))` give `W`. ∎ It is
 //!   used only when `W < B` (i.e. not near normal incidence or for α → 1); `tests/bounds.rs`
 //!   checks it numerically and that it is nearly attained for small α.
+//! * Anisotropic lobes \[D, docs/algorithm.md §b.8\] ([`EyeLobe::new_anisotropic`]): `D` is the
+//!   anisotropic GGX NDF with α_u along the tangent `s`, α_v along `t = n × s`, and `q` keeps the
+//!   form `k_s D(h)/(4|n·v|)`. The bounding region is the intersection of three proved bounds,
+//!   with three distinct extents: the spheroid of the isotropic lobe of α_M = max(α_u, α_v) with
+//!   `k_s` scaled by α_M/α_m (tight along `r`, the peak is reproduced exactly), and two slabs
+//!   `|w_k·(x − z)| ≤ s W(w_k)` across `r` — `w₂` along the image of the rough tangent axis
+//!   under the reflection's Jacobian, `w₁ = r × w₂` across it — with the general support bound
+//!   `W(w)` of [`slab_bound`] (valid for any unit `w`; proof in docs/algorithm.md §b.8).
+//!
+//! * Transmission lobes \[D, docs/algorithm.md §b.9\] ([`EyeLobe::new_transmission`]): the
+//!   rough-dielectric GGX transmission `q_t = k_t D(h)|v·u||ω·u|/(|n·v||u|⁴)`, u = v + η ω (Walter
+//!   et al. 2007's half vector and Jacobian, Fresnel and masking replaced by 1), bounded by the
+//!   spheroid of α' = Mα/2 about the refracted direction (M a proved Lipschitz bound of the
+//!   refraction map on a cap of half vectors) united with a tail ball, inside the far half-space.
 //!
 //! Precision choice: everything here is evaluated in **f64** from the f32 inputs. For α = 1e‑4 the
 //! lobe is 1e‑4 rad wide and `D` varies over 16 orders of magnitude; in f32 the half-vector's
@@ -83,6 +97,58 @@ pub struct Spheroid {
     /// the acceptance region of scale `s` (see [`EyeLobe::new`] for the bound); `∞` when the slab
     /// would not be tighter than the spheroid (`W ≥ B`).
     pub slab_half: f64,
+    /// Unit normal of a second slab (anisotropic lobes: `w₂`, along the wide axis of the lobe;
+    /// the first slab is then `w₁`, across the narrow one). Unused (`slab2_half = ∞`) for
+    /// isotropic lobes.
+    pub slab2_normal: DVec3,
+    /// Half-width of the second slab at scale 1 (`∞` = no second slab).
+    pub slab2_half: f64,
+    /// Transmission lobes (§b.9): radius at scale 1 of a ball about z that holds the lobe's
+    /// tail (the region is (spheroid ∩ slabs) ∪ ball); 0 = none.
+    pub ball: f64,
+    /// Transmission lobes: the region lies in the half-space `halfspace · (x − z) ≤ 0` (the far
+    /// side of the interface); zero = no half-space.
+    pub halfspace: DVec3,
+}
+
+/// The spheroid of §b.2 for an isotropic GGX polar plot `sqrt(k_s/(4π c)) · α/(α² cos²(γ/2) +
+/// sin²(γ/2))` about `axis` (γ the angle to it; `c` = n·v for a reflection lobe), without slabs
+/// and without the transmission parts.
+fn spheroid_along(z: DVec3, axis: DVec3, cos_v: f64, alpha: f64, ks: f64) -> Spheroid {
+    let sqrt_pi = std::f64::consts::PI.sqrt();
+    let a = ks.sqrt() * (1.0 + alpha * alpha) / (4.0 * sqrt_pi * alpha * cos_v.sqrt());
+    let b = ks.sqrt() / (2.0 * sqrt_pi * cos_v.sqrt());
+    let e = (1.0 - alpha * alpha) / (1.0 + alpha * alpha);
+    let one_minus_e = 2.0 * alpha * alpha / (1.0 + alpha * alpha);
+    // §b.6 frame: t1 from the world axis with the smallest |r_k|, so one family of box edges is
+    // as aligned as possible with the sphere frame.
+    let ar = axis.abs();
+    let ek = if ar.x <= ar.y && ar.x <= ar.z {
+        DVec3::X
+    } else if ar.y <= ar.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let t1 = (ek - ek.dot(axis) * axis).normalize();
+    let t2 = axis.cross(t1);
+    Spheroid {
+        focus: z,
+        axis,
+        t1,
+        t2,
+        a,
+        b,
+        e,
+        one_minus_e,
+        p: b * b / a,
+        slab_normal: t2,
+        slab_half: f64::INFINITY,
+        slab2_normal: t1,
+        slab2_half: f64::INFINITY,
+        ball: 0.0,
+        halfspace: DVec3::ZERO,
+    }
 }
 
 impl Spheroid {
@@ -108,10 +174,20 @@ impl Spheroid {
         )
     }
 
-    /// Exact point-in-slab test: `|slab_normal · (x − z)| ≤ s W` (true when `W = ∞`). Test oracle.
+    /// Exact point-in-slab test: `|slab_normal · (x − z)| ≤ s W` (true when `W = ∞`), and the
+    /// same for the second slab. Test oracle.
     #[inline]
     pub fn in_slab(&self, s: f64, x: DVec3) -> bool {
         (self.slab_normal.dot(x - self.focus)).abs() <= s * self.slab_half
+            && (self.slab2_normal.dot(x - self.focus)).abs() <= s * self.slab2_half
+    }
+
+    /// Exact point-in-region test at scale `s`: ((`E(s)` ∩ slabs) ∪ ball) ∩ half-space. Test
+    /// oracle.
+    pub fn in_region(&self, s: f64, x: DVec3) -> bool {
+        let d = x - self.focus;
+        ((self.contains(s, x) && self.in_slab(s, x)) || d.length() <= s * self.ball)
+            && self.halfspace.dot(d) <= 0.0
     }
 
     /// Exact point-in-`E(s)` test (`E(s)` = `E₁` scaled by `s` about the focus). Test oracle.
@@ -134,12 +210,80 @@ pub struct EyeLobe {
     v: DVec3,
     s: DVec3,
     t: DVec3,
+    /// α_m = min(α_u, α_v) (the isotropic α).
     alpha: f64,
+    /// α_M = max(α_u, α_v).
+    alpha_max: f64,
+    /// (α_u, α_v) along (s, t).
+    alpha_uv: (f64, f64),
     alpha2: f64,
+    /// Weights of `h_x²`, `h_y²` in the NDF denominator: (α_m²/α_u², α_m²/α_v²), exactly (1, 1)
+    /// when isotropic.
+    wx: f64,
+    wy: f64,
     cos_v: f64,
-    /// `k_s α² / (4 π |n·v|)`: `q = norm · |h|⁴ / (h_x² + h_y² + α² h_z²)²`.
+    /// `k_s α_m⁴ / (4 π α_u α_v |n·v|)` (isotropic: `k_s α²/(4π|n·v|)`):
+    /// `q = norm · |h|⁴ / (wx h_x² + wy h_y² + α_m² h_z²)²`.
+    /// Transmission: `k_t α² / (π |n·v|)`.
     norm: f64,
+    /// Transmission lobe (§b.9): `e = η_ω/η_v`, the IOR of the far side over that of v's side;
+    /// 0 for a reflection lobe.
+    eta_t: f64,
     spheroid: Spheroid,
+}
+
+/// The normalised inputs of a lobe: (z, n, v, n·v), or None if not eligible (see
+/// [`EyeLobe::new`]).
+fn lobe_inputs(z: Vec3, n: Vec3, v: Vec3, alpha: f32, k_s: f32) -> Option<(DVec3, DVec3, f64)> {
+    if !(z.is_finite() && n.is_finite() && v.is_finite()) {
+        return None;
+    }
+    if !(alpha > 0.0 && alpha <= 1.0 && k_s > 0.0 && k_s.is_finite()) {
+        return None;
+    }
+    let n_len = n.as_dvec3().length();
+    let v_len = v.as_dvec3().length();
+    if !(n_len > 0.0 && v_len > 0.0) {
+        return None;
+    }
+    let n_d = n.as_dvec3() / n_len;
+    let v_d = v.as_dvec3() / v_len;
+    let cos_v = n_d.dot(v_d);
+    if !(cos_v >= MIN_COS_V) {
+        return None;
+    }
+    Some((n_d, v_d, cos_v))
+}
+
+/// Support bound of an anisotropic GGX lobe in direction `w` (docs/algorithm.md §b.8):
+/// `sqrt(q(ω)) |ω·w| ≤ W(w)` for every ω, with (all components in the frame (s, t, n), α_u along
+/// s, β = sqrt(k_s/(4π α_u α_v n·v)) = the peak of sqrt(q)):
+///
+/// `W = 2β(|v_s w_s − c_v w_n| α_u² + |v_s w_t + v_t w_s| α_u α_v/2 + |v_t w_t − c_v w_n| α_v²
+///        + |v_s w_n + c_v w_s| α_u/2 + |v_t w_n + c_v w_t| α_v/2) + β |2 c_v w_n − v·w|`.
+///
+/// Valid for any unit `w` and 0 < α_u, α_v ≤ 1; tight (up to ≈ 2) when `w ⊥ r`, where the last
+/// term vanishes.
+#[allow(clippy::too_many_arguments)]
+pub fn slab_bound(
+    w: DVec3,
+    s: DVec3,
+    t: DVec3,
+    n: DVec3,
+    v: DVec3,
+    alpha_u: f64,
+    alpha_v: f64,
+    k_s: f64,
+) -> f64 {
+    let cv = v.dot(n);
+    let (vs, vt) = (v.dot(s), v.dot(t));
+    let (ws, wt, wn) = (w.dot(s), w.dot(t), w.dot(n));
+    let beta = (k_s / (4.0 * std::f64::consts::PI * alpha_u * alpha_v * cv)).sqrt();
+    let quad = (vs * ws - cv * wn).abs() * alpha_u * alpha_u
+        + (vs * wt + vt * ws).abs() * alpha_u * alpha_v * 0.5
+        + (vt * wt - cv * wn).abs() * alpha_v * alpha_v;
+    let lin = (vs * wn + cv * ws).abs() * alpha_u * 0.5 + (vt * wn + cv * wt).abs() * alpha_v * 0.5;
+    2.0 * beta * (quad + lin) + beta * (2.0 * cv * wn - v.dot(w)).abs()
 }
 
 impl EyeLobe {
@@ -153,29 +297,96 @@ impl EyeLobe {
     /// spheroid bound (its proof needs `1 − α² ≥ 0`); the roughness cap α_max of the integrator is
     /// the caller's business. Precision is validated down to α = 1e‑4 (and works for smaller α).
     pub fn new(z: Vec3, n: Vec3, v: Vec3, alpha: f32, k_s: f32) -> Option<EyeLobe> {
-        if !(z.is_finite() && n.is_finite() && v.is_finite()) {
-            return None;
-        }
-        if !(alpha > 0.0 && alpha <= 1.0 && k_s > 0.0 && k_s.is_finite()) {
-            return None;
-        }
-        let n_len = n.as_dvec3().length();
-        let v_len = v.as_dvec3().length();
-        if !(n_len > 0.0 && v_len > 0.0) {
-            return None;
-        }
-        let n_d = n.as_dvec3() / n_len;
-        let v_d = v.as_dvec3() / v_len;
-        let cos_v = n_d.dot(v_d);
-        if !(cos_v >= MIN_COS_V) {
-            return None;
-        }
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha, k_s)?;
         let alpha = alpha as f64;
         let ks = k_s as f64;
         let alpha2 = alpha * alpha;
-        let (s, t) = frame_f64(n_d);
         let norm = ks * alpha2 / (4.0 * std::f64::consts::PI * cos_v);
         let spheroid = Self::make_spheroid(z.as_dvec3(), n_d, v_d, cos_v, alpha, ks);
+        Some(Self::isotropic(
+            z, n_d, v_d, cos_v, alpha, norm, 0.0, spheroid,
+        ))
+    }
+
+    /// An isotropic lobe (arbitrary tangent frame) from its parts.
+    #[allow(clippy::too_many_arguments)]
+    fn isotropic(
+        z: Vec3,
+        n: DVec3,
+        v: DVec3,
+        cos_v: f64,
+        alpha: f64,
+        norm: f64,
+        eta_t: f64,
+        spheroid: Spheroid,
+    ) -> EyeLobe {
+        let (s, t) = frame_f64(n);
+        EyeLobe {
+            z,
+            z_d: z.as_dvec3(),
+            n,
+            v,
+            s,
+            t,
+            alpha,
+            alpha_max: alpha,
+            alpha_uv: (alpha, alpha),
+            alpha2: alpha * alpha,
+            wx: 1.0,
+            wy: 1.0,
+            cos_v,
+            norm,
+            eta_t,
+            spheroid,
+        }
+    }
+
+    /// Anisotropic lobe (docs/algorithm.md §b.8): as [`EyeLobe::new`], with GGX roughness
+    /// `alpha_u` along `tangent` (projected onto the tangent plane of `n`; it is the shading
+    /// frame's s axis, the BSDF's α_u direction) and `alpha_v` along `n × s`. Both α must be in
+    /// (0, 1]; None also when the tangent is (numerically) parallel to `n` or not finite. With
+    /// `alpha_u == alpha_v` this is exactly [`EyeLobe::new`] (same q bit for bit, same bound).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_anisotropic(
+        z: Vec3,
+        n: Vec3,
+        tangent: Vec3,
+        v: Vec3,
+        alpha_u: f32,
+        alpha_v: f32,
+        k_s: f32,
+    ) -> Option<EyeLobe> {
+        if alpha_u == alpha_v {
+            return Self::new(z, n, v, alpha_u, k_s);
+        }
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha_u, k_s)?;
+        if !(alpha_v > 0.0 && alpha_v <= 1.0 && tangent.is_finite()) {
+            return None;
+        }
+        let tg = tangent.as_dvec3();
+        let s_un = tg - tg.dot(n_d) * n_d;
+        let s_len = s_un.length();
+        if !(s_len > 1e-6 * tg.length()) {
+            return None;
+        }
+        let s = s_un / s_len;
+        let t = n_d.cross(s);
+        let (au, av) = (alpha_u as f64, alpha_v as f64);
+        let (am, a_big) = (au.min(av), au.max(av));
+        let ks = k_s as f64;
+        let norm = ks * (am * am) * (am * am) / (4.0 * std::f64::consts::PI * au * av * cos_v);
+        // D ≤ (α_M/α_m) D_iso(α_M): the isotropic spheroid of α_M with k_s scaled (§b.8).
+        let mut sph = Self::make_spheroid(z.as_dvec3(), n_d, v_d, cos_v, a_big, ks * a_big / am);
+        // Slabs: w₂ along the image J·ℓ of the rough tangent axis ℓ under the reflection's
+        // Jacobian at h = n (dω = 2((v·dh) n + (n·v) dh)), w₁ = r × w₂ across it.
+        let l = if au >= av { s } else { t };
+        let jl = (v_d.dot(l) * n_d + cos_v * l).normalize();
+        let w1 = sph.axis.cross(jl).normalize();
+        let bound = |w: DVec3| slab_bound(w, s, t, n_d, v_d, au, av, ks);
+        sph.slab_normal = w1;
+        sph.slab_half = bound(w1);
+        sph.slab2_normal = jl;
+        sph.slab2_half = bound(jl);
         Some(EyeLobe {
             z,
             z_d: z.as_dvec3(),
@@ -183,56 +394,94 @@ impl EyeLobe {
             v: v_d,
             s,
             t,
-            alpha,
-            alpha2,
+            alpha: am,
+            alpha_max: a_big,
+            alpha_uv: (au, av),
+            alpha2: am * am,
+            wx: (am / au) * (am / au),
+            wy: (am / av) * (am / av),
             cos_v,
             norm,
-            spheroid,
+            eta_t: 0.0,
+            spheroid: sph,
         })
+    }
+
+    /// Transmission lobe of a rough dielectric (docs/algorithm.md §b.9): isotropic GGX `alpha`,
+    /// `eta` = η_ω/η_v (the IOR of the far side over that of v's side, ≠ 1), transmission scale
+    /// `k_t`. `q(ω) = k_t D(h) |v·u| |ω·u| / (|n·v| |u|⁴)` for ω on the far side (n·ω < 0) with
+    /// u = v + η ω and h = ±u/|u| (n·h > 0) a valid refraction microfacet (v·h > 0 > ω·h), else
+    /// 0: the radiance-mode GGX transmission `f_t |n·ω|` (Walter et al. 2007, eq. 21 with the
+    /// half-vector Jacobian of eq. 17) with Fresnel and masking replaced by 1. None when not
+    /// eligible: bad inputs as [`EyeLobe::new`], `eta` ≤ 0, non-finite or within 1e-4 of 1, v
+    /// beyond the critical angle (no refracted direction at h = n), or the bound's widened α'
+    /// above 1.
+    pub fn new_transmission(
+        z: Vec3,
+        n: Vec3,
+        v: Vec3,
+        alpha: f32,
+        eta: f32,
+        k_t: f32,
+    ) -> Option<EyeLobe> {
+        let (n_d, v_d, cos_v) = lobe_inputs(z, n, v, alpha, k_t)?;
+        let e = eta as f64;
+        if !(e > 0.0 && e.is_finite() && (e - 1.0).abs() > 1e-4) {
+            return None;
+        }
+        let alpha = alpha as f64;
+        let sph = transmission_bound(z.as_dvec3(), n_d, v_d, cos_v, alpha, e, k_t as f64)?;
+        let norm = k_t as f64 * alpha * alpha / (std::f64::consts::PI * cos_v);
+        Some(Self::isotropic(z, n_d, v_d, cos_v, alpha, norm, e, sph))
+    }
+
+    /// True for a transmission lobe ([`EyeLobe::new_transmission`]).
+    #[inline]
+    pub fn is_transmission(&self) -> bool {
+        self.eta_t > 0.0
+    }
+
+    /// η_ω/η_v of a transmission lobe (0 for reflection).
+    #[inline]
+    pub fn eta(&self) -> f64 {
+        self.eta_t
+    }
+
+    /// Transmission `q` (see [`EyeLobe::new_transmission`]).
+    #[inline]
+    fn q_transmission(&self, w: DVec3) -> f64 {
+        if !(w.dot(self.n) < 0.0) {
+            return 0.0;
+        }
+        let u = self.v + self.eta_t * w;
+        let hz = u.dot(self.n);
+        // Orient h = ±u/|u| toward n; each direction must see its own side of the microfacet.
+        let sgn = if hz < 0.0 { -1.0 } else { 1.0 };
+        let (vu, wu) = (sgn * self.v.dot(u), sgn * w.dot(u));
+        if !(vu > 0.0 && wu < 0.0) {
+            return 0.0;
+        }
+        let hx = u.dot(self.s);
+        let hy = u.dot(self.t);
+        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        // D = α² |u|⁴/(π den²); q = k_t D |v·u||ω·u| / (|n·v| |u|⁴) = norm |v·u||ω·u| / den².
+        self.norm * (vu * -wu) / (den * den)
     }
 
     fn make_spheroid(z: DVec3, n: DVec3, v: DVec3, cos_v: f64, alpha: f64, ks: f64) -> Spheroid {
         let axis = (2.0 * cos_v * n - v).normalize();
-        let sqrt_pi = std::f64::consts::PI.sqrt();
-        let a = ks.sqrt() * (1.0 + alpha * alpha) / (4.0 * sqrt_pi * alpha * cos_v.sqrt());
-        let b = ks.sqrt() / (2.0 * sqrt_pi * cos_v.sqrt());
-        let e = (1.0 - alpha * alpha) / (1.0 + alpha * alpha);
-        let one_minus_e = 2.0 * alpha * alpha / (1.0 + alpha * alpha);
-        // §b.6 frame: t1 from the world axis with the smallest |r_k|, so one family of box edges is
-        // as aligned as possible with the sphere frame.
-        let ar = axis.abs();
-        let ek = if ar.x <= ar.y && ar.x <= ar.z {
-            DVec3::X
-        } else if ar.y <= ar.z {
-            DVec3::Y
-        } else {
-            DVec3::Z
-        };
-        let t1 = (ek - ek.dot(axis) * axis).normalize();
-        let t2 = axis.cross(t1);
+        let mut sph = spheroid_along(z, axis, cos_v, alpha, ks);
         // Out-of-plane slab (see the module doc): W = B (cos θ_v / sqrt(1−α²) + α sin θ_v / (1−α²)).
         let nxv = n.cross(v);
         let sin_v = nxv.length();
         let a2 = alpha * alpha;
+        let b = sph.b;
         let w = b * (cos_v / (1.0 - a2).sqrt() + alpha * sin_v / (1.0 - a2));
-        let (slab_normal, slab_half) = if sin_v > 1e-9 && w < b {
-            (nxv / sin_v, w)
-        } else {
-            (t2, f64::INFINITY)
-        };
-        Spheroid {
-            focus: z,
-            axis,
-            t1,
-            t2,
-            a,
-            b,
-            e,
-            one_minus_e,
-            p: b * b / a,
-            slab_normal,
-            slab_half,
+        if sin_v > 1e-9 && w < b {
+            sph.slab_normal = nxv / sin_v;
+            sph.slab_half = w;
         }
+        sph
     }
 
     /// The bounding spheroid `E₁` of `sqrt(q)` (§b.2).
@@ -241,10 +490,34 @@ impl EyeLobe {
         &self.spheroid
     }
 
-    /// GGX roughness α.
+    /// GGX roughness α (anisotropic lobes: α_m = min(α_u, α_v)).
     #[inline]
     pub fn alpha(&self) -> f64 {
         self.alpha
+    }
+
+    /// max(α_u, α_v) (α when isotropic).
+    #[inline]
+    pub fn alpha_max(&self) -> f64 {
+        self.alpha_max
+    }
+
+    /// (α_u, α_v) along ([`EyeLobe::tangent`], `n × tangent`).
+    #[inline]
+    pub fn alpha_uv(&self) -> (f64, f64) {
+        self.alpha_uv
+    }
+
+    /// True when α_u ≠ α_v.
+    #[inline]
+    pub fn is_anisotropic(&self) -> bool {
+        self.alpha_uv.0 != self.alpha_uv.1
+    }
+
+    /// The lobe's tangent frame (s, t): s is the α_u direction (arbitrary when isotropic).
+    #[inline]
+    pub fn tangent(&self) -> (DVec3, DVec3) {
+        (self.s, self.t)
     }
 
     /// `n·v` (after normalisation).
@@ -274,6 +547,9 @@ impl EyeLobe {
     /// `q(ω)` for a unit direction ω (f64; ω need not be exactly unit but should be close).
     #[inline(always)]
     pub fn q(&self, w: DVec3) -> f64 {
+        if self.eta_t > 0.0 {
+            return self.q_transmission(w);
+        }
         if !(w.dot(self.n) > 0.0) {
             return 0.0;
         }
@@ -285,11 +561,14 @@ impl EyeLobe {
     /// The GGX NDF `D(h)` for the normalised half vector of `v` and unit ω (test helper).
     pub fn ndf(&self, w: DVec3) -> f64 {
         let (h2, den) = self.half_vector_terms(w);
-        self.alpha2 * h2 * h2 / (std::f64::consts::PI * den * den)
+        let (au, av) = self.alpha_uv;
+        self.alpha2 * self.alpha2 * h2 * h2 / (std::f64::consts::PI * au * av * den * den)
     }
 
-    /// For the unnormalised half vector h = v + ω in the lobe's frame: (|h|², h_x² + h_y² + α² h_z²),
-    /// so that D(h) = α² |h|⁴ / (π (h_x² + h_y² + α² h_z²)²) without normalising h.
+    /// For the unnormalised half vector h = v + ω in the lobe's frame:
+    /// (|h|², wx h_x² + wy h_y² + α_m² h_z²), so that
+    /// D(h) = α_m⁴ |h|⁴ / (π α_u α_v (wx h_x² + wy h_y² + α_m² h_z²)²) without normalising h
+    /// (isotropic: wx = wy = 1 and D = α² |h|⁴ / (π (h_x² + h_y² + α² h_z²)²)).
     #[inline(always)]
     fn half_vector_terms(&self, w: DVec3) -> (f64, f64) {
         let h = self.v + w;
@@ -297,7 +576,7 @@ impl EyeLobe {
         let hy = h.dot(self.t);
         let hz = h.dot(self.n);
         let h2 = hx * hx + hy * hy + hz * hz;
-        let den = hx * hx + hy * hy + self.alpha2 * hz * hz;
+        let den = self.wx * (hx * hx) + self.wy * (hy * hy) + self.alpha2 * hz * hz;
         (h2, den)
     }
 
@@ -317,6 +596,57 @@ impl EyeLobe {
         }
         c as f64 * q / d2
     }
+}
+
+/// `g(c)² ≥ |dω/dh|²` of the refraction map at `c = v·h` (Snell ratio `r` = η_v/η_ω):
+/// `(r c − c_t)² + r²(1 − r c/c_t)²(1 − c²)`, `c_t = sqrt(1 − r²(1 − c²))` (docs/algorithm.md
+/// §b.9; decreasing in c).
+fn refraction_lipschitz2(c: f64, r: f64) -> f64 {
+    let ct = (1.0 - r * r * (1.0 - c * c)).max(0.0).sqrt();
+    let a = r * c - ct;
+    let b = r * (1.0 - r * c / ct);
+    a * a + b * b * (1.0 - c * c).max(0.0)
+}
+
+/// The bounding region of a transmission lobe (docs/algorithm.md §b.9): the spheroid of the
+/// isotropic lobe of α' = Mα/2 with amplitude (M/2) sqrt(K_t/π) about the refracted direction
+/// (holding every lobe point whose half vector is within θ₁ of n), united with the ball of the
+/// tail beyond θ₁, inside the far half-space. None if v is beyond the critical angle or α' > 1.
+fn transmission_bound(
+    z: DVec3,
+    n: DVec3,
+    v: DVec3,
+    cos_v: f64,
+    alpha: f64,
+    eta: f64,
+    k_t: f64,
+) -> Option<Spheroid> {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let r = 1.0 / eta; // Snell ratio η_v/η_ω
+    let theta_v = cos_v.min(1.0).acos();
+    // Half vectors h with v·h ≥ cos θ_lim refract (no total internal reflection, v·h > 0).
+    let theta_lim = if r > 1.0 { (1.0 / r).asin() } else { FRAC_PI_2 };
+    if !(theta_v < theta_lim) {
+        return None;
+    }
+    let theta_1 = (0.5 * (theta_lim - theta_v)).min(FRAC_PI_4);
+    let c_lo = (theta_v + theta_1).cos();
+    let m = (refraction_lipschitz2(c_lo, r).sqrt() * (1.0 + 1e-9)).max(2.0);
+    let alpha_w = m * alpha * 0.5;
+    if !(alpha_w <= 1.0) {
+        return None;
+    }
+    // sup of |v·u||ω·u|/|u|⁴ over valid pairs: 1/(1 − η)² (at v·h = 1).
+    let k_big = k_t / ((1.0 - eta) * (1.0 - eta) * cos_v);
+    let ct0 = (1.0 - r * r * (1.0 - cos_v * cos_v)).max(0.0).sqrt();
+    let axis = (-r * v + (r * cos_v - ct0) * n).normalize();
+    // Amplitude sqrt(k_s/(4π)) = (M/2) sqrt(K_t/π) with c = 1: k_s = M² K_t.
+    let mut sph = spheroid_along(z, axis, 1.0, alpha_w, m * m * k_big);
+    let (s1, c1) = theta_1.sin_cos();
+    let tail = (k_big / PI).sqrt() * alpha / (alpha * alpha * c1 * c1 + s1 * s1);
+    sph.ball = tail * (1.0 + 1e-9);
+    sph.halfspace = n;
+    Some(sph)
 }
 
 /// THE culling (acceptance) probability `P(z, y) = min(C q(ω)/d², 1)` (§b.2), shared by the roulette,

@@ -16,13 +16,19 @@ const ALPHAS: [f32; 7] = [1e-4, 1e-3, 1e-2, 0.1, 0.3, 0.7, 1.0];
 const COS_V: [f64; 6] = [1.0, 0.9, 0.5, 0.1, 0.01, 1e-3];
 
 fn lobe_with(alpha: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
+    let (n, v) = normal_view_with(cos_v, rng);
+    EyeLobe::new(Vec3::ZERO, n, v.as_vec3(), alpha, 0.5 + rng.next_f32()).unwrap()
+}
+
+/// A random normal and a view direction at `n·v = cos_v`, random azimuth.
+fn normal_view_with(cos_v: f64, rng: &mut Pcg32) -> (Vec3, DVec3) {
     let n = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
     let f = Frame::from_normal(n);
     let st = (1.0 - cos_v * cos_v).max(0.0).sqrt();
     let ph = 2.0 * std::f64::consts::PI * rng.next_f64();
     let v_loc = DVec3::new(st * ph.cos(), st * ph.sin(), cos_v);
     let v = f.s.as_dvec3() * v_loc.x + f.t.as_dvec3() * v_loc.y + n.as_dvec3() * v_loc.z;
-    EyeLobe::new(Vec3::ZERO, n, v.as_vec3(), alpha, 0.5 + rng.next_f32()).unwrap()
+    (n, v)
 }
 
 /// Ratio sqrt(q)/ρ_E for direction ω (unit).
@@ -356,6 +362,38 @@ fn exact_dist2(sph: &Spheroid, s: f64, lo: DVec3, hi: DVec3) -> f64 {
     best
 }
 
+/// A random roulette query: C log-uniform in [1e-2, 1e2], a node minimum m, the scale
+/// s = sqrt(C/m) and the node test.
+fn random_query(rng: &mut Pcg32, sph: &Spheroid) -> (f32, f32, f64, NodeTest) {
+    let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+    let m = rng.next_f32().max(1e-7);
+    let s = (c as f64 / m as f64).sqrt();
+    (c, m, s, NodeTest::new(sph, c))
+}
+
+/// Box half-extents log-uniform over `decades` decades below 1, per axis.
+fn log_extents(rng: &mut Pcg32, decades: f64) -> DVec3 {
+    DVec3::new(
+        10f64.powf(-decades * rng.next_f64()),
+        10f64.powf(-decades * rng.next_f64()),
+        10f64.powf(-decades * rng.next_f64()),
+    )
+}
+
+/// The 8 corners of the box `[lo, hi]` and `interior` uniform points inside it.
+fn box_points(rng: &mut Pcg32, lo: Vec3, hi: Vec3, interior: usize) -> Vec<DVec3> {
+    (0..8 + interior)
+        .map(|i| {
+            let t = if i < 8 {
+                DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
+            } else {
+                DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
+            };
+            lo.as_dvec3() + (hi - lo).as_dvec3() * t
+        })
+        .collect()
+}
+
 #[test]
 fn node_test_is_conservative_and_reports_false_positives() {
     let mut rng = Pcg32::new(64, 1);
@@ -367,35 +405,21 @@ fn node_test_is_conservative_and_reports_false_positives() {
             continue;
         };
         let sph = *lobe.spheroid();
-        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
-        let m = rng.next_f32().max(1e-7);
-        let s = (c as f64 / m as f64).sqrt();
-        let test = NodeTest::new(&sph, c);
+        let (_, m, s, test) = random_query(&mut rng, &sph);
         // A box around a point of the scaled region [−1.5, 1.5]-ball in test space, extents
         // log-uniform from 1e-4 to 1 of the semi-major axis.
         let u = unit_ball(&mut rng) * 1.5;
         let centre = sph.focus
             + s * (sph.axis * sph.a * (u.x + sph.e) + sph.t1 * sph.b * u.y + sph.t2 * sph.b * u.z);
-        let ext = DVec3::new(
-            10f64.powf(-4.0 * rng.next_f64()),
-            10f64.powf(-4.0 * rng.next_f64()),
-            10f64.powf(-4.0 * rng.next_f64()),
-        ) * (s * sph.a);
+        let ext = log_extents(&mut rng, 4.0) * (s * sph.a);
         let lo = (centre - ext).as_vec3();
         let hi = (centre + ext).as_vec3();
         let got = test.intersects(lo, hi, m);
         let d2 = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3());
         // Sampled-point oracle: corners and random interior points.
-        let mut sampled_inside = false;
-        for i in 0..8 + 24 {
-            let t = if i < 8 {
-                DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
-            } else {
-                DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64())
-            };
-            let p = lo.as_dvec3() + (hi - lo).as_dvec3() * t;
-            sampled_inside |= sph.contains(s, p) && sph.in_slab(s, p);
-        }
+        let sampled_inside = box_points(&mut rng, lo, hi, 24)
+            .iter()
+            .any(|&p| sph.contains(s, p) && sph.in_slab(s, p));
         // Exact box–slab test (the slab bounds the acceptance region too, see lobe.rs).
         let (cb, hb) = ((lo + hi).as_dvec3() * 0.5, (hi - lo).as_dvec3() * 0.5);
         let meets_slab = (sph.slab_normal.dot(cb - sph.focus)).abs()
@@ -425,4 +449,380 @@ fn node_test_is_conservative_and_reports_false_positives() {
     println!("node test: {hits} intersecting, {exact_miss} disjoint, false-positive rate {fp:.4}");
     // Performance sanity bound, not a correctness property.
     assert!(fp < 0.5, "false-positive rate {fp}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Anisotropic lobes (docs/algorithm.md §b.8) and transmission lobes (§b.9).
+
+/// (α_u, α_v) pairs: ratios up to 100 either way, down to α = 1e-4 and up to α = 1.
+const ANISO: [(f32, f32); 8] = [
+    (1e-4, 1e-2),
+    (1e-2, 1e-4),
+    (1e-3, 1e-2),
+    (0.1, 1e-3),
+    (0.01, 1.0),
+    (0.3, 0.03),
+    (1e-4, 3e-4),
+    (0.5, 0.05),
+];
+
+/// η_ω/η_v of the transmission tests: into and out of glass, water and diamond.
+const ETAS: [f32; 6] = [1.5, 1.0 / 1.5, 1.33, 1.0 / 1.33, 2.4, 1.0 / 2.4];
+/// GGX α of the transmission tests (α_max = 0.15 is the default cap).
+const T_ALPHAS: [f32; 4] = [1e-4, 1e-3, 1e-2, 0.15];
+
+/// An anisotropic lobe at the origin with random n, `n·v = cos_v` and a random tangent.
+fn aniso_lobe_with(au: f32, av: f32, cos_v: f64, rng: &mut Pcg32) -> EyeLobe {
+    let (n, v) = normal_view_with(cos_v, rng);
+    let tangent = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
+    let ks = 0.5 + rng.next_f32();
+    EyeLobe::new_anisotropic(Vec3::ZERO, n, tangent, v.as_vec3(), au, av, ks).unwrap()
+}
+
+/// A transmission lobe at the origin with random n and `n·v = cos_v` (None beyond the critical
+/// angle or where the bound is not defined).
+fn trans_lobe_with(alpha: f32, eta: f32, cos_v: f64, rng: &mut Pcg32) -> Option<EyeLobe> {
+    let (n, v) = normal_view_with(cos_v, rng);
+    EyeLobe::new_transmission(Vec3::ZERO, n, v.as_vec3(), alpha, eta, 0.5 + rng.next_f32())
+}
+
+/// Test case `k` of the anisotropic (even k) or transmission (odd k) family.
+fn mixed_lobe(k: usize, rng: &mut Pcg32) -> Option<EyeLobe> {
+    let cv = COS_V[(k / 2) % COS_V.len()];
+    if k.is_multiple_of(2) {
+        let (au, av) = ANISO[(k / 2) % ANISO.len()];
+        Some(aniso_lobe_with(au, av, cv, rng))
+    } else {
+        let eta = ETAS[(k / 2) % ETAS.len()];
+        let alpha = T_ALPHAS[(k / 7) % T_ALPHAS.len()];
+        trans_lobe_with(alpha, eta, cv, rng)
+    }
+}
+
+/// Refraction of v (unit, on n's side of the microfacet h) through h with Snell ratio
+/// `r` = η_v/η_ω; None at total internal reflection.
+fn refract(v: DVec3, h: DVec3, r: f64) -> Option<DVec3> {
+    let ci = v.dot(h);
+    let ct2 = 1.0 - r * r * (1.0 - ci * ci);
+    (ct2 > 0.0).then(|| (-r * v + (r * ci - ct2.sqrt()) * h).normalize())
+}
+
+/// Directions of a lobe's core and fringe: half vectors with slopes (α_u x, α_v y) about n,
+/// (x, y) uniform in [−k, k]², reflected about (or refracted through) them; plus uniform ones.
+fn lobe_directions(lobe: &EyeLobe, rng: &mut Pcg32, count: usize) -> Vec<DVec3> {
+    let (s, t) = lobe.tangent();
+    let (n, v) = (lobe.normal(), lobe.view());
+    let (au, av) = lobe.alpha_uv();
+    let mut out = Vec::with_capacity(count);
+    for i in 0..count {
+        if i % 5 == 0 {
+            out.push(square_to_uniform_sphere(rng.next_f32(), rng.next_f32()).as_dvec3());
+            continue;
+        }
+        let k = [0.3, 1.0, 3.0, 30.0][i % 4];
+        let x = (2.0 * rng.next_f64() - 1.0) * k * au;
+        let y = (2.0 * rng.next_f64() - 1.0) * k * av;
+        let h = (s * x + t * y + n).normalize();
+        if lobe.is_transmission() {
+            out.extend(refract(v, h, 1.0 / lobe.eta()));
+        } else {
+            out.push((2.0 * v.dot(h) * h - v).normalize());
+        }
+    }
+    out
+}
+
+/// The oracle: q is the anisotropic GGX NDF (α_u along the lobe's s, α_v along t) over
+/// 4 n·v, times k_s, computed independently from the normalised half vector; α_u = α_v gives
+/// exactly the isotropic lobe.
+#[test]
+fn anisotropic_q_is_the_ggx_ndf() {
+    let mut rng = Pcg32::new(71, 1);
+    for &(au, av) in &ANISO {
+        for &cv in &COS_V {
+            let lobe = aniso_lobe_with(au, av, cv, &mut rng);
+            let (s, t) = lobe.tangent();
+            let (n, v) = (lobe.normal(), lobe.view());
+            let r = lobe.mirror();
+            let ks = lobe.q(r) * 4.0 * std::f64::consts::PI * (au as f64) * (av as f64) * cv;
+            for w in lobe_directions(&lobe, &mut rng, 500) {
+                if w.dot(n) <= 0.0 {
+                    assert_eq!(lobe.q(w), 0.0);
+                    continue;
+                }
+                let h = (v + w).normalize();
+                let (x, y, z) = (h.dot(s) / au as f64, h.dot(t) / av as f64, h.dot(n));
+                let d = 1.0
+                    / (std::f64::consts::PI
+                        * au as f64
+                        * av as f64
+                        * (x * x + y * y + z * z).powi(2));
+                let q = ks * d / (4.0 * cv);
+                assert!(
+                    (lobe.q(w) / q - 1.0).abs() < 1e-9,
+                    "({au}, {av}) cv={cv}: q {} vs {q}",
+                    lobe.q(w)
+                );
+            }
+        }
+    }
+    // Isotropic input: the very same lobe as EyeLobe::new.
+    let (n, v) = (Vec3::new(0.1, 0.2, 0.9), Vec3::new(0.5, -0.1, 0.7));
+    let a = EyeLobe::new(Vec3::ONE, n, v, 1e-3, 0.7).unwrap();
+    let b = EyeLobe::new_anisotropic(Vec3::ONE, n, Vec3::X, v, 1e-3, 1e-3, 0.7).unwrap();
+    assert_eq!(a.spheroid(), b.spheroid());
+    let w = a.mirror();
+    assert_eq!(a.q(w).to_bits(), b.q(w).to_bits());
+    // A tangent parallel to n is rejected, not silently replaced.
+    assert!(
+        EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::Z, Vec3::Z, 1e-3, 1e-2, 1.0).is_none()
+    );
+}
+
+/// The transmission oracle: for half vectors h sampled about n, ω = refract(v, h) (Snell, built
+/// independently) has q(ω) = k_t D(h) (v·h)|ω·h| r² / (n·v (r v·h − |ω·h|)²), r = 1/η — Walter
+/// et al.'s BTDF (radiance mode) times |n·ω| with F = G = 1; q = 0 on v's side; beyond the
+/// critical angle there is no lobe.
+#[test]
+fn transmission_q_is_the_ggx_btdf() {
+    let mut rng = Pcg32::new(75, 1);
+    let mut checked = 0;
+    for &eta in &ETAS {
+        for &alpha in &T_ALPHAS {
+            for &cv in &COS_V {
+                let Some(lobe) = trans_lobe_with(alpha, eta, cv, &mut rng) else {
+                    // Only beyond the critical angle (leaving the denser medium).
+                    let sin_v = (1.0 - cv * cv).sqrt();
+                    assert!(eta < 1.0 && sin_v * (1.0 / eta as f64) >= 0.5, "{eta} {cv}");
+                    continue;
+                };
+                let (n, v) = (lobe.normal(), lobe.view());
+                // The lobe's n·v (the f32 inputs round the requested cv).
+                let cv = lobe.cos_v();
+                let (r, a2) = (1.0 / eta as f64, (alpha as f64).powi(2));
+                let h0 = n;
+                let ct0 = (1.0 - r * r * (1.0 - cv * cv)).sqrt();
+                let d0 = 1.0 / (std::f64::consts::PI * a2);
+                let f0 = cv * ct0 * r * r / (cv * (r * cv - ct0).powi(2));
+                let kt = lobe.q(refract(v, h0, r).unwrap()) / (d0 * f0);
+                for w in lobe_directions(&lobe, &mut rng, 400) {
+                    if w.dot(n) >= 0.0 {
+                        assert_eq!(lobe.q(w), 0.0);
+                        continue;
+                    }
+                    // The generalized half vector of (v, ω), oriented to n.
+                    let mut h = (v + eta as f64 * w).normalize();
+                    if h.dot(n) < 0.0 {
+                        h = -h;
+                    }
+                    let (ci, co) = (v.dot(h), w.dot(h));
+                    if !(ci > 0.0 && co < 0.0) {
+                        assert_eq!(lobe.q(w), 0.0);
+                        continue;
+                    }
+                    // (sin² θ_h from the tangential part: no 1 − cos² cancellation.)
+                    let c = h.dot(n);
+                    let st2 = (h - c * n).length_squared();
+                    let d = a2 / (std::f64::consts::PI * (a2 * c * c + st2).powi(2));
+                    let q = kt * d * ci * (-co) * r * r / (cv * (r * ci + co).powi(2));
+                    assert!(
+                        (lobe.q(w) / q - 1.0).abs() < 1e-9,
+                        "η={eta} α={alpha} cv={cv}: q {} vs {q}",
+                        lobe.q(w)
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked}");
+}
+
+/// The bounds of §b.8 and §b.9 against the exact lobe over random frames (α ratios up to 100,
+/// η into and out of dense media, views down to n·v = 1e-3): every point sqrt(q(ω)) ω of the
+/// polar plot lies in the region; anisotropic lobes also attain their peak exactly and, when
+/// narrow, have slabs that are tight (some direction reaches a good fraction of each half-width:
+/// three distinct extents that follow the lobe, not the isotropic spheroid of α_M in disguise).
+#[test]
+fn anisotropic_and_transmission_lobes_are_bounded() {
+    let mut rng = Pcg32::new(72, 1);
+    let (mut worst_slab, mut trans_lobes): (f64, usize) = (0.0, 0);
+    let mut tight = Vec::new();
+    for k in 0..2 * ANISO.len() * COS_V.len() * 6 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let z = sph.focus;
+        let (mut best1, mut best2): (f64, f64) = (0.0, 0.0);
+        for w in lobe_directions(&lobe, &mut rng, 1500) {
+            let x = lobe.q(w).sqrt();
+            if x == 0.0 {
+                continue;
+            }
+            assert!(
+                sph.in_region(1.0 + 1e-7, z + w * x),
+                "case {k} (transmission {}): lobe point outside the region",
+                lobe.is_transmission()
+            );
+            if !lobe.is_transmission() {
+                let r1 = x * w.dot(sph.slab_normal).abs() / sph.slab_half;
+                let r2 = x * w.dot(sph.slab2_normal).abs() / sph.slab2_half;
+                worst_slab = worst_slab.max(r1.max(r2));
+                best1 = best1.max(r1);
+                best2 = best2.max(r2);
+            }
+        }
+        if lobe.is_transmission() {
+            trans_lobes += 1;
+            continue;
+        }
+        assert!(sph.slab_half.is_finite() && sph.slab2_half.is_finite());
+        let peak = sph.a * (1.0 + sph.e);
+        assert!((lobe.q(lobe.mirror()).sqrt() / peak - 1.0).abs() < 1e-9);
+        let (au, av) = lobe.alpha_uv();
+        if au.max(av) <= 1e-2 && lobe.cos_v() >= 0.1 {
+            tight.push((best1, best2));
+            assert!(
+                best1 >= 0.2 && best2 >= 0.4,
+                "({au}, {av}): slabs loose: {best1} {best2}"
+            );
+        }
+    }
+    assert!(
+        trans_lobes > 100 && tight.len() > 20,
+        "{trans_lobes} {}",
+        tight.len()
+    );
+    let m1 = tight.iter().map(|t| t.0).sum::<f64>() / tight.len() as f64;
+    let m2 = tight.iter().map(|t| t.1).sum::<f64>() / tight.len() as f64;
+    println!(
+        "max slab ratio = {worst_slab}; mean attained fraction of W₁ {m1:.3}, of W₂ {m2:.3} \
+         (narrow anisotropic lobes); {trans_lobes} transmission lobes inside their region"
+    );
+}
+
+/// Transmission peak and tightness: sqrt(q) at the refracted direction against the region's
+/// extent along it (the spheroid's A(1 + e)); printed, and bounded so that the region is a
+/// needle along the lobe rather than a ball.
+#[test]
+fn transmission_region_is_a_needle() {
+    let mut rng = Pcg32::new(76, 1);
+    for &eta in &ETAS {
+        for &alpha in &[1e-4f32, 1e-3, 1e-2] {
+            let Some(lobe) = trans_lobe_with(alpha, eta, 0.8, &mut rng) else {
+                continue;
+            };
+            let sph = *lobe.spheroid();
+            let peak = lobe.q(sph.axis).sqrt();
+            let len = sph.a * (1.0 + sph.e);
+            let ratio = peak / len;
+            println!(
+                "η={eta:.3} α={alpha}: peak/extent {ratio:.3}, width/extent {:.2e}, tail ball/extent {:.2e}",
+                sph.b / len,
+                sph.ball / len
+            );
+            assert!(ratio > 0.1 && ratio <= 1.0 + 1e-9, "{ratio}");
+            assert!(sph.b / len < 20.0 * alpha as f64 && sph.ball / len < 10.0 * alpha as f64);
+        }
+    }
+}
+
+/// The consequence used by culling: ξ < P(z, y) ⇒ y in the scaled region, and the vertex
+/// pre-test never rejects an accepted vertex (anisotropic and transmission lobes).
+#[test]
+fn anisotropic_and_transmission_accepted_vertices_lie_in_the_scaled_region() {
+    let mut rng = Pcg32::new(73, 1);
+    let mut accepted = [0usize; 2];
+    for k in 0..3200 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let xi = rng.next_f32().max(1e-7);
+        let c = 10f32.powf(rng.next_f32() * 4.0 - 2.0);
+        let test = NodeTest::new(&sph, c);
+        let s = (c as f64 / xi as f64).sqrt();
+        for w in lobe_directions(&lobe, &mut rng, 60) {
+            // A point at a random fraction of the lobe's radius in direction ω (most accepted),
+            // and one just beyond it.
+            let x = lobe.q(w).sqrt() * s;
+            for f in [rng.next_f64(), 0.999, 1.001] {
+                let y = (w * x * f).as_vec3();
+                if xi < accept_prob(&lobe, y, c) {
+                    accepted[k % 2] += 1;
+                    let yd = y.as_dvec3();
+                    assert!(sph.in_region(s * (1.0 + 1e-6), yd), "case {k}: outside");
+                    assert!(test.point_may_accept(y, xi), "case {k}: pre-rejected");
+                }
+            }
+        }
+    }
+    assert!(accepted[0] > 20_000 && accepted[1] > 10_000, "{accepted:?}");
+}
+
+/// Node test against the exact acceptance region: a box that contains a point y with
+/// ξ = m < P(z, y) (sampled: corners and interior points) must pass and meet the bounding region;
+/// boxes exactly disjoint from it (spheroid by the distance oracle, slabs and half-space by
+/// projection, ball by distance) must mostly fail (false-positive rate printed, with the share of
+/// them that the spheroid alone would let through).
+#[test]
+fn anisotropic_and_transmission_node_test_is_conservative() {
+    let mut rng = Pcg32::new(74, 1);
+    let (mut hits, mut misses, mut fp, mut sph_pass) = (0u64, 0u64, 0u64, 0u64);
+    for k in 0..12000 {
+        let Some(lobe) = mixed_lobe(k, &mut rng) else {
+            continue;
+        };
+        let sph = *lobe.spheroid();
+        let (c, m, s, test) = random_query(&mut rng, &sph);
+        // Box around a point at up to 1.5× the lobe radius in a lobe direction, half of them
+        // shifted off the lobe by up to the spheroid's minor semi-axis (inside the spheroid but
+        // mostly off the slabs); extents log-uniform from 1e-5 to 1 of a tenth of the peak radius.
+        let dirs = lobe_directions(&lobe, &mut rng, 2);
+        let Some(&w) = dirs.last() else { continue };
+        let rad = lobe.q(sph.axis).sqrt() * s;
+        let shift = if k % 4 < 2 {
+            unit_ball(&mut rng) * (s * sph.b)
+        } else {
+            DVec3::ZERO
+        };
+        let centre = sph.focus + w * (lobe.q(w).sqrt() * s * 1.5 * rng.next_f64()) + shift;
+        let ext = log_extents(&mut rng, 5.0) * (rad * 0.1);
+        let (lo, hi) = ((centre - ext).as_vec3(), (centre + ext).as_vec3());
+        let got = test.intersects(lo, hi, m);
+        let accepted_inside = box_points(&mut rng, lo, hi, 40)
+            .iter()
+            .any(|&p| m < accept_prob(&lobe, p.as_vec3(), c));
+        // Exact disjointness from the bounding region.
+        let (cb, hb) = (
+            (lo + hi).as_dvec3() * 0.5 - sph.focus,
+            (hi - lo).as_dvec3() * 0.5,
+        );
+        let meets = |nrm: DVec3, half: f64| nrm.dot(cb).abs() - nrm.abs().dot(hb) <= s * half;
+        let meets_sph = exact_dist2(&sph, s, lo.as_dvec3(), hi.as_dvec3()) <= s * s;
+        let core = meets_sph
+            && meets(sph.slab_normal, sph.slab_half)
+            && meets(sph.slab2_normal, sph.slab2_half);
+        let ball_d = (cb.abs() - hb).max(DVec3::ZERO).length();
+        let in_half = sph.halfspace.dot(cb) - sph.halfspace.abs().dot(hb) <= 0.0;
+        let disjoint = !((core || ball_d <= s * sph.ball) && in_half);
+        if accepted_inside {
+            hits += 1;
+            assert!(got, "case {k}: box with an accepted point culled");
+            assert!(!disjoint, "case {k}: accepted point outside the bound");
+        } else if disjoint {
+            misses += 1;
+            fp += u64::from(got);
+            sph_pass += u64::from(meets_sph);
+        }
+    }
+    assert!(hits > 1000 && misses > 1000, "hits {hits}, misses {misses}");
+    let fpr = fp as f64 / misses as f64;
+    println!(
+        "node test: {hits} boxes with accepted points (all passed), {misses} outside the \
+         bounding region: false-positive rate {fpr:.3}; {:.3} of those meet the spheroid",
+        sph_pass as f64 / misses as f64
+    );
+    assert!(fpr < 0.5, "{fpr}");
 }

@@ -14,7 +14,10 @@ mod common;
 use bslc_cull::{CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::warp::square_to_uniform_sphere;
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points};
+use common::{
+    aniso_lobe_aimed_at, c_for_target, lobe_aimed_at, median_topology, random_lobe, surface_points,
+    trans_lobe_aimed_at,
+};
 use glam::Vec3;
 
 struct Case {
@@ -25,11 +28,41 @@ struct Case {
 const ALPHAS: [f32; 5] = [0.3, 1e-1, 1e-2, 1e-3, 1e-4];
 const COS_V: [f64; 5] = [1.0, 0.7, 0.2, 0.02, 1e-3];
 
+/// (α_u, α_v) of the anisotropic cases (docs/algorithm.md §b.8): ratios up to 100 either way.
+const ANISO: [(f32, f32); 5] = [
+    (1e-4, 1e-2),
+    (1e-2, 1e-4),
+    (1e-3, 1e-1),
+    (0.3, 0.03),
+    (1e-4, 1e-3),
+];
+
+/// η_ω/η_v of the transmission cases (docs/algorithm.md §b.9).
+const ETAS: [f32; 4] = [1.5, 1.0 / 1.5, 1.33, 1.0 / 2.4];
+
+/// Which lobes [`cases_of`] aims.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Isotropic,
+    /// (α_u, α_v) from [`ANISO`].
+    Anisotropic,
+    /// Rough-dielectric transmission with η from [`ETAS`].
+    Transmission,
+}
+
 fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
+    cases_of(points, count, seed, Kind::Isotropic)
+}
+
+/// Random cases with lobes of `kind` (isotropic: α from [`ALPHAS`]).
+fn cases_of(points: &[Vec3], count: usize, seed: u64, kind: Kind) -> Vec<Case> {
     let mut rng = Pcg32::new(seed, 3);
     let mut out = Vec::new();
+    // Lobes that do not exist (transmission beyond the critical angle) move on to the next
+    // parameters, so that no case index can repeat forever.
+    let mut missing = 0;
     while out.len() < count {
-        let k = out.len();
+        let k = out.len() + missing;
         let alpha = ALPHAS[k % ALPHAS.len()];
         let target = points[rng.next_below(points.len() as u32) as usize];
         let dir = square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
@@ -40,9 +73,22 @@ fn cases(points: &[Vec3], count: usize, seed: u64) -> Vec<Case> {
         } else {
             let cos_v = COS_V[(k / ALPHAS.len()) % COS_V.len()];
             let ks = 0.5 + rng.next_f32();
-            lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks)
+            match kind {
+                Kind::Anisotropic => {
+                    let (au, av) = ANISO[(k / 3) % ANISO.len()];
+                    aniso_lobe_aimed_at(&mut rng, z, target, au, av, cos_v, ks)
+                }
+                Kind::Transmission => {
+                    let eta = ETAS[(k / 3) % ETAS.len()];
+                    trans_lobe_aimed_at(&mut rng, z, target, alpha.min(0.15), eta, cos_v)
+                }
+                Kind::Isotropic => lobe_aimed_at(&mut rng, z, target, alpha, cos_v, ks),
+            }
         };
-        let Some(lobe) = lobe else { continue };
+        let Some(lobe) = lobe else {
+            missing += usize::from(kind == Kind::Transmission);
+            continue;
+        };
         // P at the target log-uniform in [1e-3, 1e3] (capped at 1 for the target itself).
         let p_target = 10f64.powf(rng.next_f64() * 6.0 - 3.0);
         let c = c_for_target(&lobe, target, p_target);
@@ -183,6 +229,52 @@ fn on_the_fly_culled_equals_visit_all_equals_brute_force() {
     assert!(
         total_accepted > 2000,
         "cases too trivial: {total_accepted} accepted"
+    );
+}
+
+/// Anisotropic lobes (α ratios up to 100, grazing views) and transmission lobes (into and out
+/// of dense media): precomputed and on-the-fly culled traversals accept exactly the
+/// brute-force set, and culling skips nodes.
+#[test]
+fn anisotropic_and_transmission_culled_equals_brute_force() {
+    let n = 3000;
+    let mut rng = Pcg32::new(19, 2);
+    let xi: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let (mut total, mut culled_cases, mut count) = (0usize, 0usize, 0usize);
+    for (b, leaf_max) in [4usize, 0].into_iter().enumerate() {
+        let (bvh, _) = build(n, leaf_max, 500 + b as u64, Some(&xi));
+        let pts: Vec<Vec3> = bvh
+            .vertices()
+            .iter()
+            .map(|v| Vec3::from_array(v.pos))
+            .collect();
+        let mut all = cases_of(&pts, 150, 600 + b as u64, Kind::Anisotropic);
+        all.extend(cases_of(&pts, 150, 700 + b as u64, Kind::Transmission));
+        for (k, case) in all.iter().enumerate() {
+            let (got, stats) = run(&bvh, case, RandomVariant::Precomputed, 0, true);
+            total += assert_brute_force(&bvh, case, &xi, &got, "anisotropic precomputed");
+            count += 1;
+            if (stats.nodes_visited as usize) < bvh.node_count() / 2 {
+                culled_cases += 1;
+            }
+            let key = hash_u64(&[7, b as u64, k as u64]);
+            let (culled, _) = run(&bvh, case, RandomVariant::SemiStratified, key, true);
+            let (all, _) = run(&bvh, case, RandomVariant::SemiStratified, key, false);
+            assert_eq!(culled, all, "anisotropic semi-stratified case {k}");
+            let mut xs = vec![f32::NAN; n];
+            bvh.assign(
+                RandomVariant::SemiStratified,
+                key,
+                |_, _| {},
+                |i, x| xs[i as usize] = x,
+            );
+            total += assert_brute_force(&bvh, case, &xs, &culled, "anisotropic semi-stratified");
+        }
+    }
+    assert!(total > 4000, "cases too trivial: {total} accepted");
+    assert!(
+        culled_cases * 2 > count,
+        "culling rarely skipped nodes: {culled_cases}/{count}"
     );
 }
 

@@ -8,7 +8,7 @@ mod common;
 
 use bslc_cull::{accept_prob, CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::{hash_u64, Pcg32};
-use common::{c_for_target, median_topology, surface_points};
+use common::{c_for_target, median_topology, refraction_pair, surface_points};
 use glam::Vec3;
 
 struct Cache {
@@ -22,6 +22,21 @@ struct Cache {
 /// plane, which get P = 0 and contrib 0: other techniques cover them). `kind` 0: contrib ∝ q/d²
 /// times a random factor; kind 1: random contrib on every vertex with P ≥ 1e-3 (0 elsewhere).
 fn cache(kind: u32, seed: u64) -> Cache {
+    cache_with(kind, seed, Lobe::Isotropic)
+}
+
+/// The lobe of [`cache_with`].
+#[derive(Clone, Copy)]
+enum Lobe {
+    Isotropic,
+    /// (α_u, α_v), α_u along x.
+    Anisotropic(f32, f32),
+    /// (α, η): rough-dielectric transmission refracting toward the target.
+    Transmission(f32, f32),
+}
+
+/// As [`cache`] with another lobe aimed at the same vertex.
+fn cache_with(kind: u32, seed: u64, lobe: Lobe) -> Cache {
     let mut rng = Pcg32::new(seed, 4);
     let pts: Vec<Vec3> = surface_points(2000, 4, &mut rng)
         .into_iter()
@@ -37,7 +52,17 @@ fn cache(kind: u32, seed: u64) -> Cache {
     let target = pts[7];
     let r = target.normalize();
     let v = 2.0 * r.z * Vec3::Z - r;
-    let lobe = EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9).unwrap();
+    let lobe = match lobe {
+        Lobe::Isotropic => EyeLobe::new(Vec3::ZERO, Vec3::Z, v, 0.05, 0.9),
+        Lobe::Anisotropic(au, av) => {
+            EyeLobe::new_anisotropic(Vec3::ZERO, Vec3::Z, Vec3::X, v, au, av, 0.9)
+        }
+        Lobe::Transmission(alpha, eta) => {
+            let (n, v) = refraction_pair(&mut rng, r.as_dvec3(), eta as f64, 0.9).unwrap();
+            EyeLobe::new_transmission(Vec3::ZERO, n.as_vec3(), v.as_vec3(), alpha, eta, 0.9)
+        }
+    }
+    .unwrap();
     // Aim for Σ P ≈ 20 accepted connections.
     let c1 = c_for_target(&lobe, target, 1.0);
     let sum1: f64 = pts.iter().map(|&y| accept_prob(&lobe, y, c1) as f64).sum();
@@ -154,6 +179,24 @@ fn estimator_is_unbiased_non_stratified() {
 #[test]
 fn estimator_is_unbiased_precomputed() {
     check(&cache(0, 4), RandomVariant::Precomputed, 3000);
+}
+
+/// Anisotropic lobes (docs/algorithm.md §b.8, ratios 10 and 100) and transmission lobes
+/// (§b.9, into and out of glass).
+#[test]
+fn estimator_is_unbiased_anisotropic_and_transmission() {
+    let lobes = [
+        Lobe::Anisotropic(0.01, 0.1),
+        Lobe::Anisotropic(0.1, 0.001),
+        Lobe::Transmission(0.05, 1.5),
+        Lobe::Transmission(0.05, 1.0 / 1.5),
+    ];
+    for (k, lobe) in lobes.into_iter().enumerate() {
+        for kind in 0..2 {
+            let c = cache_with(kind, 20 + k as u64, lobe);
+            check(&c, RandomVariant::SemiStratified, 20_000);
+        }
+    }
 }
 
 #[test]

@@ -72,6 +72,7 @@ pub struct CullOverrides {
     pub rng: Option<String>,
     pub culling: Option<bool>,
     pub technique: Option<String>,
+    pub anisotropic: Option<bool>,
 }
 
 impl CullOverrides {
@@ -83,6 +84,7 @@ impl CullOverrides {
             || self.rng.is_some()
             || self.culling.is_some()
             || self.technique.is_some()
+            || self.anisotropic.is_some()
     }
 }
 
@@ -164,7 +166,7 @@ pub fn create_integrator(
     let props = node.map(|n| Props::new(desc, n));
     if name != "bslc" && name != "bslcvcm" && overrides.cull.any() {
         return Err(Diagnostic::error(
-            format!("culling options (c, alpha_max, rng, culling, technique) apply to the bslc and bslcvcm integrators only, not '{name}'"),
+            format!("culling options (c, c_rel, alpha_max, rng, culling, technique, anisotropic) apply to the bslc and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }

@@ -4,9 +4,11 @@
 //! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
 //! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
 //! V_B = {y ∈ V : light index ≥ 2} (V holds only non-delta surface vertices). At every glossy eye
-//! vertex z — its BSDF's GGX reflection lobe exists with α ≤ `alpha_max`, z non-delta — the lobe
-//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below, v = z's `wo`,
-//! k_s of the lobe) runs the hierarchical roulette; each accepted y (probability
+//! vertex z — its BSDF's GGX reflection lobe exists with max(α_u, α_v) ≤ `alpha_max` (anisotropic
+//! lobes: docs/algorithm.md §b.8), or its rough-dielectric GGX transmission lobe with
+//! α ≤ `alpha_max` (culled over the transmitted lobe only, §b.9), z non-delta — the lobe
+//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below or toward v for
+//! a dielectric, v = z's `wo`, k_s or k_t of the lobe) runs the hierarchical roulette; each accepted y (probability
 //! P = [`bslc_cull::accept_prob`]) is connected by `lvc`, which weights it with the combined count
 //! c_s = n_VC + N_L·P split by the share N_L·P/c_s (module docs of `lvc`).
 //!
@@ -48,7 +50,9 @@
 //! by N_L. Why C is relative to R² (docs/culling.md, "Scale-free C"): P = min(C·q/d², 1) has q
 //! dimensionless and d² in units², so an absolute C makes the culling depend on the unit the scene
 //! is modelled in; with C ∝ R², scaling the geometry by s scales C and d² by s² and leaves every P
-//! (so every accepted set, count and statistic) unchanged.
+//! (so every accepted set, count and statistic) unchanged. `anisotropic` (bool, default true; false culls
+//! anisotropic GGX lobes with the isotropic lobe of α_u, the baseline of docs/culling.md's
+//! brushed-mirror figure).
 
 use super::lvc::Techniques;
 use super::lvc::{LvcBptIntegrator, LvcScratch};
@@ -127,6 +131,10 @@ pub struct BslcOptions {
     pub rng: RandomVariant,
     /// false: visit every node (verification; same accepted set).
     pub culling: bool,
+    /// true (default): anisotropic GGX lobes are culled with their own lobe and bound
+    /// (docs/algorithm.md §b.8); false: with the isotropic lobe of α_u (the comparison
+    /// baseline; eligibility still by max(α_u, α_v) ≤ `alpha_max`).
+    pub anisotropic: bool,
 }
 
 impl Default for BslcOptions {
@@ -136,6 +144,7 @@ impl Default for BslcOptions {
             alpha_max: DEFAULT_ALPHA_MAX,
             rng: RandomVariant::SemiStratified,
             culling: true,
+            anisotropic: true,
         }
     }
 }
@@ -190,16 +199,34 @@ pub struct CullHook {
 
 /// The culling lobe of vertex `z` viewing `view` (unit, toward its eye-side neighbour), or None
 /// if z is not culling-eligible (not a non-delta surface vertex with a GGX reflection lobe of
-/// α ≤ `alpha_max`, or `view` below the surface). The single construction used by the traversal
-/// and every MIS count.
-pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, alpha_max: f32) -> Option<EyeLobe> {
+/// max(α_u, α_v) ≤ `alpha_max` or an isotropic GGX rough-dielectric transmission lobe of
+/// α ≤ `alpha_max`, or `view` below the surface, or beyond the critical angle). Anisotropic lobes use the shading
+/// frame's s axis as the α_u direction (the BSDF's local x, docs/algorithm.md §b.8), or the
+/// isotropic lobe of α_u when `opts.anisotropic` is false. The single construction used by the
+/// traversal and every MIS count.
+pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, opts: &BslcOptions) -> Option<EyeLobe> {
     if z.kind != VertexKind::Surface || z.delta() {
         return None;
     }
     let shape = scene.shapes.get(z.its.shape as usize)?;
     let bsdf = scene.materials.get(shape.material as usize)?.bsdf(z.its.uv);
+    if let Some(g) = bsdf.ggx_transmission_lobe() {
+        // Rough dielectric: cull over the transmitted lobe only (light vertices behind the
+        // interface; docs/algorithm.md §b.9). n is turned to view's side; η is then the far
+        // side's IOR over view's.
+        if !(g.alpha <= opts.alpha_max) {
+            return None;
+        }
+        let n = z.its.frame.n;
+        let (n, eta) = if n.dot(view) >= 0.0 {
+            (n, g.eta)
+        } else {
+            (-n, 1.0 / g.eta)
+        };
+        return EyeLobe::new_transmission(z.p(), n, view, g.alpha, eta, g.kt);
+    }
     let g = bsdf.ggx_reflection_lobe()?;
-    if !(g.alpha <= alpha_max) {
+    if !(g.alpha_u.max(g.alpha_v) <= opts.alpha_max) {
         return None;
     }
     let mut n = z.its.frame.n;
@@ -207,7 +234,14 @@ pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, alpha_max: f32) -> Option
     if bsdf.two_sided && n.dot(view) < 0.0 {
         n = -n;
     }
-    EyeLobe::new(z.p(), n, view, g.alpha, g.ks)
+    if opts.anisotropic {
+        // (α_u = α_v gives exactly the isotropic lobe.) Mirroring n keeps s, and the NDF is
+        // symmetric under t → −t, so the flipped frame describes the same lobe.
+        let s = z.its.frame.s;
+        EyeLobe::new_anisotropic(z.p(), n, s, view, g.alpha_u, g.alpha_v, g.ks)
+    } else {
+        EyeLobe::new(z.p(), n, view, g.alpha_u, g.ks)
+    }
 }
 
 impl CullHook {
@@ -234,7 +268,7 @@ impl CullHook {
         if self.disabled || !y.is_finite() {
             return 0.0;
         }
-        match eye_lobe(scene, z, view, self.opts.alpha_max) {
+        match eye_lobe(scene, z, view, &self.opts) {
             Some(lobe) => self.n_l * accept_prob(&lobe, y, self.c_abs),
             None => 0.0,
         }
@@ -270,7 +304,7 @@ impl ExtraCount for CullHook {
         if self.disabled || self.bvh.is_empty() {
             return;
         }
-        let Some(lobe) = eye_lobe(scene, z, z.wo, self.opts.alpha_max) else {
+        let Some(lobe) = eye_lobe(scene, z, z.wo, &self.opts) else {
             return;
         };
         scratch.totals.traversals += 1;
@@ -647,6 +681,9 @@ pub(crate) fn bslc_options(
     }
     if let Some((b, _)) = cli_or_xml(ov.culling, props, "culling", |p, n| p.bool(n))? {
         o.culling = b;
+    }
+    if let Some((b, _)) = cli_or_xml(ov.anisotropic, props, "anisotropic", |p, n| p.bool(n))? {
+        o.anisotropic = b;
     }
     Ok(o)
 }
