@@ -340,7 +340,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
                 if super::vertex::delta_within(&lp, j) || super::vertex::delta_within(&ep, i) {
                     continue;
                 }
-                let Some(mg) = super::vcm::merge(scene, &lp[j], &ep[i]) else {
+                let Some(mg) = super::vcm::merge(&ep[i].bsdf(scene), &lp[j], &ep[i]) else {
                     out.missing.push(j);
                     continue;
                 };

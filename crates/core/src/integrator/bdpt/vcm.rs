@@ -45,7 +45,7 @@ use super::{accumulate, ExtraCount, LocalStats};
 use crate::integrator::factory::{AnyIntegrator, IntegratorArgs, MergeOverrides};
 use crate::integrator::{NonFinite, Technique};
 use crate::scene::Scene;
-use bslc_bsdf::TransportMode;
+use bslc_bsdf::{SurfaceBsdf, TransportMode};
 use bslc_math::{Rgb, Vec3};
 use bslc_scene::{Diagnostic, Props};
 
@@ -234,9 +234,9 @@ pub(crate) struct Merge {
     pub z_prev_rev: f32,
 }
 
-/// Merges cached light vertex `y` with eye vertex `z` (both non-delta surface vertices).
-pub(crate) fn merge(scene: &Scene, y: &Vertex, z: &Vertex) -> Option<Merge> {
-    let bz = z.bsdf(scene);
+/// Merges cached light vertex `y` with eye vertex `z` (both non-delta surface vertices); `bz` is
+/// z's BSDF (`z.bsdf(scene)`), built once per eye vertex by the caller rather than per candidate.
+pub(crate) fn merge(bz: &SurfaceBsdf, y: &Vertex, z: &Vertex) -> Option<Merge> {
     let wi = y.wo;
     let f = bz.eval(z.wo, wi, TransportMode::Radiance);
     if f == Rgb::ZERO {
@@ -308,12 +308,13 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         let z = &eye[i];
         let cache = self.cache();
         let inv_eta = 1.0 / c.eta;
+        let bz = z.bsdf(scene);
         self.state.grid.for_each_within(cache, z.p(), |ci| {
             let y = &cache[ci as usize];
             if !self.set.depth_ok(y.index as usize + i) {
                 return;
             }
-            let Some(mg) = merge(scene, y, z) else {
+            let Some(mg) = merge(&bz, y, z) else {
                 return;
             };
             let w = self.merge_weight(scene, y, eye, i, &mg, c);
