@@ -228,10 +228,44 @@ pub const FIX1: f64 = 18_446_744_073_709_551_616.0;
 /// Fixed-point scale of the second moments (2⁴⁸).
 pub const FIX2: f64 = 281_474_976_710_656.0;
 
-/// One value on the fixed-point grid `scale` (rounded to nearest; `as` saturates at the range).
+/// One value on the fixed-point grid `scale`: exactly `(v * scale).round() as i128` (nearest,
+/// ties away from zero; saturating at the range; NaN gives 0), computed without the soft-float
+/// `f64 → i128` conversion and the libm `round` call, which made this the costliest part of the
+/// serial per-pass work. Checked against that expression by `fix_is_round_as_i128`.
 #[inline]
 fn fix(v: f64, scale: f64) -> i128 {
-    (v * scale).round() as i128
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    let x = v * scale;
+    if x.abs() < TWO52 {
+        // Truncation fits an i64, and x − trunc(x) (the fraction) is exact below 2^52.
+        let i = x as i64;
+        let f = x - i as f64;
+        let r = if f >= 0.5 {
+            i + 1
+        } else if f <= -0.5 {
+            i - 1
+        } else {
+            i
+        };
+        return r as i128;
+    }
+    if x.is_nan() {
+        return 0;
+    }
+    // |x| ≥ 2^52 is an integer: its 53-bit significand times 2^e with e ≥ 0.
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i32 - 1075;
+    if e > 127 - 53 {
+        // |x| ≥ 2^127 (∞ included): saturate as `as` does.
+        return if x > 0.0 { i128::MAX } else { i128::MIN };
+    }
+    let m = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+    let mag = m << e;
+    if x < 0.0 {
+        -mag
+    } else {
+        mag
+    }
 }
 
 /// Adds `src` into `dst` element-wise (saturating: see the module docs on the range).
@@ -369,31 +403,45 @@ impl Film {
 
     /// Folds one finished pass into the totals. `splat_sum` holds the pass's splat sums (RGB per
     /// pixel, already filtered) and `light_paths` the number N_L of light paths that produced them.
+    ///
+    /// Pixels are folded independently (integer sums), so the rows are split over rayon's
+    /// threads: the film is the same as from a serial loop, and this per-pass step no longer
+    /// leaves the other threads idle.
     pub fn add_pass(&mut self, pass: &SampleBuffer, splat_sum: Option<&[f64]>, light_paths: f64) {
-        let n = self.width as usize * self.height as usize;
+        use rayon::prelude::*;
+        let w = (self.width as usize).max(1);
         let stride = self.stride;
         debug_assert_eq!(pass.stride, stride);
-        for p in 0..n {
-            let src = &pass.data[p * stride..(p + 1) * stride];
-            let w = src[0];
-            for c in 0..3 {
-                let mut v = if w > 0.0 { src[1 + c] / w } else { 0.0 };
-                if let Some(s) = splat_sum {
-                    let sv = s[3 * p + c] / light_paths;
-                    v += sv;
-                    let t = &mut self.splat_total[3 * p + c];
-                    *t = t.saturating_add(fix(sv, FIX1));
+        self.totals
+            .par_chunks_mut(stride * w)
+            .zip(self.splat_total.par_chunks_mut(3 * w))
+            .zip(self.moment1.par_chunks_mut(3 * w))
+            .zip(self.moment2.par_chunks_mut(3 * w))
+            .enumerate()
+            .for_each(|(y, (((totals, splat_total), moment1), moment2))| {
+                for x in 0..totals.len() / stride {
+                    let p = y * w + x;
+                    let src = &pass.data[p * stride..(p + 1) * stride];
+                    let wsum = src[0];
+                    for c in 0..3 {
+                        let mut v = if wsum > 0.0 { src[1 + c] / wsum } else { 0.0 };
+                        if let Some(s) = splat_sum {
+                            let sv = s[3 * p + c] / light_paths;
+                            v += sv;
+                            let t = &mut splat_total[3 * x + c];
+                            *t = t.saturating_add(fix(sv, FIX1));
+                        }
+                        let m1 = &mut moment1[3 * x + c];
+                        *m1 = m1.saturating_add(fix(v, FIX1));
+                        let m2 = &mut moment2[3 * x + c];
+                        *m2 = m2.saturating_add(fix(v * v, FIX2));
+                    }
+                    let dst = &mut totals[x * stride..(x + 1) * stride];
+                    for k in 0..stride {
+                        dst[k] = dst[k].saturating_add(fix(src[k], FIX1));
+                    }
                 }
-                let m1 = &mut self.moment1[3 * p + c];
-                *m1 = m1.saturating_add(fix(v, FIX1));
-                let m2 = &mut self.moment2[3 * p + c];
-                *m2 = m2.saturating_add(fix(v * v, FIX2));
-            }
-            let dst = &mut self.totals[p * stride..(p + 1) * stride];
-            for k in 0..stride {
-                dst[k] = dst[k].saturating_add(fix(src[k], FIX1));
-            }
-        }
+            });
         self.passes += 1;
     }
 
@@ -581,6 +629,55 @@ impl Film {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fix_is_round_as_i128() {
+        // The fast path must give exactly the plain expression: edge values (ties, the 2^52
+        // switch-over, the i64 and i128 limits, non-finite) and 200 000 seeded random bit
+        // patterns and typical pass values, at both scales.
+        let reference = |v: f64, s: f64| (v * s).round() as i128;
+        let mut vals: Vec<f64> = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+        ];
+        for k in [52, 53, 62, 63, 64, 126, 127, 128] {
+            let p = 2f64.powi(k);
+            vals.extend([p, -p, p * (1.0 - f64::EPSILON), -p * (1.0 - f64::EPSILON)]);
+            vals.extend([p * (1.0 + f64::EPSILON), -p * (1.0 + f64::EPSILON)]);
+        }
+        for i in -8..8 {
+            let t = i as f64 + 0.5;
+            vals.extend([
+                t,
+                f64::from_bits(t.to_bits() + 1),
+                f64::from_bits(t.to_bits() - 1),
+            ]);
+        }
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            state
+        };
+        for _ in 0..100_000 {
+            vals.push(f64::from_bits(next()));
+            // Pass values as rendered: 0..1e4 with a random exponent spread.
+            let u = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            vals.push(u * 2f64.powi((next() % 40) as i32 - 26));
+        }
+        for &v in &vals {
+            for &s in &[FIX1, FIX2, 1.0] {
+                assert_eq!(fix(v, s), reference(v, s), "v = {v:e}, scale {s:e}");
+            }
+        }
+    }
 
     #[test]
     fn erf_matches_known_values() {
