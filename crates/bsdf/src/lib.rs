@@ -61,6 +61,10 @@ macro_rules! bxdf_eval_pdf {
         fn pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> f32 {
             self.eval_pdf(wo, wi).1
         }
+        #[inline]
+        fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, _mode: TransportMode) -> (Rgb, f32) {
+            self.eval_pdf(wo, wi)
+        }
     };
     (from_eval_pdf_mode) => {
         #[inline]
@@ -70,6 +74,10 @@ macro_rules! bxdf_eval_pdf {
         #[inline]
         fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
             self.eval_pdf(wo, wi, mode).1
+        }
+        #[inline]
+        fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+            self.eval_pdf(wo, wi, mode)
         }
     };
 }
@@ -267,6 +275,13 @@ pub trait BxdfModel {
     fn pdf_pair(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (f32, f32) {
         (self.pdf(wo, wi, mode), self.pdf(wi, wo, mode))
     }
+    /// `(eval, pdf)` of the same pair: exactly the two values [`BxdfModel::eval`] and
+    /// [`BxdfModel::pdf`] return, computed once where the model shares the work (microfacet
+    /// models: half vector, D, G1 and Fresnel), which is what next-event estimation needs.
+    #[inline]
+    fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        (self.eval(wo, wi, mode), self.pdf(wo, wi, mode))
+    }
 }
 
 /// The closed set of BSDF models. (RoughPlastic carries its 64-entry table by value, so the enum
@@ -315,6 +330,10 @@ impl BxdfModel for BsdfModel {
     #[inline]
     fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {
         dispatch!(self, b => b.sample(wo, u, mode))
+    }
+    #[inline]
+    fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        dispatch!(self, b => b.eval_and_pdf(wo, wi, mode))
     }
 }
 
@@ -426,6 +445,11 @@ impl BxdfModel for Bsdf {
     fn pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
         let (wo, wi, _) = self.orient(wo, wi);
         self.model.pdf(wo, wi, mode)
+    }
+    #[inline]
+    fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        let (wo, wi, _) = self.orient(wo, wi);
+        self.model.eval_and_pdf(wo, wi, mode)
     }
     #[inline]
     fn sample(&self, wo: Vec3, u: BsdfUniforms, mode: TransportMode) -> Option<BsdfSample> {

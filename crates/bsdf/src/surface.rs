@@ -112,6 +112,17 @@ impl SurfaceBsdf {
     }
 
     /// (forward, reverse) pdfs in world space: (pdf(wo → wi), pdf(wi → wo)).
+    /// `(eval(wo, wi, mode), pdf(wo, wi, mode))`, bit for bit, with the frame change, the
+    /// leak test and the model's shared terms computed once (next-event estimation needs both).
+    pub fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        let (wo_l, wi_l) = (self.to_local(wo), self.to_local(wi));
+        if !self.consistent(wo, wi, wo_l, wi_l) {
+            return (Rgb::ZERO, 0.0);
+        }
+        let (f, pdf) = self.bsdf.eval_and_pdf(wo_l, wi_l, mode);
+        (f * self.adjoint_factor(wo, wi, wo_l, wi_l, mode), pdf)
+    }
+
     pub fn pdf_pair(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (f32, f32) {
         let (wo_l, wi_l) = (self.to_local(wo), self.to_local(wi));
         if !self.consistent(wo, wi, wo_l, wi_l) {

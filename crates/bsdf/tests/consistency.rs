@@ -540,3 +540,53 @@ fn surface_wrapper_rejects_leaks_and_applies_adjoint_correction() {
     let (f, r) = gl.pdf_pair(wo, -wo, TransportMode::Radiance);
     assert!(f > 0.0 && r > 0.0);
 }
+
+#[test]
+fn eval_and_pdf_is_eval_and_pdf_bit_for_bit() {
+    // Next-event estimation and BPT connections use the one-pass `eval_and_pdf` (and the reverse
+    // `pdf` alone) instead of eval + pdf_pair: it must return exactly the same bits for every
+    // model, both transport modes, reflection and transmission pairs, directly and through the
+    // world-space wrapper (tilted shading normal, so the leak test and adjoint factor take part).
+    let ns = Vec3::new(0.3, -0.2, 0.9).normalize();
+    let frame = bslc_math::Frame::from_normal(ns);
+    let mut rng = Pcg32::new(7, 3);
+    let mut pairs = 0;
+    for (name, b) in all_bsdfs() {
+        let sb = SurfaceBsdf::new(b, frame, Vec3::Z);
+        for wo in wos() {
+            for _ in 0..64 {
+                let wi = warp_sphere(rng.next_f32(), rng.next_f32());
+                for mode in [TransportMode::Radiance, TransportMode::Importance] {
+                    let (f, p) = b.eval_and_pdf(wo, wi, mode);
+                    assert_eq!(
+                        f.to_array().map(f32::to_bits),
+                        b.eval(wo, wi, mode).to_array().map(f32::to_bits),
+                        "{name}"
+                    );
+                    assert_eq!(p.to_bits(), b.pdf(wo, wi, mode).to_bits(), "{name}");
+                    let (wo_w, wi_w) = (frame.to_world(wo), frame.to_world(wi));
+                    let (f, p) = sb.eval_and_pdf(wo_w, wi_w, mode);
+                    assert_eq!(
+                        f.to_array().map(f32::to_bits),
+                        sb.eval(wo_w, wi_w, mode).to_array().map(f32::to_bits),
+                        "{name}"
+                    );
+                    let (fwd, rev) = sb.pdf_pair(wo_w, wi_w, mode);
+                    assert_eq!(p.to_bits(), fwd.to_bits(), "{name}");
+                    assert_eq!(sb.pdf(wi_w, wo_w, mode).to_bits(), rev.to_bits(), "{name}");
+                    pairs += usize::from(p > 0.0);
+                }
+            }
+        }
+    }
+    // Most pairs must have a density, or the test would compare zeros only.
+    assert!(pairs > 5_000, "{pairs} pairs with a density");
+}
+
+/// A uniform direction on the sphere.
+fn warp_sphere(u1: f32, u2: f32) -> Vec3 {
+    let z = 1.0 - 2.0 * u1;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * std::f32::consts::PI * u2;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}

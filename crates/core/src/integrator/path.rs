@@ -72,7 +72,8 @@ pub fn estimate_direct(
     if ls.pdf <= 0.0 || ls.radiance == Rgb::ZERO {
         return Rgb::ZERO;
     }
-    let f = bsdf.eval(wo, ls.wi, TransportMode::Radiance);
+    // f and the BSDF pdf for the MIS weight in one evaluation (same values as eval + pdf).
+    let (f, bsdf_pdf) = bsdf.eval_and_pdf(wo, ls.wi, TransportMode::Radiance);
     if f == Rgb::ZERO {
         return Rgb::ZERO;
     }
@@ -92,7 +93,7 @@ pub fn estimate_direct(
     let w = if ls.delta {
         1.0
     } else {
-        power_heuristic(light_pdf, bsdf.pdf(wo, ls.wi, TransportMode::Radiance))
+        power_heuristic(light_pdf, bsdf_pdf)
     };
     f * ls.radiance * (cos * w / light_pdf)
 }

@@ -531,11 +531,13 @@ pub(crate) fn connect_counted(
     let dir = v / dist;
     let by = y.bsdf(scene);
     let bz = z.bsdf(scene);
-    let fy = by.eval(y.wo, dir, TransportMode::Importance);
+    // f with the forward pdf in one evaluation each; the reverse pdfs only once visible. (The
+    // same values as eval + pdf_pair: pdf_pair's first element is pdf(wo, wi).)
+    let (fy, py_fwd) = by.eval_and_pdf(y.wo, dir, TransportMode::Importance);
     if fy == Rgb::ZERO {
         return None;
     }
-    let fz = bz.eval(z.wo, -dir, TransportMode::Radiance);
+    let (fz, pz_fwd) = bz.eval_and_pdf(z.wo, -dir, TransportMode::Radiance);
     if fz == Rgb::ZERO {
         return None;
     }
@@ -550,8 +552,8 @@ pub(crate) fn connect_counted(
     if scene.occluded_segment(o, target) {
         return None;
     }
-    let (py_fwd, py_rev) = by.pdf_pair(y.wo, dir, TransportMode::Importance);
-    let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, -dir, TransportMode::Radiance);
+    let py_rev = by.pdf(dir, y.wo, TransportMode::Importance);
+    let pz_rev = bz.pdf(-dir, z.wo, TransportMode::Radiance);
     Some(Connection {
         contrib,
         y_rev: pz_fwd * y.its.ng.dot(dir).abs() / d2,
@@ -598,7 +600,8 @@ pub(crate) fn nee_from_sample(
         return None;
     }
     let bz = z.bsdf(scene);
-    let f = bz.eval(z.wo, ls.wi, TransportMode::Radiance);
+    // f with the forward pdf in one evaluation (as in `connect`).
+    let (f, pz_fwd) = bz.eval_and_pdf(z.wo, ls.wi, TransportMode::Radiance);
     if f == Rgb::ZERO {
         return None;
     }
@@ -614,7 +617,7 @@ pub(crate) fn nee_from_sample(
     if !visible {
         return None;
     }
-    let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, ls.wi, TransportMode::Radiance);
+    let pz_rev = bz.pdf(ls.wi, z.wo, TransportMode::Radiance);
     let flags = emitter_flags(light);
     let cos_z = z.its.ng.dot(ls.wi).abs();
     if ls.infinite {

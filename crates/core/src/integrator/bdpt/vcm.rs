@@ -238,7 +238,8 @@ pub(crate) struct Merge {
 /// z's BSDF (`z.bsdf(scene)`), built once per eye vertex by the caller rather than per candidate.
 pub(crate) fn merge(bz: &SurfaceBsdf, y: &Vertex, z: &Vertex) -> Option<Merge> {
     let wi = y.wo;
-    let f = bz.eval(z.wo, wi, TransportMode::Radiance);
+    // f with the forward pdf in one evaluation (as in `connect`).
+    let (f, pz_fwd) = bz.eval_and_pdf(z.wo, wi, TransportMode::Radiance);
     if f == Rgb::ZERO {
         return None;
     }
@@ -250,7 +251,7 @@ pub(crate) fn merge(bz: &SurfaceBsdf, y: &Vertex, z: &Vertex) -> Option<Merge> {
     if contrib == Rgb::ZERO {
         return None;
     }
-    let (pz_fwd, pz_rev) = bz.pdf_pair(z.wo, wi, TransportMode::Radiance);
+    let pz_rev = bz.pdf(wi, z.wo, TransportMode::Radiance);
     Some(Merge {
         contrib,
         y_prev_rev: pz_fwd * y.g_prev,
