@@ -9,7 +9,7 @@
 //! settings such as a zero resolution. Properties that are never read are reported as warnings
 //! (errors with `strict`), as Mitsuba does.
 
-use crate::light::{build_emitter, Light};
+use crate::light::{build_emitter, Light, LightKind};
 use crate::material::{build_material, Material};
 use crate::plugin::{BResult, BuildCtx};
 use crate::scene::{Scene, Shape};
@@ -260,6 +260,7 @@ impl<'a> Builder<'a> {
             emitter: None,
             flip_normals,
             first_prim: 0,
+            uv_used: self.materials[material as usize].uses_uv(),
             name: o
                 .id
                 .clone()
@@ -267,8 +268,14 @@ impl<'a> Builder<'a> {
         });
         if let Some(e) = emitter {
             let light = build_emitter(&mut self.ctx, e, &self.shapes, Some(shape_index))?;
+            let radiance_textured = match &light.kind {
+                LightKind::Area(a) => a.radiance.as_constant().is_none(),
+                _ => true,
+            };
             self.lights.push(light);
-            self.shapes[shape_index as usize].emitter = Some(self.lights.len() as u32 - 1);
+            let shape = &mut self.shapes[shape_index as usize];
+            shape.emitter = Some(self.lights.len() as u32 - 1);
+            shape.uv_used |= radiance_textured;
         }
         Ok(())
     }
@@ -277,12 +284,67 @@ impl<'a> Builder<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bslc_math::{Vec2, Vec3};
 
     fn build(xml: &str) -> Result<LoadedScene, BuildError> {
         let path = Path::new("/virtual/scene.xml");
         let (desc, diags) = bslc_scene::load_str(xml, path, &[])
             .map_err(|e| BuildError::from_diagnostics(&e.diagnostics, e.render()))?;
         build_desc(desc, diags, &BuildOptions::default())
+    }
+
+    #[test]
+    fn sphere_uv_is_computed_exactly_where_something_reads_it() {
+        // Shape::uv_used: textured material or emitter -> true; constant ones -> false (the
+        // sphere hit then skips its atan2/acos and leaves uv = 0, which nothing reads).
+        let sphere = |x: f32, inner: &str| {
+            format!(
+                r#"<shape type="sphere"><point name="center" x="{x}" y="0" z="0"/>{inner}</shape>"#
+            )
+        };
+        let xml = format!(
+            r#"<scene version="3.0.0"><sensor type="perspective"/>{}{}{}{}{}</scene>"#,
+            sphere(0.0, r#"<bsdf type="diffuse"/>"#),
+            sphere(
+                3.0,
+                r#"<bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf>"#
+            ),
+            sphere(
+                6.0,
+                r#"<emitter type="area"><texture type="checkerboard" name="radiance"/></emitter>"#
+            ),
+            sphere(
+                9.0,
+                r#"<bsdf type="roughconductor"><texture type="checkerboard" name="alpha"/></bsdf>"#
+            ),
+            sphere(
+                12.0,
+                r#"<emitter type="area"><rgb name="radiance" value="1"/></emitter>"#
+            ),
+        );
+        let scene = match build(&xml) {
+            Ok(l) => l.scene,
+            Err(e) => panic!("{}", e.message),
+        };
+        let used: Vec<bool> = scene.shapes.iter().map(|s| s.uv_used).collect();
+        assert_eq!(used, [false, true, true, true, false]);
+        // Hits from -z at offset (0.5, 0.5) from the centre: n = (0.5, 0.5, -1/sqrt 2), so
+        // Mitsuba's uv is (phi / 2pi, theta / pi) = (1/8, 3/4) where it is read, (0, 0) elsewhere.
+        let hit = |cx: f32| {
+            let o = Vec3::new(cx + 0.5, 0.5, -5.0);
+            let its = scene
+                .intersect(&bslc_accel::Ray::new(o, Vec3::Z, f32::INFINITY))
+                .expect("hit");
+            (its.shape, its.uv)
+        };
+        let (s, uv) = hit(3.0);
+        assert_eq!(s, 1);
+        assert!(
+            (uv.x - 0.125).abs() < 1e-5 && (uv.y - 0.75).abs() < 1e-5,
+            "{uv}"
+        );
+        let (s, uv) = hit(0.0);
+        assert_eq!((s, uv), (0, Vec2::ZERO));
     }
 
     #[test]

@@ -52,6 +52,10 @@ pub struct Shape {
     pub flip_normals: bool,
     /// Index of the first BVH primitive of this shape.
     pub first_prim: u32,
+    /// Whether anything evaluated at a hit reads its uv (a textured material or area emitter;
+    /// [`crate::material::Material::uses_uv`]). When false, sphere hits skip the uv (an atan2
+    /// and an acos, a few per cent of a short path's cost) and leave it (0, 0): nothing reads it.
+    pub uv_used: bool,
     /// Human-readable name (the XML id) for diagnostics.
     pub name: String,
 }
@@ -264,17 +268,21 @@ impl Scene {
             let p = sph.reproject(ray.o + ray.d * t);
             let mut n = ((p - center) / radius).normalize_or_zero();
             // Mitsuba's sphere uv: u = φ/2π, v = θ/π in the local frame (z up).
-            let phi = n.y.atan2(n.x);
-            let phi = if phi < 0.0 {
-                phi + 2.0 * std::f32::consts::PI
+            let uv = if shape.uv_used {
+                let phi = n.y.atan2(n.x);
+                let phi = if phi < 0.0 {
+                    phi + 2.0 * std::f32::consts::PI
+                } else {
+                    phi
+                };
+                let theta = n.z.clamp(-1.0, 1.0).acos();
+                Vec2::new(
+                    phi * 0.5 * std::f32::consts::FRAC_1_PI,
+                    theta * std::f32::consts::FRAC_1_PI,
+                )
             } else {
-                phi
+                Vec2::ZERO
             };
-            let theta = n.z.clamp(-1.0, 1.0).acos();
-            let uv = Vec2::new(
-                phi * 0.5 * std::f32::consts::FRAC_1_PI,
-                theta * std::f32::consts::FRAC_1_PI,
-            );
             let dpdu = Vec3::new(-n.y, n.x, 0.0);
             if shape.flip_normals {
                 n = -n;

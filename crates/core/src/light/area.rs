@@ -74,9 +74,12 @@ impl Emitter for AreaLight {
                 let dist2 = v.length_squared();
                 let d = dist2.sqrt();
                 let wi = v / d;
-                let uvs = sphere_uv(*center, p);
                 let le = if n.dot(-wi) > 0.0 {
-                    self.radiance.eval(uvs)
+                    // The uv (two inverse trig calls) only for a textured radiance.
+                    match self.radiance.as_constant() {
+                        Some(c) => c,
+                        None => self.radiance.eval(sphere_uv(*center, p)),
+                    }
                 } else {
                     Rgb::ZERO
                 };

@@ -34,6 +34,10 @@ impl BsdfPlugin for ConductorMaterial {
     fn albedo(&self, uv: Vec2) -> Rgb {
         self.specular.eval(uv)
     }
+
+    fn uses_uv(&self) -> bool {
+        self.specular.as_constant().is_none()
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -79,6 +83,12 @@ impl BsdfPlugin for RoughConductorMaterial {
 
     fn albedo(&self, uv: Vec2) -> Rgb {
         self.specular.eval(uv)
+    }
+
+    fn uses_uv(&self) -> bool {
+        self.specular.as_constant().is_none()
+            || self.alpha_u.is_textured()
+            || self.alpha_v.is_textured()
     }
 }
 

@@ -58,6 +58,11 @@ macro_rules! smooth_kind {
             fn albedo(&self, uv: Vec2) -> Rgb {
                 self.0.specular_t.eval(uv)
             }
+
+            fn uses_uv(&self) -> bool {
+                self.0.specular_r.as_constant().is_none()
+                    || self.0.specular_t.as_constant().is_none()
+            }
         }
     };
 }

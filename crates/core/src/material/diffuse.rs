@@ -27,4 +27,8 @@ impl BsdfPlugin for DiffuseMaterial {
     fn albedo(&self, uv: Vec2) -> Rgb {
         self.reflectance.eval(uv)
     }
+
+    fn uses_uv(&self) -> bool {
+        self.reflectance.as_constant().is_none()
+    }
 }

@@ -43,6 +43,11 @@ pub enum Scalar {
 }
 
 impl Scalar {
+    /// Whether the value depends on the hit's uv.
+    pub fn is_textured(&self) -> bool {
+        matches!(self, Scalar::Texture(t) if t.as_constant().is_none())
+    }
+
     #[inline]
     pub fn eval(&self, uv: Vec2) -> f32 {
         match self {
@@ -63,6 +68,12 @@ pub(crate) trait BsdfPlugin: Sized {
     fn bsdf(&self, uv: Vec2) -> BsdfModel;
     /// An albedo estimate for the AOV (diffuse or specular reflectance at uv).
     fn albedo(&self, uv: Vec2) -> Rgb;
+    /// Whether `bsdf` or `albedo` depend on uv (a non-constant texture). The default, true, is
+    /// always safe; a plugin that says false lets hits on analytic shapes skip computing the uv
+    /// (sphere: an atan2 and an acos per hit), which cannot change its results.
+    fn uses_uv(&self) -> bool {
+        true
+    }
 }
 
 /// Generates, from the one list of plugins, the [`MaterialModel`] enum, its dispatch to
@@ -92,6 +103,9 @@ macro_rules! bsdf_plugins {
             }
             fn albedo(&self, uv: Vec2) -> Rgb {
                 match self { $(MaterialModel::$Variant(m) => m.albedo(uv)),* }
+            }
+            fn uses_uv(&self) -> bool {
+                match self { $(MaterialModel::$Variant(m) => m.uses_uv()),* }
             }
             pub(crate) fn transmissive(&self) -> bool {
                 match self { $(MaterialModel::$Variant(_) => <$Ty as BsdfPlugin>::TRANSMISSIVE),* }
@@ -150,6 +164,12 @@ impl Material {
     /// An albedo estimate for the AOV (diffuse or specular reflectance at uv).
     pub fn albedo(&self, uv: Vec2) -> Rgb {
         self.model.albedo(uv)
+    }
+
+    /// Whether [`Material::bsdf`] or [`Material::albedo`] may depend on uv (see
+    /// [`crate::scene::Shape::uv_used`]).
+    pub fn uses_uv(&self) -> bool {
+        self.model.uses_uv()
     }
 }
 
