@@ -49,6 +49,27 @@ impl Filter {
     /// 1-D filter weight at offset x (pixels).
     #[inline]
     pub fn eval(&self, x: f32) -> f32 {
+        self.eval_with_tail(x, self.tail())
+    }
+
+    /// The constant a filter subtracts so that it reaches 0 at its radius: e^{−r²/2σ²} for the
+    /// gaussian, 0 for the others. [`Filter::for_each_pixel`] computes it once per sample rather
+    /// than once per tap (it is half of the gaussian's `exp` calls otherwise).
+    #[inline]
+    fn tail(&self) -> f32 {
+        match *self {
+            Filter::Gaussian { stddev } => {
+                let r = 4.0 * stddev;
+                let a = -0.5 / (stddev * stddev);
+                (a * r * r).exp()
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// [`Filter::eval`] with [`Filter::tail`] given (the same operations, so the same bits).
+    #[inline]
+    fn eval_with_tail(&self, x: f32, tail: f32) -> f32 {
         let x = x.abs();
         match *self {
             Filter::Box => {
@@ -65,7 +86,7 @@ impl Filter {
                     return 0.0;
                 }
                 let a = -0.5 / (stddev * stddev);
-                ((a * x * x).exp() - (a * r * r).exp()).max(0.0)
+                ((a * x * x).exp() - tail).max(0.0)
             }
         }
     }
@@ -105,6 +126,7 @@ impl Filter {
             return;
         }
         let r = self.radius();
+        let tail = self.tail();
         let x0 = ((px - r - 0.5).ceil() as i32).max(0);
         let x1 = ((px + r - 0.5).floor() as i32).min(w - 1);
         let y0 = ((py - r - 0.5).ceil() as i32).max(0);
@@ -113,10 +135,10 @@ impl Filter {
         let mut wx = [0.0f32; 32];
         let nx = ((x1 - x0 + 1).max(0) as usize).min(32);
         for (i, wxi) in wx.iter_mut().enumerate().take(nx) {
-            *wxi = self.eval(x0 as f32 + i as f32 + 0.5 - px);
+            *wxi = self.eval_with_tail(x0 as f32 + i as f32 + 0.5 - px, tail);
         }
         for y in y0..=y1 {
-            let wy = self.eval(y as f32 + 0.5 - py);
+            let wy = self.eval_with_tail(y as f32 + 0.5 - py, tail);
             if wy == 0.0 {
                 continue;
             }
