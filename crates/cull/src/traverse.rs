@@ -524,9 +524,7 @@ impl CullBvh {
         let all = &VisitAll;
         let visited = match (variant, cull_enabled) {
             (RandomVariant::Precomputed, _) if !self.has_precomputed() => return,
-            (RandomVariant::SemiStratified, true) => {
-                self.walk::<MODE_SEMI>(key, &test, nop, &mut item)
-            }
+            (RandomVariant::SemiStratified, true) => self.walk_semi_culled(key, &test, &mut item),
             (RandomVariant::SemiStratified, false) => {
                 self.walk::<MODE_SEMI>(key, all, nop, &mut item)
             }
@@ -548,6 +546,38 @@ impl CullBvh {
         stats.nodes_visited += visited;
         stats.vertices_tested += tested;
         stats.accepted += accepted;
+    }
+
+    /// The default traversal (semi-stratified, culled), compiled a second time for AVX2 and
+    /// taken when the CPU has it (runtime detection; the crate is built for the x86-64 baseline).
+    /// Same operations, so the same results bit for bit: Rust never contracts `a·b + c` into an
+    /// FMA on its own, and the wider registers only change how the f64 lanes of the two child
+    /// tests (and of `accept_prob`) are packed. Measured in docs/culling.md ("Culling overhead").
+    #[inline(always)]
+    fn walk_semi_culled(&self, key: u64, test: &NodeTest, item: &mut impl FnMut(u32, f32)) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above), the only requirement of
+            // `walk_semi_avx2`.
+            return unsafe { self.walk_semi_avx2(key, test, item) };
+        }
+        self.walk::<MODE_SEMI>(key, test, |_, _| {}, item)
+    }
+
+    /// [`CullBvh::walk_semi_culled`] with AVX2 code generation (the whole traversal, its node
+    /// tests and the leaf closure are inlined into it).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn walk_semi_avx2(
+        &self,
+        key: u64,
+        test: &NodeTest,
+        item: &mut impl FnMut(u32, f32),
+    ) -> u64 {
+        self.walk::<MODE_SEMI>(key, test, |_, _| {}, item)
     }
 
     /// The full random-number assignment of one draw without culling (verification): calls
@@ -849,5 +879,76 @@ mod tests {
                 assert_eq!(pair[b], single);
             }
         }
+    }
+
+    /// The AVX2 build of the default traversal and the baseline build visit the same boxes and
+    /// accept the same vertices, with the same P, in the same order (it is the same code; this
+    /// guards against a divergence creeping into one of the two paths, e.g. a feature-dependent
+    /// `mul_add`).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_walk_matches_baseline_walk() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = bslc_math::Pcg32::new(5, 9);
+        // Points on a plane and in a cloud above it; lobes of three roughnesses aimed down at it.
+        let pts: Vec<Vec3> = (0..20_000)
+            .map(|i| {
+                let (x, y) = (rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 4.0 - 2.0);
+                let h = if i % 3 == 0 {
+                    rng.next_f32() * 2.0
+                } else {
+                    0.0
+                };
+                Vec3::new(x, h, y)
+            })
+            .collect();
+        let bvh = CullBvh::build(&pts, None).expect("build");
+        let mut queries = 0;
+        let mut accepted_total = 0;
+        for q in 0..300u64 {
+            let alpha = [1e-2, 1e-3, 1e-4][q as usize % 3];
+            let z = Vec3::new(
+                rng.next_f32() - 0.5,
+                1.0 + rng.next_f32(),
+                rng.next_f32() - 0.5,
+            );
+            let n = Vec3::new(rng.next_f32() - 0.5, -1.0, rng.next_f32() - 0.5).normalize();
+            let v =
+                (n + Vec3::new(rng.next_f32() - 0.5, 0.0, rng.next_f32() - 0.5) * 0.8).normalize();
+            let Some(lobe) = EyeLobe::new(z, n, v, alpha, 1.0) else {
+                continue;
+            };
+            queries += 1;
+            let test = NodeTest::new(lobe.spheroid(), 0.05);
+            let run = |avx: bool| {
+                let mut out = Vec::new();
+                let mut item = |slot: u32, xi: f32| {
+                    let y = Vec3::from_array(bvh.verts[slot as usize].pos);
+                    if test.point_may_accept(y, xi) {
+                        let p = accept_prob(&lobe, y, 0.05);
+                        if xi < p {
+                            out.push((slot, p.to_bits()));
+                        }
+                    }
+                };
+                let key = hash_u64(&[3, q]);
+                let visited = if avx {
+                    // SAFETY: AVX2 was detected at the start of the test.
+                    unsafe { bvh.walk_semi_avx2(key, &test, &mut item) }
+                } else {
+                    bvh.walk::<MODE_SEMI>(key, &test, |_, _| {}, &mut item)
+                };
+                (visited, out)
+            };
+            let (a, b) = (run(true), run(false));
+            assert_eq!(a, b, "query {q}");
+            accepted_total += a.1.len();
+        }
+        assert!(
+            queries > 200 && accepted_total > 100,
+            "{queries} queries, {accepted_total} accepted"
+        );
     }
 }
