@@ -14,7 +14,8 @@
 //! core) and C calibrated per N for ≈ 4 accepted vertices per query (a constant output size: the
 //! cost of the search itself).
 //!
-//! Printed per α and N: boxes tested, P evaluations and accepted vertices per query
+//! Printed per α and N: the number of tree nodes whose box contains the eye vertex (N = 1e4 and
+//! 1e5 only; see [`nodes_containing_z`]), boxes tested, P evaluations and accepted vertices per query
 //! (deterministic), and CPU µs per query (the thread's CPU clock, best of 3, one thread), with
 //! the growth 1e4 → 1e6.
 //!
@@ -157,6 +158,35 @@ fn calibrate(bvh: &CullBvh, lobes: &[EyeLobe], target: f64) -> f32 {
     10f64.powf(0.5 * (lo + hi)) as f32
 }
 
+/// Mean number of tree nodes (inner nodes and leaves) whose box — the AABB of the node's
+/// vertices — contains the query's eye vertex z. Such a box passes every node test (z lies in
+/// every E(s)), so each of these nodes is entered whatever its random numbers: a lower bound of
+/// the traversal's work that no conservative test can remove.
+fn nodes_containing_z(bvh: &CullBvh, lobes: &[EyeLobe]) -> f64 {
+    let verts = bvh.vertices();
+    let mut boxes = Vec::new();
+    bvh.assign(
+        RandomVariant::SemiStratified,
+        0,
+        |r, _| {
+            let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+            for v in &verts[r.start as usize..r.end as usize] {
+                lo = lo.min(Vec3::from_array(v.pos));
+                hi = hi.max(Vec3::from_array(v.pos));
+            }
+            boxes.push((lo, hi));
+        },
+        |_, _| {},
+    );
+    let inside = |z: Vec3| {
+        boxes
+            .iter()
+            .filter(|(lo, hi)| z.cmpge(*lo).all() && z.cmple(*hi).all())
+            .count()
+    };
+    lobes.iter().map(|l| inside(l.z) as f64).sum::<f64>() / lobes.len() as f64
+}
+
 /// The traversal key of query `q` (the same in every run).
 fn query_key(q: usize) -> u64 {
     cull_key(hash_u64(&[0x5eed, 11]), q as u64)
@@ -206,6 +236,15 @@ fn main() -> Result<(), String> {
             .iter()
             .map(|&n| CullBvh::build(&pts[..n], None).map_err(|e| e.to_string()))
             .collect::<Result<_, _>>()?;
+        // (1e6 would take minutes: every node against every query.)
+        let chain: Vec<String> = bvhs[..2]
+            .iter()
+            .map(|b| format!("{:.1}", nodes_containing_z(b, &lobes)))
+            .collect();
+        println!(
+            "| {alpha} | nodes whose box contains z, per query (N = 1e4, 1e5) | {} | | | |",
+            chain.join(" → ")
+        );
         for calibrated in [false, true] {
             let rows: Vec<(f32, Row)> = SIZES
                 .iter()
