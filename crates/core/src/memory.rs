@@ -12,12 +12,16 @@
 //!   splats. Their size is N_L × the mean vertices per light path, measured by a pilot of a few
 //!   thousand light paths of pass 0 (the same paths the render traces);
 //! * `bslc`: the culling BVH and its build arrays, per cached vertex;
+//! * `vcm`, `bslcvcm` (merging on): the range-search hash grid over the cache (docs/vcm.md, per
+//!   pass step 3), kept through the eye pass, 8–12 B per cached vertex
+//!   ([`HashGrid::bytes_for`]), and its build's fill cursors during the light pass;
 //! * output: the image converted for writing, and a checkpoint's copy of the film.
 //!
 //! Not counted: textures and the transient buffers of scene loading (the caller adds what it
 //! measured of those, see the CLI), and the program itself (the caller's baseline).
 
 use crate::film::{Filter, Splat};
+use crate::integrator::bdpt::vcm::HashGrid;
 use crate::integrator::bdpt::vertex::Vertex;
 use crate::integrator::factory::AnyIntegrator;
 use crate::scene::{Scene, ShapeGeometry};
@@ -158,16 +162,18 @@ pub fn estimate(
         AnyIntegrator::Lvc(i) => Some((
             i.pilot_light_vertices(scene, seed, PILOT_PATHS),
             i.light_paths_per_pass(scene) as u64,
+            i.merges(),
         )),
         AnyIntegrator::Bslc(b) => Some((
             b.inner.pilot_light_vertices(scene, seed, PILOT_PATHS),
             b.inner.light_paths_per_pass(scene) as u64,
+            b.inner.merges(),
         )),
         _ => None,
     };
     let mut light_pass = 0u64;
     let mut light_splats = 0u64;
-    if let Some(((all, cached, splat), n_l)) = lvc {
+    if let Some(((all, cached, splat), n_l, merges)) = lvc {
         let v = size_of::<Vertex>() as f64;
         let nl = n_l as f64;
         let traced = all * v;
@@ -196,7 +202,16 @@ pub fn estimate(
             e.add("culling BVH", (cull * nl) as u64);
             e.add("culling BVH build (per pass)", (build * nl) as u64);
         }
-        light_pass = ((traced + sp) * nl) as u64;
+        // The merge grid: built after the cache (while the traced subpaths are still alive, so
+        // its fill cursors belong to the light-pass phase), kept through the eye pass.
+        let mut grid_build = 0u64;
+        if merges {
+            let (kept, build) = HashGrid::bytes_for((cached * nl).round() as u64);
+            e.add("merge grid (4 B per cached vertex + buckets)", kept);
+            grid_build = build;
+            per_path += (kept + build) as f64 / nl.max(1.0);
+        }
+        light_pass = ((traced + sp) * nl) as u64 + grid_build;
         light_splats = (sp * nl) as u64;
         // The phase terms scale with N_L as well (the larger phase is taken below).
         per_path += traced + sp;

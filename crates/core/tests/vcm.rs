@@ -297,3 +297,48 @@ fn radius_in_pixel_footprints() {
     };
     assert_eq!(v.merge.and_then(|m| m.radius_pixels), Some(3.0));
 }
+
+/// The memory estimate counts the merge grid with merging on, at the size the grid has after a
+/// pass (its term within 10 % of the built grid's heap bytes: the pilot's cached vertices per
+/// path against the pass's; fixed seed, so the figure is deterministic), and not with `mode = vc`.
+#[test]
+fn memory_estimate_counts_the_merge_grid() {
+    use bslc_core::integrator::bdpt::vcm::HashGrid;
+    use bslc_core::integrator::factory::AnyIntegrator;
+    use bslc_core::memory::estimate;
+    let s = scene(SDG, &[("mirror_alpha", "0.001")], 64, 48);
+    let grid_term = |m: MergeOptions| {
+        let any = AnyIntegrator::Lvc(Box::new(vcm(12, m)));
+        let e = estimate(&s.scene, &any, 1, false);
+        e.terms
+            .iter()
+            .find(|t| t.0.starts_with("merge grid"))
+            .map(|t| t.1)
+    };
+    assert_eq!(grid_term(mode(VcmMode::Vc)), None);
+    let est = grid_term(mode(VcmMode::Vcm)).expect("no merge grid term with merging on");
+    let mut v = vcm(12, mode(VcmMode::Vcm));
+    run(&s, &mut v, 1, 1);
+    let cached = v.cache().len() as u64;
+    let built = v.merge_grid_bytes();
+    // The built grid holds exactly the layout bytes_for describes.
+    assert_eq!(
+        built,
+        HashGrid::bytes_for(cached).0,
+        "{cached} cached vertices"
+    );
+    // 8–12 B per cached vertex.
+    let per_vertex = built as f64 / cached as f64;
+    assert!(
+        (8.0..=12.0).contains(&per_vertex),
+        "{per_vertex} B per vertex"
+    );
+    let ratio = est as f64 / built as f64;
+    eprintln!(
+        "merge grid: estimate {est} B, built {built} B ({cached} vertices), ratio {ratio:.3}"
+    );
+    assert!(
+        (0.9..=1.1).contains(&ratio),
+        "estimate {est} vs built {built}"
+    );
+}

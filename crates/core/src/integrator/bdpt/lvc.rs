@@ -130,6 +130,16 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         }
     }
 
+    /// True when the passes build the merge grid (merging on: `vcm` / `bslcvcm`, mode ≠ `vc`).
+    pub fn merges(&self) -> bool {
+        self.merge.is_some_and(|m| m.mode != VcmMode::Vc)
+    }
+
+    /// Heap bytes of the current pass's merge grid (0 without merging).
+    pub fn merge_grid_bytes(&self) -> u64 {
+        self.state.grid.heap_bytes()
+    }
+
     /// The light vertex cache of the current pass.
     pub fn cache(&self) -> &[Vertex] {
         &self.state.cache
@@ -468,7 +478,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         };
         // Merging: r_i of the pass and η = π r_i² N_L, needed by the Q partials below.
         (self.state.radius, self.state.eta) = match &self.merge {
-            Some(m) if m.mode != VcmMode::Vc => {
+            Some(m) if self.merges() => {
                 let r = m.pass_radius(scene, pass);
                 (
                     r,

@@ -196,6 +196,21 @@ impl HashGrid {
         }
     }
 
+    /// Heap bytes of a grid over `vertices` cached vertices: (kept, build). Kept from the build
+    /// to the end of the eye pass: `items` (4 B per vertex) and `starts` (4 B per bucket, the
+    /// bucket count being `vertices` rounded up to a power of two, so 4–8 B per vertex).
+    /// Alive only during the build: the fill cursors, a copy of `starts`. The memory estimate
+    /// (crate::memory) counts these; [`HashGrid::heap_bytes`] is what a built grid holds.
+    pub fn bytes_for(vertices: u64) -> (u64, u64) {
+        let starts = 4 * (vertices.max(1).next_power_of_two() + 1);
+        (4 * vertices + starts, starts)
+    }
+
+    /// Heap bytes this grid holds (its vectors' capacities).
+    pub fn heap_bytes(&self) -> u64 {
+        4 * (self.starts.capacity() + self.items.capacity()) as u64
+    }
+
     /// Calls `f(cache_index)` for every cached vertex within the build radius of `p` (each once).
     pub fn for_each_within(&self, cache: &[Vertex], p: Vec3, mut f: impl FnMut(u32)) {
         if self.items.is_empty() || !p.is_finite() {
