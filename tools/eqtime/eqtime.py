@@ -401,6 +401,56 @@ def compare(exe, ref, images, sdir, s, exposure):
     return json.loads(p.stdout)
 
 
+def score(exe, ref, images, where, sdir, s, srec, odir):
+    """Errors of `images` (absolute paths; `where`: their run records, updated) against `ref`."""
+    cmp = compare(exe, ref, images, sdir, s, s.get("exposure", 0.0))
+    srec["reference"]["preview"] = os.path.relpath(cmp["reference"]["preview"], odir)
+    srec["reference"]["mean"] = cmp["reference"]["mean"]
+    srec["definitions"] = cmp["definitions"]
+    for r, c in zip(where, cmp["images"]):
+        for k in ("mse", "rel_mse", "rel_mse_robust", "mean_ratio", "non_finite", "region"):
+            r[k] = c[k]
+        r["preview"] = os.path.relpath(c["preview"], odir)
+        r["error_image"] = os.path.relpath(c["error_image"], odir)
+        r["image"] = os.path.relpath(r["image"], odir)
+
+
+def rescore(cfg, exe, odir, results_path):
+    """Scores the images of an existing results.json again against the config's references
+    (e.g. a reference file that was made or improved after the runs), keeping the runs."""
+    with open(results_path) as f:
+        res = json.load(f)
+    scenes = {s["id"]: s for s in cfg["scenes"]}
+    for srec in res["scenes"]:
+        s = scenes.get(srec["id"])
+        if s is None:
+            log("rescore: %s is not in the config, left as it was" % srec["id"])
+            continue
+        sdir = os.path.join(odir, s["id"])
+        want = dict(cfg.get("reference", {}))
+        want.update(s.get("reference", {}))
+        if "file" in want:
+            ref, ref_info = make_reference(cfg, s, None, sdir, None)
+        else:  # a reference run of the harness: the one the runs were scored against
+            ref = next((os.path.join(sdir, n) for n in ("reference.exr", "reference.pfm")
+                        if os.path.exists(os.path.join(sdir, n))), "")
+            ref_info = srec["reference"]
+        if not os.path.exists(ref):
+            raise SystemExit("rescore: reference %s does not exist" % ref)
+        srec["reference"] = ref_info
+        where = [r for m in srec["methods"] for r in m["runs"] if r.get("ok", True)
+                 and r.get("image")]
+        for r in where:
+            r["image"] = os.path.join(odir, r["image"])
+        if where:
+            score(exe, ref, [r["image"] for r in where], where, sdir, s, srec, odir)
+    res["rescored"] = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+    with open(results_path, "w") as f:
+        json.dump(res, f, indent=1)
+    report.write(res, odir)
+    log("rescored: " + results_path)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="talk")
@@ -418,6 +468,9 @@ def main():
     ap.add_argument("--scenes", help="comma-separated scene ids to keep")
     ap.add_argument("--ref-time", type=float, help="reference time in seconds (all scenes)")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--rescore", action="store_true",
+                    help="score the images of an existing results.json again against the "
+                         "config's references (a reference file made after the runs)")
     ap.add_argument("--merge", action="store_true",
                     help="keep the methods of an existing results.json that this run does not "
                          "redo (e.g. add an integrator that just landed: --methods bslc:bdpt "
@@ -439,6 +492,9 @@ def main():
     if not os.path.exists(exe):
         raise SystemExit("bslc binary not found at %s (cargo build --release, or --bslc PATH)" % exe)
     exe = os.path.abspath(exe)
+    if a.rescore:
+        rescore(cfg, exe, odir, results_path)
+        return
     bslc = make_bslc(exe, cfg.get("threads", 0), a.backend)
     tmp = os.path.join(odir, "tmp")
     os.makedirs(tmp, exist_ok=True)
@@ -493,16 +549,7 @@ def main():
                     where.append(r)
             srec["methods"].append(mrec)
         if images:
-            cmp = compare(exe, ref, images, sdir, s, s.get("exposure", 0.0))
-            srec["reference"]["preview"] = os.path.relpath(cmp["reference"]["preview"], odir)
-            srec["reference"]["mean"] = cmp["reference"]["mean"]
-            srec["definitions"] = cmp["definitions"]
-            for r, c in zip(where, cmp["images"]):
-                for k in ("mse", "rel_mse", "rel_mse_robust", "mean_ratio", "non_finite", "region"):
-                    r[k] = c[k]
-                r["preview"] = os.path.relpath(c["preview"], odir)
-                r["error_image"] = os.path.relpath(c["error_image"], odir)
-                r["image"] = os.path.relpath(r["image"], odir)
+            score(exe, ref, images, where, sdir, s, srec, odir)
         old = old_scenes.pop(s["id"], None)
         if old is not None:
             if old["reference"].get("key") != srec["reference"].get("key"):

@@ -411,7 +411,11 @@ measure. Wall time includes preprocessing (scene load, BVH, JIT); setup is shown
        res["host"]["cpus"], res["host"]["threads"] or "all",
        ", ".join("%g" % b for b in cfg["budgets"]),
        ", ".join(str(v) for v in cfg.get("seeds", [0])), body, data, JS)
-    for name, text in (("index.html", page), ("summary.md", markdown(res))):
+    # The convergence plots also as standalone SVG files, for docs (docs/figures/...).
+    plots = [("%s_%s.svg" % (s["id"], key), svg_plot(s, key, title)) for s in res["scenes"]
+             for key, title in (("rel_mse", "%s: relMSE vs time" % s["id"]),
+                                ("rel_mse_robust", "%s: robust relMSE vs time" % s["id"]))]
+    for name, text in [("index.html", page), ("summary.md", markdown(res))] + plots:
         tmp = os.path.join(odir, name + ".tmp")
         with open(tmp, "w") as f:
             f.write(text)
