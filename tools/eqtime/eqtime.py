@@ -327,7 +327,9 @@ def make_reference(cfg, s, bslc, sdir, tmp):
     ref.update(s.get("reference", {}))
     if "file" in ref:
         path = ref["file"] if os.path.isabs(ref["file"]) else os.path.join(ROOT, ref["file"])
-        return path, {"how": "existing file %s" % ref["file"], **ref}
+        # Only the file: a "check" (or method) of the preset's default reference does not apply
+        # to it, and the report would take a "check" here for a check run's result.
+        return path, {"how": "existing file %s" % ref["file"], "file": ref["file"]}
     # "method" may be a list: the first one that is available here (e.g. Mitsuba, else bslc).
     choices = ref.get("method", "bslc:path")
     choices = [method_spec(c) for c in (choices if isinstance(choices, list) else [choices])]
