@@ -9,8 +9,10 @@
 # A case renders with 2 threads, so the binaries are also checked against each other across the
 # scheduling of tiles (the determinism tests check thread counts within one binary).
 #
-# The cases cover every integrator, every emitter type, the BSDF and texture plugins of the
-# bundled scenes, and the sdg, Cornell box and veach-mis scenes named by issue #12. Each is small
+# The cases cover every integrator (vcm in its modes vcm and vm, and bslcvcm), every emitter type
+# (infinite-emitter light subpaths included), the anisotropic and refraction culling lobes, the
+# BSDF and texture plugins of the bundled scenes, and the sdg, Cornell box and veach-mis scenes
+# named by issue #12. Each is small
 # (a few seconds at most) so that the whole run takes about a minute on two cores.
 set -u
 if [ $# -lt 2 ]; then
@@ -58,6 +60,13 @@ cases=(
     "matpreview-path|scenes/mitsuba3-matpreview/matpreview.xml|--integrator path"
     "matpreview-ao|scenes/mitsuba3-matpreview/matpreview.xml|--integrator ao"
     "cbox-normals|scenes/mitsuba3-cbox/cbox.xml|--integrator normals"
+    "sdg-vcm|scenes/sdg-mirror-caustic/scene.xml|--integrator vcm --radius-factor 0.03"
+    "sdg-bslcvcm|scenes/sdg-mirror-caustic/scene.xml|--integrator bslcvcm --radius-factor 0.03"
+    "cbox-caustic-vm|scenes/mitsuba3-tutorials-cbox-caustic/cbox.xml|--integrator vcm --vcm-mode vm --radius-factor 0.03"
+    "brushed-bslc|scenes/sdg-mirror-caustic/scene_brushed.xml|--integrator bslc"
+    "frosted-bslc|scenes/test/frosted_pane/scene.xml|--integrator bslc"
+    "sun-envmap-bslc|scenes/test/sun_mirror/scene.xml|--integrator bslc"
+    "sun-directional-lvcbpt|scenes/test/sun_mirror/scene.xml|--integrator lvcbpt -D sky=directional -D ball=MetalBSDF"
 )
 
 status=0
