@@ -111,7 +111,6 @@ impl SurfaceBsdf {
         self.bsdf.pdf(wo_l, wi_l, mode)
     }
 
-    /// (forward, reverse) pdfs in world space: (pdf(wo → wi), pdf(wi → wo)).
     /// `(eval(wo, wi, mode), pdf(wo, wi, mode))`, bit for bit, with the frame change, the
     /// leak test and the model's shared terms computed once (next-event estimation needs both).
     pub fn eval_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
@@ -123,6 +122,7 @@ impl SurfaceBsdf {
         (f * self.adjoint_factor(wo, wi, wo_l, wi_l, mode), pdf)
     }
 
+    /// (forward, reverse) pdfs in world space: (pdf(wo → wi), pdf(wi → wo)).
     pub fn pdf_pair(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (f32, f32) {
         let (wo_l, wi_l) = (self.to_local(wo), self.to_local(wi));
         if !self.consistent(wo, wi, wo_l, wi_l) {

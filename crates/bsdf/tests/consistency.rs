@@ -555,7 +555,7 @@ fn eval_and_pdf_is_eval_and_pdf_bit_for_bit() {
         let sb = SurfaceBsdf::new(b, frame, Vec3::Z);
         for wo in wos() {
             for _ in 0..64 {
-                let wi = warp_sphere(rng.next_f32(), rng.next_f32());
+                let wi = bslc_math::warp::square_to_uniform_sphere(rng.next_f32(), rng.next_f32());
                 for mode in [TransportMode::Radiance, TransportMode::Importance] {
                     let (f, p) = b.eval_and_pdf(wo, wi, mode);
                     assert_eq!(
@@ -581,12 +581,4 @@ fn eval_and_pdf_is_eval_and_pdf_bit_for_bit() {
     }
     // Most pairs must have a density, or the test would compare zeros only.
     assert!(pairs > 5_000, "{pairs} pairs with a density");
-}
-
-/// A uniform direction on the sphere.
-fn warp_sphere(u1: f32, u2: f32) -> Vec3 {
-    let z = 1.0 - 2.0 * u1;
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * std::f32::consts::PI * u2;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
 }

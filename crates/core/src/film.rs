@@ -681,13 +681,8 @@ mod tests {
                 f64::from_bits(t.to_bits() - 1),
             ]);
         }
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            state
-        };
+        let mut rng = bslc_testkit::rng::XorShift(0x9e37_79b9_7f4a_7c15);
+        let mut next = || rng.next_u64();
         for _ in 0..100_000 {
             vals.push(f64::from_bits(next()));
             // Pass values as rendered: 0..1e4 with a random exponent spread.

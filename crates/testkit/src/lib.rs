@@ -1,7 +1,7 @@
 //! Statistical test harness for bslc (dev-dependency only): χ² goodness of fit of sampling routines
 //! against their densities, Kolmogorov–Smirnov tests, per-pixel Z-tests against reference images,
-//! the special functions they need, and a small deterministic byte generator for fuzz-style tests; and the thread CPU clock of the
-//! benchmark examples ([`thread_cpu_ns`]).
+//! the special functions they need, a small deterministic byte generator for fuzz-style tests,
+//! and the thread CPU clock of the benchmark examples ([`thread_cpu_ns`]).
 
 pub mod chi2;
 pub mod clock;
