@@ -113,6 +113,17 @@ fn cases() -> Vec<Case> {
             Some("scene.xml:1:"),
         ),
         case("unknown tag", scene("<teapot/>"), "teapot", L6),
+        // Mitsuba 3 refuses it too; rendered, the second would be sampled but never hit.
+        case(
+            "two environment emitters",
+            scene(concat!(
+                r#"<emitter type="constant"/>"#,
+                "\n",
+                r#"<emitter type="constant"><rgb name="radiance" value="2"/></emitter>"#
+            )),
+            "only one environment emitter",
+            Some("scene.xml:7:"),
+        ),
         case(
             "unknown shape plugin",
             scene(r#"<shape type="teapot"/>"#),

@@ -171,6 +171,19 @@ impl<'a> Builder<'a> {
                         continue;
                     }
                     let light = build_emitter(&mut self.ctx, id, &self.shapes, None)?;
+                    // Escaping rays see one environment (Scene::environment); a second one
+                    // would still be sampled by NEE and light paths but never hit, a silently
+                    // biased image. Mitsuba 3 refuses such a scene too.
+                    if light.is_environment() && self.lights.iter().any(|l| l.is_environment()) {
+                        return Err(Diagnostic::error(
+                            format!(
+                                "only one environment emitter (envmap, constant) can be specified \
+                                 per scene; this {} emitter is a second one",
+                                o.type_name
+                            ),
+                            Some(o.span),
+                        ));
+                    }
                     self.lights.push(light);
                 }
                 // Top-level textures are built where they are referenced; check the type here.
