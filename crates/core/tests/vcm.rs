@@ -3,7 +3,8 @@
 //! numbers); `bslcvcm` is `vcm` bit for bit on a diffuse-only scene (no culling-eligible vertex);
 //! 1 vs 2 threads bit-identical; merging only (`mode = vm`, progressive photon mapping) against
 //! the Mitsuba 3 reference of the Cornell-box caustic scene; the bias at a fixed radius shrinks
-//! ∝ r² (consistency). The partition of unity with merging is in bdpt_mis.rs (synthetic) and
+//! ∝ r² (consistency); merging with infinite emitters (constant sky, envmap sun) is unbiased on
+//! an unoccluded plane, where the kernel has no bias. The partition of unity with merging is in bdpt_mis.rs (synthetic) and
 //! bdpt_mis_real.rs (real paths).
 
 mod common;
@@ -12,6 +13,8 @@ use bslc_core::integrator::bdpt::vcm::{MergeOptions, VcmMode};
 use bslc_core::integrator::bdpt::{
     BdptSettings, BslcIntegrator, BslcOptions, CullHook, LvcBptIntegrator, NoExtra,
 };
+use bslc_core::integrator::factory::{create_integrator, IntegratorOverrides};
+use bslc_core::integrator::{render, Budget};
 use common::{render_on_threads, run, scene};
 
 const SDG: &str = "sdg-mirror-caustic/scene.xml";
@@ -341,4 +344,91 @@ fn memory_estimate_counts_the_merge_grid() {
         (0.9..=1.1).contains(&ratio),
         "estimate {est} vs built {built}"
     );
+}
+
+/// A diffuse plane (albedo 0.5, 40×40, facing +y) under an environment emitter only, seen
+/// straight down by a 1° camera from height 0.5 (4×4 pixels), max_depth 2 (E-D-environment
+/// paths only). The environment is at infinity and nothing occludes the plane, so the
+/// irradiance is the same at every point of it: merging has no kernel bias here at any radius,
+/// and an exact comparison of the image mean is a test of the merge's densities for infinite
+/// emitters (photons from the disk of the bounding sphere, p_pos = 1/(πR²), solid-angle x_0).
+fn plane_under(emitter: &str) -> bslc_core::LoadedScene {
+    common::load_xml(&format!(
+        r#"<scene version="3.0.0">
+  <sensor type="perspective">
+    <float name="fov" value="1"/>
+    <transform name="to_world"><lookat origin="0,0.5,0" target="0,0,0" up="0,0,1"/></transform>
+    <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/><rfilter type="box"/></film>
+  </sensor>
+  <shape type="rectangle">
+    <transform name="to_world"><rotate x="1" angle="-90"/><scale value="20"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5"/></bsdf>
+  </shape>
+  {emitter}
+</scene>"#
+    ))
+}
+
+/// Image mean of `img` and a conservative standard error (the pixels of one pass share its
+/// photons, so their errors may be fully correlated: the mean of the per-pixel s.e.).
+fn mean_and_se(img: &(Vec<f32>, Vec<f32>)) -> (f64, f64) {
+    let n = img.0.len() as f64;
+    let mean = img.0.iter().map(|&x| x as f64).sum::<f64>() / n;
+    let se = img.1.iter().map(|&x| (x as f64).sqrt()).sum::<f64>() / n;
+    (mean, se)
+}
+
+/// Merging with infinite emitters: `mode = vm` (merges and emitter hits only) and `mode = vcm`
+/// on [`plane_under`] a constant sky (exact value ρ·L = 0.5·2) and the importance-sampled
+/// sun-and-sky envmap of scenes/test/sun_mirror (against `path` at 4096 spp). With r_0 = 8 and
+/// 5 000 light paths a pass, ≈ 100 photons fall within r of each eye vertex per pass and merging
+/// carries 99 % of the image in both modes: a wrong photon density or count moves the mean by
+/// more than the tolerance (4 conservative standard errors, ≈ 3.5 % here, at most 4 %).
+#[test]
+fn merging_with_infinite_emitters_is_unbiased() {
+    let envmap = r#"<emitter type="envmap"><string name="filename" value="../../scenes/test/sun_mirror/sun_sky.exr"/></emitter>"#;
+    let constant = r#"<emitter type="constant"><rgb name="radiance" value="2"/></emitter>"#;
+    for (name, emitter) in [("constant", constant), ("envmap", envmap)] {
+        let s = plane_under(emitter);
+        let (expected, expected_se) = if name == "constant" {
+            (0.5 * 2.0, 0.0)
+        } else {
+            // `path` (NEE + BSDF sampling, MIS): its pixels are independent, so the image
+            // mean's s.e. is sqrt(Σ var)/n.
+            let overrides = IntegratorOverrides {
+                type_name: Some("path".into()),
+                max_depth: Some(2),
+                ..Default::default()
+            };
+            let mut p = match create_integrator(&s.desc, None, &overrides) {
+                Ok((p, _)) => p,
+                Err(e) => panic!("path: {}", e.message),
+            };
+            let out = p.render(&s.scene, Budget::Samples(4096), 5, |_| {});
+            let (img, var) = (out.film.image(), out.film.variance_of_mean());
+            let n = img.len() as f64;
+            let mean = img.iter().map(|&x| x as f64).sum::<f64>() / n;
+            (mean, var.iter().map(|&x| x as f64).sum::<f64>().sqrt() / n)
+        };
+        for m in [VcmMode::Vm, VcmMode::Vcm] {
+            let mut v = LvcBptIntegrator::new(settings(2), 5_000, 0, NoExtra);
+            v.merge = Some(MergeOptions {
+                radius: Some(8.0),
+                alpha: 1.0,
+                mode: m,
+                ..Default::default()
+            });
+            let out = render(&s.scene, &mut v, Budget::Samples(128), 7, |_| {});
+            let (mean, se) = mean_and_se(&(out.film.image(), out.film.variance_of_mean()));
+            let tol = 4.0 * (se * se + expected_se * expected_se).sqrt();
+            eprintln!(
+                "{name} {m:?}: mean {mean:.5} ± {se:.5}, expected {expected:.5} ± {expected_se:.5}; {:?}",
+                out.statistics
+            );
+            assert!(
+                (mean - expected).abs() <= tol && tol <= 0.04 * expected,
+                "{name} {m:?}: mean {mean} ± {se}, expected {expected} ± {expected_se}"
+            );
+        }
+    }
 }
