@@ -611,6 +611,16 @@ impl Film {
         out
     }
 
+    /// The splat part of [`Film::image`] alone (light tracing, t = 1), interleaved RGB: what no
+    /// AOV channel can hold (a splat lands in another pixel than its camera sample's).
+    pub fn splat_image(&self) -> Vec<f32> {
+        let passes = self.passes.max(1) as f64;
+        self.splat_total
+            .iter()
+            .map(|&v| (v as f64 / FIX1 / passes) as f32)
+            .collect()
+    }
+
     /// AOV channel `k`, `count` components interleaved, as a weighted mean.
     pub fn aov(&self, first: usize, count: usize) -> Vec<f32> {
         let n = self.width as usize * self.height as usize;

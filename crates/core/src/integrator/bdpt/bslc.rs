@@ -591,14 +591,21 @@ impl Integrator for BslcIntegrator {
 
 /// Reads `bslc`: the settings of `lvcbpt` and the culling options (XML, then command line).
 pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
-    let set = super::bdpt_settings(a.props, a.overrides)?;
+    let mut set = super::bdpt_settings(a.props, a.overrides)?;
     let (lp, nc) = super::lvc::cache_counts(a.props)?;
     let opts = bslc_options(a.props, a.overrides)?;
     if opts.rng == bslc_cull::RandomVariant::NonStratifiedF32 {
         a.warnings.push(Diagnostic::warning(F32_RNG_WARNING, None));
     }
+    if let Some(d) = &mut set.decompose {
+        // The G label is exactly this integrator's culling eligibility.
+        d.alpha_max = opts.alpha_max;
+    }
     let mut lvc = LvcBptIntegrator::new(set, lp, nc, CullHook::new(opts));
     lvc.techniques = bslc_techniques(a.props, a.overrides)?;
+    if lvc.techniques != Techniques::All {
+        super::reject_decompose(&lvc.set, a.props, "bslc with technique != mis")?;
+    }
     Ok(AnyIntegrator::Bslc(Box::new(BslcIntegrator::new(lvc))))
 }
 

@@ -330,6 +330,7 @@ pub(crate) fn from_props(
     a: &mut crate::integrator::factory::IntegratorArgs,
 ) -> Result<crate::integrator::factory::AnyIntegrator, bslc_scene::Diagnostic> {
     let set = super::bdpt_settings(a.props, a.overrides)?;
+    super::reject_decompose(&set, a.props, "bdpt")?;
     Ok(crate::integrator::factory::AnyIntegrator::Bdpt(
         BdptIntegrator::new(set),
     ))

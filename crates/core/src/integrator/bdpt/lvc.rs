@@ -29,6 +29,7 @@
 //! also builds the pass's range-search grid, and every non-delta eye vertex merges after its
 //! connections (no random numbers: the connection stream is that of LVC-BPT).
 
+use super::decompose::Code;
 use super::mis::{eye_sum, light_sum, weight_among, weight_from_sums};
 use super::vcm::{HashGrid, MergeOptions, VcmMode};
 use super::vertex::{
@@ -51,6 +52,8 @@ const LVC_TAG: u64 = 0x4c56_4350_4154_4853;
 #[derive(Debug, Default)]
 pub(super) struct PassState {
     cache: Vec<Vertex>,
+    /// With `decompose`: the light-side label code of every cache vertex (same order).
+    cache_code: Vec<super::decompose::Code>,
     n_l: f64,
     n_c: u32,
     n_vc: f32,
@@ -493,13 +496,24 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         cache.clear();
         cache.reserve(n_cache);
         let mut total_vertices = 0u64;
+        let mut cache_code = std::mem::take(&mut self.state.cache_code);
+        cache_code.clear();
+        let mut codes = Vec::new();
         for (verts, offsets) in traced.iter_mut() {
             for w in offsets.windows(2) {
-                light_partials(&mut verts[w[0] as usize..w[1] as usize], &counts);
+                let path = &mut verts[w[0] as usize..w[1] as usize];
+                light_partials(path, &counts);
+                if let Some(d) = &self.set.decompose {
+                    codes.clear();
+                    d.light_codes(scene, path, &mut codes);
+                    let kept = path.iter().zip(&codes).filter(|(v, _)| cacheable(v));
+                    cache_code.extend(kept.map(|(_, c)| *c));
+                }
             }
             total_vertices += verts.len() as u64;
             cache.extend(verts.iter().filter(|v| cacheable(v)).copied());
         }
+        self.state.cache_code = cache_code;
         let tg = Instant::now();
         if self.state.eta > 0.0 {
             self.state.grid.build(&cache, self.state.radius);
@@ -589,13 +603,24 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         let conn_scale = n_cache as f32 / (self.state.n_c as f32 * c.n_l);
         let mut l = Rgb::ZERO;
         let all = self.techniques == Techniques::All;
+        // `decompose`: labels of eye[1..=i] (module `decompose`); stays empty when off.
+        let dec = set.decompose.as_ref();
+        let mut prefix = Code::default();
         for i in 1..eye.len() {
             let z = eye[i];
             let t = i + 1;
             stats.eye_vertices += 1;
+            // An emitter hit at z ends the path there: its interior is eye[1..i−1].
+            let before_z = prefix;
+            if let Some(d) = dec {
+                prefix = prefix.push(d.label(scene, &z));
+            }
             if all {
                 let w = |hit: &Hit| self.hit_weight(scene, eye, i, hit, &c);
-                add_emitter_hit(scene, set, eye, i, &mut l, stats, nf, ctx.aovs, w);
+                let v = add_emitter_hit(scene, set, eye, i, &mut l, stats, nf, ctx.aovs, w);
+                if let (Some(d), Some(v)) = (dec, v) {
+                    d.record(ctx.aovs, Technique::Hit, before_z, v);
+                }
             }
             if z.delta() {
                 continue;
@@ -617,6 +642,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         };
                         if accumulate(&mut l, stats, nf, Technique::Nee, n.contrib * w) {
                             record_aov(set, ctx.aovs, 1, t, n.contrib, w);
+                            if let Some(d) = dec {
+                                d.record(ctx.aovs, Technique::Nee, prefix, n.contrib * w);
+                            }
                         }
                     }
                 }
@@ -648,7 +676,8 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 continue;
             }
             for _ in 0..self.state.n_c {
-                let y = &cache[sampler.next_index(n_cache as u32) as usize];
+                let ci = sampler.next_index(n_cache as u32) as usize;
+                let y = &cache[ci];
                 let s = y.index as usize + 1;
                 stats.connections += 1;
                 if !set.depth_ok(s + i) || self.techniques == Techniques::ExtraOnly {
@@ -685,14 +714,13 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 } else {
                     1.0
                 };
-                if accumulate(
-                    &mut l,
-                    stats,
-                    nf,
-                    Technique::Connection,
-                    cn.contrib * (w * conn_scale),
-                ) {
+                let v = cn.contrib * (w * conn_scale);
+                if accumulate(&mut l, stats, nf, Technique::Connection, v) {
                     record_aov(set, ctx.aovs, s, t, cn.contrib * conn_scale, w);
+                    if let Some(d) = dec {
+                        let code = prefix.join(self.state.cache_code[ci]);
+                        d.record(ctx.aovs, Technique::Connection, code, v);
+                    }
                 }
             }
             // Extra technique (backward culling): light endpoints have index ≥ 2, so s ≥ 3.
@@ -705,6 +733,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 let id = ((ctx.pixel as u64) << 16) | i as u64;
                 let aovs = &mut *ctx.aovs;
                 let eye_ref: &[Vertex] = eye;
+                let cache_code = &self.state.cache_code;
                 self.hook
                     .extra_connections(scene, &z, id, hook_scratch, |ci, p| {
                         let Some(y) = cache.get(ci as usize) else {
@@ -750,14 +779,22 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         if accumulate(&mut l, stats, nf, Technique::Culling, unweighted * w) {
                             stats.extra_connected += 1;
                             record_aov(set, aovs, s, t, unweighted, w);
+                            if let Some(d) = dec {
+                                let code = prefix.join(cache_code[ci as usize]);
+                                d.record(aovs, Technique::Culling, code, unweighted * w);
+                            }
                         }
                     });
             }
         }
         if let (true, Some(esc), Some(env)) = (all, escape, scene.environment) {
-            add_env_hit(scene, set, eye, &esc, env, &mut l, stats, nf, |eye, hit| {
+            let v = add_env_hit(scene, set, eye, &esc, env, &mut l, stats, nf, |eye, hit| {
                 self.hit_weight(scene, eye, eye.len() - 1, hit, &c)
             });
+            if let (Some(d), Some(v)) = (dec, v) {
+                // The environment follows the last eye vertex: all of them are interior.
+                d.record(ctx.aovs, Technique::Hit, prefix, v);
+            }
         }
         if last_in_tile(scene, ctx.pixel) {
             self.stats.flush(stats);

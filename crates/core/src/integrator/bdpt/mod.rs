@@ -29,13 +29,17 @@
 //! `st_<s>_<t>.R/G/B` (weighted) and `st_<s>_<t>_unweighted.R/G/B` for every technique with t ≥ 2
 //! and k ≤ strategy_max_depth (t = 1 goes through splats and cannot be an AOV: use `strategy`).
 //! `lvcbpt` adds `light_paths` (N_L per pass, 0 = pixel count) and `connections` (n_C, 0 = the
-//! average number of cached vertices per light path, rounded, at least 1). `bslc` takes every
+//! average number of cached vertices per light path, rounded, at least 1).
+//! `lvcbpt` and `bslc` (not `bdpt`, `vcm`, `bslcvcm`: a clear error) take `decompose` (bool) +
+//! `decompose_depth` (1..=5, default 4): error-decomposition AOVs by technique and path class,
+//! after the strategy images (module [`decompose`]). `bslc` takes every
 //! `lvcbpt` option plus `c`, `alpha_max`, `rng` and `culling` (see [`bslc`]).
 
 pub mod bslc;
 #[doc(hidden)]
 pub mod check;
 pub mod classic;
+pub mod decompose;
 pub mod lvc;
 pub mod mis;
 pub mod vcm;
@@ -151,6 +155,8 @@ pub struct BdptSettings {
     pub unweighted: bool,
     /// Write per-technique AOV images (t ≥ 2) up to this path length (0: off).
     pub strategy_max_depth: u32,
+    /// Error-decomposition AOVs (`lvcbpt`, `bslc`; module [`decompose`]); None: off.
+    pub decompose: Option<decompose::Decompose>,
 }
 
 impl Default for BdptSettings {
@@ -163,6 +169,7 @@ impl Default for BdptSettings {
             strategy: None,
             unweighted: false,
             strategy_max_depth: 0,
+            decompose: None,
         }
     }
 }
@@ -220,6 +227,9 @@ impl BdptSettings {
                 }
             }
         }
+        if let Some(d) = &self.decompose {
+            names.extend(d.names());
+        }
         names
     }
     /// Offset of technique (s, t ≥ 2) in the AOV array (6 floats per technique), if written.
@@ -232,6 +242,23 @@ impl BdptSettings {
         // Techniques with t ≥ 2 of lengths 1..k−1 come first: Σ_{k'<k} k' = k(k−1)/2.
         Some(6 * (k * (k - 1) / 2 + s))
     }
+}
+
+/// Error for an integrator that does not write the `decompose` AOVs (`bdpt`: its light tracing
+/// and connections are per camera sample, not yet labelled; merging: no merge channel), with
+/// the span of the option.
+pub(crate) fn reject_decompose(
+    set: &BdptSettings,
+    props: Option<&bslc_scene::Props>,
+    who: &str,
+) -> Result<(), bslc_scene::Diagnostic> {
+    if set.decompose.is_none() {
+        return Ok(());
+    }
+    Err(bslc_scene::Diagnostic::error(
+        format!("{who}: decompose is supported by lvcbpt and bslc (technique = mis) only"),
+        props.and_then(|p| p.property("decompose").map(|x| x.value_span)),
+    ))
 }
 
 /// Records a weighted contribution of technique (s, t) in the strategy AOVs.
@@ -671,14 +698,10 @@ pub(crate) fn add_emitter_hit(
     nf: &mut crate::integrator::NonFinite,
     aovs: &mut [f32],
     weight: impl FnOnce(&Hit) -> f32,
-) {
+) -> Option<Rgb> {
     let t = i + 1;
-    let Some(pol) = set.policy(0, t) else {
-        return;
-    };
-    let Some(hit) = hit_emitter(scene, &eye[i], &eye[i - 1]) else {
-        return;
-    };
+    let pol = set.policy(0, t)?;
+    let hit = hit_emitter(scene, &eye[i], &eye[i - 1])?;
     let w = if pol { weight(&hit) } else { 1.0 };
     if accumulate(
         l,
@@ -688,7 +711,9 @@ pub(crate) fn add_emitter_hit(
         hit.contrib * w,
     ) {
         record_aov(set, aovs, 0, t, hit.contrib, w);
+        return Some(hit.contrib * w);
     }
+    None
 }
 
 /// Emitter hit at eye vertex `z` (surface with an area emitter), predecessor `zp`.
@@ -745,17 +770,13 @@ pub(crate) fn add_env_hit(
     stats: &mut LocalStats,
     nf: &mut crate::integrator::NonFinite,
     weight: impl FnOnce(&[Vertex], &Hit) -> f32,
-) {
-    let Some(pol) = set.policy(0, esc.depth as usize + 1) else {
-        return;
-    };
-    let Some(&last) = eye.last() else {
-        return;
-    };
+) -> Option<Rgb> {
+    let pol = set.policy(0, esc.depth as usize + 1)?;
+    let &last = eye.last()?;
     let light = &scene.lights[env as usize];
     let le = light.environment_radiance(esc.dir);
     if le == Rgb::ZERO {
-        return;
+        return None;
     }
     let w = if !pol || esc.depth <= 1 {
         1.0
@@ -766,13 +787,8 @@ pub(crate) fn add_env_hit(
         eye.pop();
         w
     };
-    accumulate(
-        l,
-        stats,
-        nf,
-        crate::integrator::Technique::Hit,
-        esc.beta * le * w,
-    );
+    let v = esc.beta * le * w;
+    accumulate(l, stats, nf, crate::integrator::Technique::Hit, v).then_some(v)
 }
 
 /// The light endpoint x_0 of an eye subpath that escaped to the environment emitter `env` from
@@ -971,6 +987,21 @@ pub(crate) fn bdpt_settings(
         }
         if p.bool_or("strategy_images", false)? {
             set.strategy_max_depth = d as u32;
+        }
+        let dd = p.int_or("decompose_depth", 4)?;
+        if !(1..=decompose::MAX_DEPTH as i64).contains(&dd) {
+            return Err(Diagnostic::error(
+                format!("decompose_depth must be in 1..={}", decompose::MAX_DEPTH),
+                span("decompose_depth"),
+            ));
+        }
+        if p.bool_or("decompose", false)? {
+            set.decompose = Some(decompose::Decompose {
+                depth: dd as u32,
+                alpha_max: bslc::DEFAULT_ALPHA_MAX,
+                // The channels follow the strategy images (6 floats per technique of t ≥ 2).
+                base: 3 * set.strategy_max_depth as usize * (set.strategy_max_depth as usize + 1),
+            });
         }
         if set.rr_depth <= 0 {
             return Err(Diagnostic::error(

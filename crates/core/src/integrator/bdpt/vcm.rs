@@ -398,6 +398,7 @@ pub(crate) fn merge_options(
 /// Reads `vcm`: the settings of `lvcbpt` and the merging options.
 pub(crate) fn from_props(a: &mut IntegratorArgs) -> Result<AnyIntegrator, Diagnostic> {
     let set = super::bdpt_settings(a.props, a.overrides)?;
+    super::reject_decompose(&set, a.props, "vcm")?;
     let (lp, nc) = super::lvc::cache_counts(a.props)?;
     let mut lvc = LvcBptIntegrator::new(set, lp, nc, super::NoExtra);
     lvc.merge = Some(merge_options(a.props, &a.overrides.merge, "vcm")?);
@@ -409,6 +410,7 @@ pub(crate) fn from_props_culling(a: &mut IntegratorArgs) -> Result<AnyIntegrator
     let merge = merge_options(a.props, &a.overrides.merge, "bslcvcm")?;
     let mut any = super::bslc::from_props(a)?;
     if let AnyIntegrator::Bslc(b) = &mut any {
+        super::reject_decompose(&b.inner.set, a.props, "bslcvcm")?;
         b.inner.merge = Some(merge);
     }
     Ok(any)
