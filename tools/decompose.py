@@ -22,6 +22,7 @@ each the component with the largest ⟨w Var_c⟩ in that pixel.
 
 Usage
   tools/decompose.py render --alpha 1e-4 --spp 32 --seeds 8 [--integrator bslc] [--depth 5]
+                     [--prefix EG] [--heuristic power]
   tools/decompose.py analyze --alpha 1e-4 --spp 32 --seeds 8 [--integrator bslc] [--json F]
 Images go to out/decompose/<integrator>_a<alpha>_spp<spp>/seed<k>.exr (seeds 1..K), rendered one
 after another under `nice -n 19` with $BSLC or target/release/bslc, from a copy of
@@ -53,7 +54,11 @@ def bslc_bin():
 
 
 def out_dir(a):
-    return os.path.join(ROOT, "out", "decompose", "%s_a%s_spp%d" % (a.integrator, a.alpha, a.spp))
+    tag = "" if a.depth == 5 and not a.prefix else "_d%d%s" % (a.depth, a.prefix)
+    if a.heuristic != "balance":
+        tag += "_" + a.heuristic
+    return os.path.join(ROOT, "out", "decompose",
+                        "%s_a%s_spp%d%s" % (a.integrator, a.alpha, a.spp, tag))
 
 
 def read_layers(path):
@@ -74,8 +79,13 @@ def scene_copy(a):
     anchor = '<integer name="max_depth" value="$max_depth" />'
     if anchor not in s:
         sys.exit("scene.xml: integrator block not found")
-    s = s.replace(anchor, anchor + '\n\t\t<boolean name="decompose" value="true" />'
-                  '\n\t\t<integer name="decompose_depth" value="%d" />' % a.depth, 1)
+    extra = '\n\t\t<boolean name="decompose" value="true" />' \
+        '\n\t\t<integer name="decompose_depth" value="%d" />' % a.depth
+    if a.heuristic != "balance":
+        extra += '\n\t\t<string name="heuristic" value="%s" />' % a.heuristic
+    if a.prefix:
+        extra += '\n\t\t<string name="decompose_prefix" value="%s" />' % a.prefix
+    s = s.replace(anchor, anchor + extra, 1)
     with open(xml, "w") as f:
         f.write(s)
     return xml
@@ -158,6 +168,7 @@ def analyze(a):
             rows[n]["share_halves"] = [h[n]["share"] for h in halves]
         res[fam] = {"relmse": total, "rows": rows, "top0.1%": tail, "bottom6rows": bottom}
     res["relmse_per_image"] = [float(((x - ref) ** 2 / (ref * ref + EPS)).mean()) for x in imgs]
+    res["relmse_median_image"] = float(np.median(res["relmse_per_image"]))
     print_tables(res)
     if a.json:
         with open(a.json, "w") as f:
@@ -165,9 +176,9 @@ def analyze(a):
 
 
 def print_tables(res):
-    print("%s alpha=%s spp=%d K=%d  relMSE of the K images %.4g (per image: %s)" % (
-        res["integrator"], res["alpha"], res["spp"], res["seeds"], res["technique"]["relmse"],
-        ", ".join("%.3g" % r for r in res["relmse_per_image"])))
+    print("%s alpha=%s spp=%d K=%d  relMSE of the K images %.4g (median image %.4g; per image: %s)"
+          % (res["integrator"], res["alpha"], res["spp"], res["seeds"], res["technique"]["relmse"],
+             res["relmse_median_image"], ", ".join("%.3g" % r for r in res["relmse_per_image"])))
     for fam in ("technique", "class"):
         f = res[fam]
         print("\n| %s | share of relMSE | halves | mean contribution |" % fam)
@@ -197,6 +208,8 @@ def main():
         s.add_argument("--seeds", type=int, default=8)
         s.add_argument("--integrator", default="bslc")
         s.add_argument("--depth", type=int, default=5)
+        s.add_argument("--prefix", default="", help="decompose_prefix, e.g. EG")
+        s.add_argument("--heuristic", default="balance", choices=["balance", "power"])
         s.add_argument("--extra", default="")
         s.add_argument("--json")
     a = ap.parse_args()

@@ -7,7 +7,7 @@
 //! weights) within a z-bound from the seed-to-seed spread.
 
 use bslc_core::integrator::bdpt::bslc::{BslcOptions, CullHook};
-use bslc_core::integrator::bdpt::decompose::Decompose;
+use bslc_core::integrator::bdpt::decompose::{Code, Decompose};
 use bslc_core::integrator::bdpt::{BdptSettings, BslcIntegrator, LvcBptIntegrator, NoExtra};
 use bslc_core::integrator::{render, Budget, Integrator};
 
@@ -22,6 +22,7 @@ fn settings() -> BdptSettings {
         max_depth: 8,
         decompose: Some(Decompose {
             depth: DEPTH,
+            prefix: Code::default(),
             alpha_max: 0.15,
             base: 0,
         }),

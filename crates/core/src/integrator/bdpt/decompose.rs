@@ -18,7 +18,9 @@
 //! eligibility of `bslc`'s `eye_lobe`, docs/algorithm.md §b.3, with `bslc`'s `alpha_max`, or its
 //! default 0.15 in `lvcbpt`), D otherwise. One channel `cls_<signature>` per signature of
 //! k ≤ `decompose_depth` segments (3^(k−1) of length k: E L, E D L, E G L, E S L, …) and
-//! `cls_other` for longer paths. The class is a label of the *path*, the same for every technique
+//! `cls_other` for longer paths. `decompose_prefix` (e.g. "EG") enumerates only the signatures
+//! that start with it (the others go to `cls_other`), so that longer paths fit in the channel
+//! budget where every visible path starts the same way (sdg: the camera sees only the mirror). The class is a label of the *path*, the same for every technique
 //! that samples it, so a class channel is the whole MIS-combined estimate of that path space.
 //!
 //! Cost when off: the settings hold `None`, no channel exists, and every hook below is behind one
@@ -32,8 +34,11 @@ use bslc_math::Rgb;
 /// Names of the technique channels (without `.R/.G/.B`).
 pub const TECH_NAMES: [&str; 4] = ["dec_hit", "dec_nee", "dec_conn", "dec_cull"];
 
-/// Largest `decompose_depth` (3⁴ = 81 signatures of length 5; 122 classes in all).
-pub const MAX_DEPTH: u32 = 5;
+/// Largest number of enumerated labels after the prefix (3⁴ = 81 signatures of the longest
+/// length; 122 classes, 378 channels in all: the film keeps at most 1024).
+pub const MAX_FREE: u32 = 5;
+/// Largest `decompose_depth`.
+pub const MAX_DEPTH: u32 = 12;
 
 /// Interior-vertex labels of a (sub)path: `n` labels in base 3 (D = 0, G = 1, S = 2), the first
 /// (eye-most) one most significant. `n` saturates at [`Code::LONG`]: such paths are "other".
@@ -81,6 +86,8 @@ impl Code {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Decompose {
     pub depth: u32,
+    /// Labels every enumerated class starts with (after E); empty: all classes.
+    pub prefix: Code,
     pub alpha_max: f32,
     pub base: usize,
 }
@@ -88,16 +95,39 @@ pub struct Decompose {
 impl Decompose {
     /// Number of path classes (enumerated signatures + "other").
     pub fn classes(&self) -> usize {
-        (0..self.depth).map(|n| 3usize.pow(n)).sum::<usize>() + 1
+        (0..self.free()).map(|n| 3usize.pow(n)).sum::<usize>() + 1
+    }
+
+    /// Enumerated label count after the prefix: paths of n labels with prefix ≤ n < depth.
+    fn free(&self) -> u32 {
+        self.depth.saturating_sub(self.prefix.n)
+    }
+
+    /// Parses a prefix signature "E" followed by D, G, S letters.
+    pub fn parse_prefix(sig: &str) -> Option<Code> {
+        let rest = sig.strip_prefix('E')?;
+        let mut c = Code::default();
+        for ch in rest.chars() {
+            c = c.push(match ch {
+                'D' => 0,
+                'G' => 1,
+                'S' => 2,
+                _ => return None,
+            });
+        }
+        Some(c)
     }
 
     /// Signature of class `c` ("EDGL", …; "other" for the last).
     pub fn class_name(&self, c: usize) -> String {
         let mut rest = c;
-        for n in 0..self.depth {
+        for n in 0..self.free() {
             let m = 3usize.pow(n);
             if rest < m {
                 let mut s = String::from("E");
+                for j in (0..self.prefix.n).rev() {
+                    s.push(['D', 'G', 'S'][(self.prefix.v / 3u64.pow(j)) as usize % 3]);
+                }
                 for j in (0..n).rev() {
                     s.push(['D', 'G', 'S'][(rest / 3usize.pow(j)) % 3]);
                 }
@@ -127,10 +157,16 @@ impl Decompose {
     /// Class index of a path with interior labels `code`.
     #[inline]
     pub fn class_of(&self, code: Code) -> usize {
-        if code.n >= self.depth {
-            return self.classes() - 1;
+        let other = self.classes() - 1;
+        if code.n >= self.depth || code.n < self.prefix.n {
+            return other;
         }
-        (0..code.n).map(|n| 3usize.pow(n)).sum::<usize>() + code.v as usize
+        let tail = code.n - self.prefix.n;
+        let m = 3u64.pow(tail);
+        if code.v / m != self.prefix.v {
+            return other;
+        }
+        (0..tail).map(|n| 3usize.pow(n)).sum::<usize>() + (code.v % m) as usize
     }
 
     /// Label of vertex `v` (0 = D, 1 = G, 2 = S); endpoints are never labelled.
@@ -212,6 +248,7 @@ mod tests {
     fn class_indices_match_names() {
         let d = Decompose {
             depth: 4,
+            prefix: Code::default(),
             alpha_max: 0.15,
             base: 0,
         };
@@ -230,5 +267,20 @@ mod tests {
         uniq.dedup();
         assert_eq!(uniq.len(), names.len());
         assert_eq!(d.names().len(), 3 * (4 + d.classes()));
+        // With the prefix "EG", depth 6: 1 + 3 + 9 + 27 + 81 classes of EG…, then other.
+        let eg = Decompose {
+            depth: 6,
+            prefix: Decompose::parse_prefix("EG").unwrap(),
+            ..d
+        };
+        assert_eq!(eg.classes(), 122);
+        let path = Code::default().push(1).push(0).push(1).push(2).push(2);
+        assert_eq!(eg.class_name(eg.class_of(path)), "EGDGSSL");
+        assert_eq!(eg.class_name(eg.class_of(Code::default().push(1))), "EGL");
+        let not_eg = Code::default().push(0).push(1);
+        assert_eq!(eg.class_name(eg.class_of(not_eg)), "other");
+        assert_eq!(eg.class_name(eg.class_of(Code::default())), "other");
+        assert!(Decompose::parse_prefix("GX").is_none());
+        assert!(Decompose::parse_prefix("EGX").is_none());
     }
 }

@@ -989,15 +989,32 @@ pub(crate) fn bdpt_settings(
             set.strategy_max_depth = d as u32;
         }
         let dd = p.int_or("decompose_depth", 4)?;
-        if !(1..=decompose::MAX_DEPTH as i64).contains(&dd) {
+        let prefix = match p.string("decompose_prefix")? {
+            None => decompose::Code::default(),
+            Some(sig) => decompose::Decompose::parse_prefix(sig).ok_or_else(|| {
+                Diagnostic::error(
+                    format!("decompose_prefix must be E followed by D, G, S, not '{sig}'"),
+                    span("decompose_prefix"),
+                )
+            })?,
+        };
+        let free = dd - prefix.n as i64;
+        if !(1..=decompose::MAX_DEPTH as i64).contains(&dd)
+            || !(1..=decompose::MAX_FREE as i64).contains(&free)
+        {
             return Err(Diagnostic::error(
-                format!("decompose_depth must be in 1..={}", decompose::MAX_DEPTH),
+                format!(
+                    "decompose_depth must be in 1..={} and exceed the prefix's labels by 1..={}",
+                    decompose::MAX_DEPTH,
+                    decompose::MAX_FREE
+                ),
                 span("decompose_depth"),
             ));
         }
         if p.bool_or("decompose", false)? {
             set.decompose = Some(decompose::Decompose {
                 depth: dd as u32,
+                prefix,
                 alpha_max: bslc::DEFAULT_ALPHA_MAX,
                 // The channels follow the strategy images (6 floats per technique of t ≥ 2).
                 base: 3 * set.strategy_max_depth as usize * (set.strategy_max_depth as usize + 1),
