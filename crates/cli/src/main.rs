@@ -124,6 +124,11 @@ struct RenderArgs {
     /// bslc: largest GGX α of a culling-eligible (glossy) eye vertex (XML `alpha_max`).
     #[arg(long, value_name = "ALPHA", help_heading = "Culling (bslc)")]
     alpha_max: Option<f64>,
+    /// bslc: light vertices on GGX conductors/rough dielectrics (no diffuse part) with
+    /// max(α_u, α_v) below this are left out of the culling BVH; 0 keeps all (XML
+    /// `light_alpha_min`, default 0.02).
+    #[arg(long, value_name = "ALPHA", help_heading = "Culling (bslc)")]
+    light_alpha_min: Option<f64>,
     /// bslc: random numbers of the hierarchical roulette: semi_stratified (default), f32, f64,
     /// precomputed (XML `rng`).
     #[arg(
@@ -354,6 +359,7 @@ fn canonical_options(a: &RenderArgs) -> Vec<(&'static str, String)> {
         ("cull_c", opt(&a.cull_c)),
         ("cull_c_rel", opt(&a.cull_c_rel)),
         ("alpha_max", opt(&a.alpha_max)),
+        ("light_alpha_min", opt(&a.light_alpha_min)),
         ("cull_rng", opt(&a.cull_rng)),
         ("no_culling", flag(a.no_culling)),
         ("cull_isotropic", flag(a.cull_isotropic)),
@@ -604,6 +610,7 @@ fn render(a: RenderArgs, matches: &clap::ArgMatches) -> Result<(), Failure> {
             c: a.cull_c,
             c_rel: a.cull_c_rel,
             alpha_max: a.alpha_max,
+            light_alpha_min: a.light_alpha_min,
             rng: a.cull_rng.clone(),
             culling: a.no_culling.then_some(false),
             anisotropic: a.cull_isotropic.then_some(false),

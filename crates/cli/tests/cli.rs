@@ -312,6 +312,10 @@ fn culling_options_are_checked() {
             "cannot be used with",
         ),
         (&["--alpha-max", "0"][..], "alpha_max must be in (0, 1]"),
+        (
+            &["--light-alpha-min", "2"][..],
+            "light_alpha_min must be in [0, 1]",
+        ),
         (&["--cull-rng", "pcg"][..], "rng must be semi_stratified"),
         (&["--technique", "cull"][..], "technique must be mis"),
     ] {

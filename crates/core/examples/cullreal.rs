@@ -4,7 +4,8 @@
 //! `cullbench -- scaling` (crates/cull) measures synthetic points; this benchmark fills the
 //! culling BVH from `bslc`'s own light pass on sdg-mirror-caustic: passes of `bslc` with
 //! N_L = 2¹⁸ light paths each are traced (`begin_pass`, seed 0, passes 0, 1, …) and the culling
-//! set V_B of each (cache vertices with light index ≥ 2, the set `bslc` builds its BVH over) is
+//! set V_B of each (cache vertices with light index ≥ 2 that are not near-specular,
+//! [`in_culling_set`], the set `bslc` builds its BVH over) is
 //! pooled until 1e6 positions are collected; the BVH over the first N of them (whole light
 //! paths, in the renderer's order) is then built for N = 1e4, 1e5, 1e6. The queries are real
 //! glossy eye vertices: the first hits of camera rays through 4000 random film positions (fixed
@@ -22,7 +23,7 @@
 //! Run: `cargo run --release -p bslc-core --example cullreal -- [QUERIES]` (default 4000).
 
 use bslc_core::build::build_scene;
-use bslc_core::integrator::bdpt::bslc::{eye_lobe, DEFAULT_C_REL};
+use bslc_core::integrator::bdpt::bslc::{eye_lobe, in_culling_set, DEFAULT_C_REL};
 use bslc_core::integrator::bdpt::vertex::{Vertex, VertexKind};
 use bslc_core::integrator::bdpt::BslcOptions;
 use bslc_core::integrator::factory::{create_integrator, AnyIntegrator, IntegratorOverrides};
@@ -51,7 +52,7 @@ fn light_vertices(integ: &mut AnyIntegrator, scene: &Scene, n: usize) -> Result<
             b.inner
                 .cache()
                 .iter()
-                .filter(|y| y.index >= 2 && !y.delta() && y.p().is_finite())
+                .filter(|y| in_culling_set(y))
                 .map(|y| y.p()),
         );
         if out.len() == before {

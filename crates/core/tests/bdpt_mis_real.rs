@@ -389,3 +389,125 @@ fn frosted_pane() {
     }
     assert!(out[2].culled > 200, "{:?}", out[2]);
 }
+
+/// Whether the surface point `its` has a near-specular BSDF below `alpha_min` (the `bslc`
+/// criterion for leaving a light vertex out of V_B).
+fn near_specular_at(scene: &Scene, its: &Interaction, alpha_min: f32) -> bool {
+    let Some(shape) = scene.shapes.get(its.shape as usize) else {
+        return false;
+    };
+    let bsdf = bslc_bsdf::SurfaceBsdf::new(
+        scene.materials[shape.material as usize].bsdf(its.uv),
+        its.frame,
+        its.ng,
+    );
+    bslc_core::integrator::bdpt::bslc::near_specular(&bsdf, alpha_min)
+}
+
+/// Near-specular light vertices left out of V_B (`light_alpha_min`, docs/algorithm.md §c count
+/// factors), on the real paths of scene `rel`: with the exclusion (the default) every culling
+/// technique whose light endpoint x_{s−1} is near-specular has count 0 (no culling share, no
+/// non-zero count check) while the weights still sum to 1 on every path (exact origins), as they
+/// do without it (`light_alpha_min` = 0). `alpha_min`: the `light_alpha_min` tested. Returns (paths checked, culling shares and non-zero
+/// connection counts with a near-specular light endpoint without the exclusion).
+fn near_specular_case(
+    rel: &str,
+    params: &[(&str, &str)],
+    samples: u64,
+    alpha_min: f32,
+) -> (usize, usize, usize) {
+    let s = common::scene(rel, params, 48, 36);
+    let scene = &s.scene;
+    let paths = sample_paths(scene, 7, samples, 8);
+    let bslc_with = |light_alpha_min: f32| {
+        let opts = BslcOptions {
+            light_alpha_min,
+            ..Default::default()
+        };
+        let inner = LvcBptIntegrator::new(BdptSettings::default(), 0, 0, CullHook::new(opts));
+        let mut b = BslcIntegrator::new(inner);
+        b.begin_pass(scene, 1, 0);
+        b
+    };
+    let excluded = bslc_with(alpha_min);
+    let kept = bslc_with(0.0);
+    let near =
+        |x: &[Interaction], s: usize| s >= 1 && near_specular_at(scene, &x[s - 1], alpha_min);
+    let (mut checked, mut kept_shares, mut kept_counts) = (0, 0, 0);
+    for x in &paths {
+        let (Some(e), Some(k)) = (
+            excluded.inner.check_path_with(scene, x, Origins::Exact),
+            kept.inner.check_path_with(scene, x, Origins::Exact),
+        ) else {
+            continue;
+        };
+        if !e.missing.is_empty() || !k.missing.is_empty() {
+            continue;
+        }
+        checked += 1;
+        for (pc, name) in [(&e, "excluded"), (&k, "kept")] {
+            let dev = (pc.sum() - 1.0).abs();
+            assert!(dev < TOL, "{rel} {name}: |sum - 1| = {dev:e} on {x:?}");
+        }
+        for w in e.weights.iter().filter(|w| !w.merge && near(x, w.s)) {
+            assert_eq!(w.cull_share, 0.0, "{rel}: technique {} of {x:?}", w.s);
+        }
+        for cc in &e.counts {
+            assert!(!near(x, cc.j), "{rel}: count check {cc:?} of {x:?}");
+        }
+        kept_shares += k
+            .weights
+            .iter()
+            .filter(|w| !w.merge && w.cull_share > 0.0 && near(x, w.s))
+            .count();
+        kept_counts += k
+            .counts
+            .iter()
+            .filter(|cc| cc.at_connection > 0.0 && near(x, cc.j))
+            .count();
+    }
+    eprintln!(
+        "{rel} near-specular: {checked} paths; without the exclusion {kept_shares} culling shares \
+         and {kept_counts} non-zero counts with a near-specular light endpoint"
+    );
+    (checked, kept_shares, kept_counts)
+}
+
+/// sdg at α = 1e-4: the mirror's light vertices are excluded. No real path connects a glossy eye
+/// vertex (on the mirror) to a light vertex on the mirror's own plane (zero geometry term), which
+/// is why the exclusion costs nothing there: the counts without it are 0 on these paths too.
+#[test]
+fn sdg_near_specular_light_endpoints_excluded() {
+    assert!(BslcOptions::default().light_alpha_min > 1e-4);
+    let (checked, _, _) = near_specular_case(
+        "sdg-mirror-caustic/scene.xml",
+        &[("mirror_alpha", "0.0001")],
+        8000,
+        BslcOptions::default().light_alpha_min,
+    );
+    assert!(checked >= 1000, "{checked}");
+}
+
+/// A near-specular light endpoint off the glossy eye vertex's plane: sun_mirror with the metal
+/// ball (GGX α = 0.2) and `light_alpha_min` = 0.3, so the ball's light vertices are excluded while
+/// the mirror (α = 1e-2) stays a glossy eye vertex. Paths sun → floor → ball → mirror → camera
+/// carry culling counts with the ball as light endpoint without the exclusion (non-vacuous); with
+/// it those counts are 0 and the weights still sum to 1.
+#[test]
+fn sun_mirror_near_specular_light_endpoints_excluded() {
+    let (checked, kept_shares, kept_counts) = near_specular_case(
+        "test/sun_mirror/scene.xml",
+        &[
+            ("sky", "directional"),
+            ("ball", "MetalBSDF"),
+            ("mirror_alpha", "0.01"),
+        ],
+        8000,
+        0.3,
+    );
+    assert!(checked >= 1000, "{checked}");
+    assert!(
+        kept_shares > 0 && kept_counts > 0,
+        "{kept_shares} {kept_counts}"
+    );
+}

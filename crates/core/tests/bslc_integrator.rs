@@ -390,13 +390,15 @@ fn bslc_options_from_xml() {
         r#"<float name="c" value="0.5"/><float name="alpha_max" value="0.2"/>
            <string name="rng" value="f64"/><boolean name="culling" value="false"/>
            <string name="technique" value="cull_only"/>
-           <boolean name="anisotropic" value="false"/>"#,
+           <boolean name="anisotropic" value="false"/>
+           <float name="light_alpha_min" value="0"/>"#,
     );
     match r {
         Ok((AnyIntegrator::Bslc(b), warnings)) => {
             let o = b.inner.hook.opts;
             assert_eq!(warnings, 0);
             assert!(!o.anisotropic && BslcOptions::default().anisotropic);
+            assert_eq!(o.light_alpha_min, 0.0);
             assert_eq!(o.c, CullC::Absolute(0.5));
             assert_eq!(o.alpha_max, 0.2);
             assert_eq!(o.rng, RandomVariant::NonStratifiedF64);
@@ -426,6 +428,10 @@ fn bslc_options_from_xml() {
             );
             assert_eq!(o.rng, RandomVariant::SemiStratified);
             assert!(o.culling);
+            assert_eq!(
+                o.light_alpha_min,
+                bslc_core::integrator::bdpt::bslc::DEFAULT_LIGHT_ALPHA_MIN
+            );
         }
         _ => panic!("defaults"),
     }
@@ -436,6 +442,8 @@ fn bslc_options_from_xml() {
         r#"<float name="c_rel" value="inf"/>"#,
         r#"<float name="c" value="1"/><float name="c_rel" value="1"/>"#,
         r#"<float name="alpha_max" value="0"/>"#,
+        r#"<float name="light_alpha_min" value="-0.1"/>"#,
+        r#"<float name="light_alpha_min" value="1.5"/>"#,
         r#"<string name="technique" value="cull"/>"#,
     ] {
         assert!(bslc_from_xml(bad).is_err(), "{bad} accepted");

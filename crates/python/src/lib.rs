@@ -161,7 +161,7 @@ impl NativeScene {
     #[pyo3(signature = (
         integrator=None, spp=None, time=None, seed=0, threads=None, max_depth=None, aovs=false,
         c=None, c_rel=None, alpha_max=None, rng=None, culling=None, technique=None, first_pass=0,
-        progress=None, anisotropic=None
+        progress=None, anisotropic=None, light_alpha_min=None
     ))]
     fn render<'py>(
         &self,
@@ -182,6 +182,7 @@ impl NativeScene {
         first_pass: u32,
         progress: Option<Py<PyAny>>,
         anisotropic: Option<bool>,
+        light_alpha_min: Option<f64>,
     ) -> PyResult<(NativeFilm, Bound<'py, PyDict>)> {
         let loaded = self.loaded.clone();
         if spp == Some(0) {
@@ -222,6 +223,7 @@ impl NativeScene {
                 culling,
                 technique,
                 anisotropic,
+                light_alpha_min,
             },
             ..Default::default()
         };

@@ -73,6 +73,8 @@ pub struct CullOverrides {
     pub culling: Option<bool>,
     pub technique: Option<String>,
     pub anisotropic: Option<bool>,
+    /// Near-specular cut of light vertices (`--light-alpha-min`, XML `light_alpha_min`).
+    pub light_alpha_min: Option<f64>,
 }
 
 impl CullOverrides {
@@ -85,6 +87,7 @@ impl CullOverrides {
             || self.culling.is_some()
             || self.technique.is_some()
             || self.anisotropic.is_some()
+            || self.light_alpha_min.is_some()
     }
 }
 
@@ -166,7 +169,7 @@ pub fn create_integrator(
     let props = node.map(|n| Props::new(desc, n));
     if name != "bslc" && name != "bslcvcm" && overrides.cull.any() {
         return Err(Diagnostic::error(
-            format!("culling options (c, c_rel, alpha_max, rng, culling, technique, anisotropic) apply to the bslc and bslcvcm integrators only, not '{name}'"),
+            format!("culling options (c, c_rel, alpha_max, rng, culling, technique, anisotropic, light_alpha_min) apply to the bslc and bslcvcm integrators only, not '{name}'"),
             None,
         ));
     }

@@ -3,7 +3,8 @@
 //!
 //! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
 //! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
-//! V_B = {y ∈ V : light index ≥ 2} (V holds only non-delta surface vertices). At every glossy eye
+//! V_B = {y ∈ V : light index ≥ 2, y not near-specular} (V holds only non-delta surface vertices;
+//! near-specular: below). At every glossy eye
 //! vertex z — its BSDF's GGX reflection lobe exists with max(α_u, α_v) ≤ `alpha_max` (anisotropic
 //! lobes: docs/algorithm.md §b.8), or its rough-dielectric GGX transmission lobe with
 //! α ≤ `alpha_max` (culled over the transmitted lobe only, §b.9), z non-delta — the lobe
@@ -19,13 +20,28 @@
 //! bit. Terms stored along subpaths and recomputed at other connections use the exact vertex
 //! position too (`Vertex::prev_p`; z + d·ω from the offset ray was off by up to 2 % of P at α = 1e-4).
 //!
+//! Near-specular light vertices are left out of V_B (option `light_alpha_min`, default
+//! [`DEFAULT_LIGHT_ALPHA_MIN`]): a light vertex whose BSDF is a GGX conductor or rough dielectric
+//! (no diffuse part; a rough plastic's diffuse base keeps it a good connection target) with
+//! max(α_u, α_v) < `light_alpha_min`. Such a y contributes to a connection only when z lies in its
+//! own narrow reflection cone (solid angle ≈ π·α_y²), and not at all from z on y's own plane of a
+//! planar mirror (zero geometry term), yet on a near-mirror it sits right where the glossy eye
+//! vertices are, so every traversal descends the boxes around z that hold it (docs/culling.md,
+//! "Culling overhead"). Leaving it out is unbiased because it is done consistently: the culling
+//! technique then simply never samples such a y, and its MIS count factor n^cull (docs/algorithm.md
+//! §c, count factors) is 0 for every path whose light endpoint x_{s−1} is such a vertex, whichever
+//! subpath the vertex lies on — so the weights of the remaining techniques still sum to 1 on every
+//! path. The decision depends on the BSDF alone and is made once per subpath vertex when it is
+//! created ([`ExtraCount::excludes_light_endpoint`] → the vertex flag `NO_EXTRA_LIGHT_END`, and
+//! `PREV_NO_EXTRA_LIGHT_END` on its successor); the counts and the V_B filter read the flags.
+//!
 //! Random numbers of the roulette are counter-based: `cull_key(pass_key, id)` with
 //! `pass_key = hash(seed, tag, pass)` and `id = pixel << 16 | eye index`; the eye sampler is never
 //! touched, so a scene without eligible vertices renders bit-identically to `lvcbpt`.
 //!
 //! Consistency of the counts with the technique actually performed: the culling technique samples
 //! only V_B of the pass, so every count uses the same eligibility (light index ≥ 2, non-delta,
-//! finite position; a non-finite y counts 0). If the pass's BVH cannot be built (more than 2³¹ − 1
+//! not near-specular, finite position; a non-finite y counts 0). If the pass's BVH cannot be built (more than 2³¹ − 1
 //! points, more cache vertices than u32 indices, failed allocation of the point list, any
 //! [`bslc_cull::CullBuildError`], or the test hook [`BslcIntegrator::fail_build_on`]), the hook is
 //! disabled for that pass (every extra count 0, no traversal) and the light pass is traced again —
@@ -52,7 +68,8 @@
 //! is modelled in; with C ∝ R², scaling the geometry by s scales C and d² by s² and leaves every P
 //! (so every accepted set, count and statistic) unchanged. `anisotropic` (bool, default true; false culls
 //! anisotropic GGX lobes with the isotropic lobe of α_u, the baseline of docs/culling.md's
-//! brushed-mirror figure).
+//! brushed-mirror figure). `light_alpha_min` (float in [0, 1], default [`DEFAULT_LIGHT_ALPHA_MIN`];
+//! 0 keeps every light vertex): the near-specular exclusion above.
 
 use super::lvc::Techniques;
 use super::lvc::{LvcBptIntegrator, LvcScratch};
@@ -63,6 +80,7 @@ use crate::film::Splat;
 use crate::integrator::factory::{AnyIntegrator, IntegratorArgs, IntegratorOverrides};
 use crate::integrator::{Integrator, SampleContext};
 use crate::scene::Scene;
+use bslc_bsdf::{BsdfFlags, SurfaceBsdf};
 use bslc_cull::{accept_prob, cull_key, CullBvh, CullStats, EyeLobe, RandomVariant};
 use bslc_math::{hash_u64, Rgb, Vec3};
 use bslc_scene::{Diagnostic, Props};
@@ -91,6 +109,12 @@ pub const SDG_BOUNDS_R2: f32 = 21.097_597;
 pub const DEFAULT_C_REL: f32 = 1.851_514_2e-4;
 /// Default roughness cap of culling-eligible vertices.
 pub const DEFAULT_ALPHA_MAX: f32 = 0.15;
+/// Default `light_alpha_min`: light vertices on GGX conductors/rough dielectrics with
+/// max(α_u, α_v) below it are left out of V_B (module docs). 0.02 leaves sdg's mirror out at
+/// α = 1e-4, 1e-3 and 1e-2 (and the brushed mirror, max α = 1e-2) while keeping every lobe the
+/// culling is tuned for as a light endpoint from α ≈ 0.02 up; measured in docs/culling.md
+/// ("Culling overhead", near-specular light vertices).
+pub const DEFAULT_LIGHT_ALPHA_MIN: f32 = 0.02;
 /// Tag of the per-pass culling key.
 const BSLC_TAG: u64 = 0x4253_4c43_4355_4c4c;
 
@@ -135,6 +159,9 @@ pub struct BslcOptions {
     /// (docs/algorithm.md §b.8); false: with the isotropic lobe of α_u (the comparison
     /// baseline; eligibility still by max(α_u, α_v) ≤ `alpha_max`).
     pub anisotropic: bool,
+    /// Light vertices whose BSDF is near-specular below this α are left out of V_B
+    /// ([`near_specular`]; 0: none).
+    pub light_alpha_min: f32,
 }
 
 impl Default for BslcOptions {
@@ -145,6 +172,7 @@ impl Default for BslcOptions {
             rng: RandomVariant::SemiStratified,
             culling: true,
             anisotropic: true,
+            light_alpha_min: DEFAULT_LIGHT_ALPHA_MIN,
         }
     }
 }
@@ -244,6 +272,34 @@ pub fn eye_lobe(scene: &Scene, z: &Vertex, view: Vec3, opts: &BslcOptions) -> Op
     }
 }
 
+/// Whether `bsdf` is near-specular below `alpha_min`: a GGX rough conductor (isotropic or not) or
+/// an isotropic GGX rough dielectric, without any diffuse lobe, whose max(α_u, α_v) <
+/// `alpha_min`. A BSDF with a diffuse part (rough plastic) is never near-specular: its diffuse
+/// lobe makes it a good connection target from anywhere. Other microfacet models (Beckmann) are
+/// kept (conservative: only the efficiency is at stake).
+pub fn near_specular(bsdf: &SurfaceBsdf, alpha_min: f32) -> bool {
+    if bsdf.flags().intersects(BsdfFlags::DIFFUSE) {
+        return false;
+    }
+    let alpha = if let Some(g) = bsdf.ggx_transmission_lobe() {
+        g.alpha
+    } else if let Some(g) = bsdf.ggx_reflection_lobe() {
+        g.alpha_u.max(g.alpha_v)
+    } else {
+        return false;
+    };
+    alpha < alpha_min
+}
+
+/// Whether cache vertex `y` belongs to V_B, the set the culling BVH is built over: the cache
+/// holds the non-delta surface vertices (index ≥ 1); V_B drops index 1, the near-specular ones
+/// (flagged when created, [`near_specular`]) and any non-finite position (which
+/// `CullHook::count` gives count 0, matching).
+#[inline]
+pub fn in_culling_set(y: &Vertex) -> bool {
+    y.index >= 2 && !y.no_extra_light_end() && y.p().is_finite()
+}
+
 impl CullHook {
     pub fn new(opts: BslcOptions) -> CullHook {
         CullHook {
@@ -284,13 +340,18 @@ impl ExtraCount for CullHook {
         z: &Vertex,
         view: Vec3,
         y: Vec3,
-        y_delta: bool,
+        y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32 {
-        if y_delta || y_index.is_some_and(|j| j < 2) {
+        if y_excluded || y_index.is_some_and(|j| j < 2) {
             return 0.0;
         }
         self.count(scene, z, view, y)
+    }
+
+    #[inline]
+    fn excludes_light_endpoint(&self, bsdf: &SurfaceBsdf) -> bool {
+        near_specular(bsdf, self.opts.light_alpha_min)
     }
 
     fn extra_connections(
@@ -418,10 +479,7 @@ impl BslcIntegrator {
         }
         self.points.clear();
         map.clear();
-        // V_B: the cache holds the non-delta surface vertices (index ≥ 1); drop index 1 and any
-        // non-finite position (which `CullHook::count` gives count 0, matching).
-        let eligible = |y: &Vertex| y.index >= 2 && !y.delta() && y.p().is_finite();
-        let n = cache.iter().filter(|y| eligible(y)).count();
+        let n = cache.iter().filter(|y| in_culling_set(y)).count();
         if self.fail_build_on.is_some_and(|f| f(pass)) {
             return Err(PassBuildError::Forced);
         }
@@ -429,7 +487,7 @@ impl BslcIntegrator {
             return Err(PassBuildError::Alloc(n));
         }
         for (ci, y) in cache.iter().enumerate() {
-            if eligible(y) {
+            if in_culling_set(y) {
                 self.points.push(y.p());
                 map.push(ci as u32);
             }
@@ -579,10 +637,13 @@ impl Integrator for BslcIntegrator {
             ));
         }
         out.push((
-            "culling: C (scene units²), given as, alpha_max".into(),
+            "culling: C (scene units²), given as, alpha_max, light_alpha_min".into(),
             format!(
-                "{}, {}, {}",
-                self.inner.hook.c_abs, self.inner.hook.opts.c, self.inner.hook.opts.alpha_max
+                "{}, {}, {}, {}",
+                self.inner.hook.c_abs,
+                self.inner.hook.opts.c,
+                self.inner.hook.opts.alpha_max,
+                self.inner.hook.opts.light_alpha_min
             ),
         ));
         out
@@ -684,6 +745,17 @@ pub(crate) fn bslc_options(
     }
     if let Some((b, _)) = cli_or_xml(ov.anisotropic, props, "anisotropic", |p, n| p.bool(n))? {
         o.anisotropic = b;
+    }
+    if let Some((a, span)) = cli_or_xml(ov.light_alpha_min, props, "light_alpha_min", |p, n| {
+        p.float(n)
+    })? {
+        if !(0.0..=1.0).contains(&a) {
+            return Err(Diagnostic::error(
+                format!("bslc: light_alpha_min must be in [0, 1], not {a}"),
+                span,
+            ));
+        }
+        o.light_alpha_min = a as f32;
     }
     Ok(o)
 }

@@ -33,7 +33,7 @@ use super::mis::{eye_sum, light_sum, weight_among, weight_from_sums};
 use super::vcm::{HashGrid, MergeOptions, VcmMode};
 use super::vertex::{
     delta_within, eye_partials, light_partials, Counts, Vertex, VertexKind, DELTA, PREV_DELTA,
-    UNHITTABLE,
+    PREV_NO_EXTRA_LIGHT_END, UNHITTABLE,
 };
 use super::*;
 use crate::camera::CameraRay;
@@ -236,7 +236,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
                 at,
                 view,
                 y.prev_p,
-                false,
+                y.flags & PREV_NO_EXTRA_LIGHT_END != 0,
                 Some(y.index as u32 - 1),
             );
             c.connection(extra)
@@ -261,7 +261,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         // z's lobe toward y in the weighted path is the one its eye subpath sampled.
         super::vertex::eye_endpoint_count(eye, j, y_delta, fwd_light, c, || {
             self.hook
-                .extra_count_at(scene, z, z.wo, y.p(), y.delta(), Some(y_index))
+                .extra_count_at(scene, z, z.wo, y.p(), y.no_extra_light_end(), Some(y_index))
         })
     }
 
@@ -353,8 +353,14 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// the hook's own selection used, bit for bit).
     #[inline]
     pub(super) fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
-        self.hook
-            .extra_count_at(scene, z, z.wo, y.p(), false, Some(y.index as u32))
+        self.hook.extra_count_at(
+            scene,
+            z,
+            z.wo,
+            y.p(),
+            y.no_extra_light_end(),
+            Some(y.index as u32),
+        )
     }
 
     pub(super) fn conn_weight(

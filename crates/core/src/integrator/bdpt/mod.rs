@@ -61,8 +61,10 @@ pub use lvc::LvcBptIntegrator;
 pub trait ExtraCount: Send + Sync {
     /// Raw (not β-powered) extra count of the technique whose eye endpoint is `z` = x_j, with the
     /// "view" direction `view` (unit, from z toward x_{j+1}, its eye-side neighbour) and light
-    /// endpoint y = x_{j−1} at position `y`. `y_delta`: y is delta (then the technique is invalid
-    /// anyway). `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
+    /// endpoint y = x_{j−1} at position `y`. `y_excluded`: y cannot be this technique's light
+    /// endpoint — it is delta (then the technique is invalid anyway) or the hook excluded it
+    /// ([`ExtraCount::excludes_light_endpoint`], the vertex flag `NO_EXTRA_LIGHT_END`); the count
+    /// must then be 0. `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
     /// stored on eye subpaths, whose use guarantees j−1 ≥ 2. At connection time y's exact
     /// position is known, so a hook whose count depends on it reproduces the value its own
     /// sampling used bit for bit.
@@ -73,9 +75,18 @@ pub trait ExtraCount: Send + Sync {
         z: &Vertex,
         view: Vec3,
         y: Vec3,
-        y_delta: bool,
+        y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32;
+
+    /// Whether the extra technique never takes a vertex with BSDF `bsdf` as its light endpoint
+    /// (called once when a subpath vertex is created; the answer is kept in the vertex's flags,
+    /// so it must depend on the BSDF alone). The technique must then never select such a vertex,
+    /// and every count with it as light endpoint is 0 (`y_excluded`). Default: none excluded.
+    #[inline]
+    fn excludes_light_endpoint(&self, _bsdf: &bslc_bsdf::SurfaceBsdf) -> bool {
+        false
+    }
 
     /// As [`ExtraCount::extra_count_at`] with the light endpoint given by its unit direction
     /// `to_y` from z and its distance `dist_y` (the records stored along subpaths).
@@ -88,10 +99,10 @@ pub trait ExtraCount: Send + Sync {
         view: Vec3,
         to_y: Vec3,
         dist_y: f32,
-        y_delta: bool,
+        y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32 {
-        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_delta, y_index)
+        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_excluded, y_index)
     }
 
     /// Per-tile scratch of the hook's extra connections (statistics, buffers).

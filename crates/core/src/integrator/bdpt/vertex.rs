@@ -50,6 +50,14 @@ pub const POINT_LIGHT: u8 = 8;
 /// direction, the successor's `fwd` is the disk density projected onto it (p_pos·|cos|, no 1/d²)
 /// and the successor's `g_prev` is 1 (docs/algorithm.md §c, "Infinite emitters").
 pub const INFINITE_LIGHT: u8 = 16;
+/// Vertex flag: the hook's extra technique never takes this vertex as its light endpoint
+/// ([`ExtraCount::excludes_light_endpoint`], decided once from the BSDF when the vertex is
+/// created; `bslc`: near-specular light vertices, left out of V_B). Every extra count whose light
+/// endpoint is this vertex is then 0.
+pub const NO_EXTRA_LIGHT_END: u8 = 32;
+/// Vertex flag: the predecessor on the own subpath has [`NO_EXTRA_LIGHT_END`] (the light endpoint
+/// of the techniques that end a light subpath here and connect from the predecessor).
+pub const PREV_NO_EXTRA_LIGHT_END: u8 = 64;
 
 /// One subpath vertex (≈150 bytes; the BSDF is re-evaluated from the material when needed).
 #[derive(Clone, Copy, Debug)]
@@ -94,6 +102,12 @@ impl Vertex {
     #[inline]
     pub fn delta(&self) -> bool {
         self.flags & DELTA != 0
+    }
+    /// This vertex cannot be the light endpoint of the extra technique: delta, or excluded by
+    /// the hook ([`NO_EXTRA_LIGHT_END`]).
+    #[inline]
+    pub fn no_extra_light_end(&self) -> bool {
+        self.flags & (DELTA | NO_EXTRA_LIGHT_END) != 0
     }
     #[inline]
     pub fn p(&self) -> Vec3 {
@@ -289,6 +303,14 @@ fn push_vertex<H: ExtraCount>(
     if dir_delta {
         flags |= PREV_DELTA;
     }
+    // Decided once per vertex (not per count evaluation): every count with this vertex or its
+    // predecessor as the extra technique's light endpoint reads the flags.
+    if ws.hook.excludes_light_endpoint(&bsdf) {
+        flags |= NO_EXTRA_LIGHT_END;
+    }
+    if prev.flags & NO_EXTRA_LIGHT_END != 0 {
+        flags |= PREV_NO_EXTRA_LIGHT_END;
+    }
     let mut v = Vertex {
         its,
         wo: -d,
@@ -315,7 +337,7 @@ fn push_vertex<H: ExtraCount>(
     if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
         path[base + n - 1].extra =
             ws.hook
-                .extra_count_at(scene, &prev, prev.wo, v.p(), v.delta(), None);
+                .extra_count_at(scene, &prev, prev.wo, v.p(), v.no_extra_light_end(), None);
     }
     path.push(v);
     Some(bsdf)
@@ -340,9 +362,14 @@ fn record_direction<H: ExtraCount>(
     }
     if ws.mode == TransportMode::Importance && n >= 2 {
         let prev = path[base + n - 1];
-        path[base + n].extra =
-            ws.hook
-                .extra_count_at(scene, &v, wi, prev.p(), prev.delta(), Some((n - 1) as u32));
+        path[base + n].extra = ws.hook.extra_count_at(
+            scene,
+            &v,
+            wi,
+            prev.p(),
+            prev.no_extra_light_end(),
+            Some((n - 1) as u32),
+        );
     }
 }
 
