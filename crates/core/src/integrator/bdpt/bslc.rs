@@ -318,14 +318,23 @@ impl CullHook {
         self.totals.lock().map(|g| *g).unwrap_or_default()
     }
 
+    /// The count N_L·P with light endpoint `y`: 0 if the technique is off this pass or y is not
+    /// in V_B (delta or near-specular, light index below 2, or a non-finite position; see
+    /// `BslcIntegrator::begin_pass`), else from the eye lobe given by `lobe` (called only then;
+    /// None: z not culling-eligible).
     #[inline]
-    fn count(&self, scene: &Scene, z: &Vertex, view: Vec3, y: Vec3) -> f32 {
-        // A non-finite y is never in V_B (see `BslcIntegrator::begin_pass`).
-        if self.disabled || !y.is_finite() {
+    fn count_if<L: std::borrow::Borrow<EyeLobe>>(
+        &self,
+        y: Vec3,
+        y_excluded: bool,
+        y_index: Option<u32>,
+        lobe: impl FnOnce() -> Option<L>,
+    ) -> f32 {
+        if y_excluded || y_index.is_some_and(|j| j < 2) || self.disabled || !y.is_finite() {
             return 0.0;
         }
-        match eye_lobe(scene, z, view, &self.opts) {
-            Some(lobe) => self.n_l * accept_prob(&lobe, y, self.c_abs),
+        match lobe() {
+            Some(lobe) => self.n_l * accept_prob(lobe.borrow(), y, self.c_abs),
             None => 0.0,
         }
     }
@@ -343,10 +352,21 @@ impl ExtraCount for CullHook {
         y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32 {
-        if y_excluded || y_index.is_some_and(|j| j < 2) {
-            return 0.0;
-        }
-        self.count(scene, z, view, y)
+        self.count_if(y, y_excluded, y_index, || {
+            eye_lobe(scene, z, view, &self.opts)
+        })
+    }
+
+    type EyeData = Option<EyeLobe>;
+
+    #[inline]
+    fn eye_data(&self, scene: &Scene, z: &Vertex) -> Option<EyeLobe> {
+        eye_lobe(scene, z, z.wo, &self.opts)
+    }
+
+    #[inline]
+    fn extra_count_eye(&self, eye: &Option<EyeLobe>, y: Vec3, ex: bool, j: Option<u32>) -> f32 {
+        self.count_if(y, ex, j, || eye.as_ref())
     }
 
     #[inline]
@@ -356,8 +376,9 @@ impl ExtraCount for CullHook {
 
     fn extra_connections(
         &self,
-        scene: &Scene,
-        z: &Vertex,
+        _scene: &Scene,
+        _z: &Vertex,
+        eye: &Option<EyeLobe>,
         id: u64,
         scratch: &mut CullScratch,
         mut on_accept: impl FnMut(u32, f32),
@@ -365,13 +386,13 @@ impl ExtraCount for CullHook {
         if self.disabled || self.bvh.is_empty() {
             return;
         }
-        let Some(lobe) = eye_lobe(scene, z, z.wo, &self.opts) else {
+        let Some(lobe) = eye else {
             return;
         };
         scratch.totals.traversals += 1;
         let map = &self.map;
         self.bvh.cull(
-            &lobe,
+            lobe,
             self.c_abs,
             self.opts.rng,
             cull_key(self.pass_key, id),
@@ -511,7 +532,7 @@ impl BslcIntegrator {
 }
 
 impl Integrator for BslcIntegrator {
-    type Scratch = LvcScratch<CullScratch>;
+    type Scratch = LvcScratch<CullScratch, Option<EyeLobe>>;
 
     fn name(&self) -> &'static str {
         if self.inner.merge.is_some() {

@@ -315,14 +315,17 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     ) -> Option<PathCheck> {
         let c = self.counts();
         let (mut lp, mut ep) = replay_both(scene, &self.hook, x, origins)?;
+        let mut ed = Vec::new();
+        self.eye_data_into(scene, &ep, &mut ed);
+        super::vertex::eye_extras(&self.hook, &mut ep, &ed);
         light_partials(&mut lp, &c);
         eye_partials(&mut ep, &c);
         let k = x.len();
         let mut out = weigh_techniques(scene, &lp, &ep, |t| match t {
-            Technique::Hit(hit) => (self.hit_weight(scene, &ep, k, &hit, &c), 0.0),
-            Technique::Nee(n) => (self.nee_weight(scene, &ep, k - 1, &n, &c), 0.0),
+            Technique::Hit(hit) => (self.hit_weight(&ep, &ed, k, &hit, &c), 0.0),
+            Technique::Nee(n) => (self.nee_weight(&ep, &ed, k - 1, &n, &c), 0.0),
             Technique::Connect { y, i, cn, .. } => {
-                let (w, extra) = self.conn_weight(scene, y, &ep, i, &cn, &c);
+                let (w, extra) = self.conn_weight(scene, y, &ep, &ed, i, &cn, &c);
                 let share = if extra > 0.0 {
                     w * (extra / (c.n_vc + extra))
                 } else {
@@ -346,13 +349,13 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
                 };
                 out.weights.push(TechniqueWeight {
                     s: j,
-                    weight: self.merge_weight(scene, &lp[j], &ep, i, &mg, &c),
+                    weight: self.merge_weight(scene, &lp[j], &ep, &ed, i, &mg, &c),
                     cull_share: 0.0,
                     merge: true,
                 });
             }
         }
-        out.counts = self.count_checks(scene, &lp, &ep, &c);
+        out.counts = self.count_checks(scene, &lp, &ep, &ed, &c);
         Some(out)
     }
 
@@ -363,6 +366,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         scene: &Scene,
         lp: &[Vertex],
         ep: &[Vertex],
+        ed: &[H::EyeData],
         c: &Counts,
     ) -> Vec<CountCheck> {
         let k = lp.len();
@@ -371,7 +375,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             if lp[j].delta() || lp[j - 1].delta() {
                 continue;
             }
-            let at_connection = self.conn_extra_count(scene, &lp[j - 1], &ep[k - j]);
+            let at_connection = self.conn_extra_count(&lp[j - 1], &ed[k - j]);
             let stored_light = (j + 1 < k).then_some(lp[j].extra);
             let stored_eye = ep[k - j].extra;
             // With merging (`vcm`), c_j also holds the merge count at x_j, from p→_j as each
@@ -389,8 +393,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let fwd_light = ep[k - j].rev;
             let eye_endpoint = (
                 self.eye_endpoint_count(
-                    scene,
                     ep,
+                    ed,
                     k - j,
                     ep[k - j + 1].delta(),
                     (j - 1) as u32,

@@ -32,8 +32,8 @@
 use super::mis::{eye_sum, light_sum, weight_among, weight_from_sums};
 use super::vcm::{HashGrid, MergeOptions, VcmMode};
 use super::vertex::{
-    delta_within, eye_partials, light_partials, Counts, Vertex, VertexKind, DELTA, PREV_DELTA,
-    PREV_NO_EXTRA_LIGHT_END, UNHITTABLE,
+    delta_within, eye_extras, eye_partials, light_partials, Counts, Vertex, VertexKind, DELTA,
+    PREV_DELTA, PREV_NO_EXTRA_LIGHT_END, UNHITTABLE,
 };
 use super::*;
 use crate::camera::CameraRay;
@@ -108,12 +108,25 @@ pub struct LvcBptIntegrator<H: ExtraCount = NoExtra> {
     pub(super) state: PassState,
 }
 
-/// Per-tile scratch (`S`: the hook's scratch).
-#[derive(Default)]
-pub struct LvcScratch<S = ()> {
+/// Per-tile scratch (`S`: the hook's scratch, `E`: its [`ExtraCount::EyeData`]).
+pub struct LvcScratch<S = (), E = ()> {
     pub eye: Vec<Vertex>,
+    /// The hook's data of every eye vertex of the current eye subpath (`eye_data[i]` of
+    /// `eye[i]`), built once per subpath and used by all its counts with eye endpoint `eye[i]`.
+    pub eye_data: Vec<E>,
     stats: LocalStats,
     pub hook: S,
+}
+
+impl<S: Default, E> Default for LvcScratch<S, E> {
+    fn default() -> Self {
+        LvcScratch {
+            eye: Vec::new(),
+            eye_data: Vec::new(),
+            stats: LocalStats::default(),
+            hook: S::default(),
+        }
+    }
 }
 
 impl<H: ExtraCount> LvcBptIntegrator<H> {
@@ -243,25 +256,32 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         }
     }
 
-    /// c (β applied) of the techniques with eye endpoint `eye[j]` (j ≥ 0) and light endpoint
-    /// `eye[j+1]` at light index `y_index`, delta if `y_delta`; `fwd_light` is p→ of `eye[j]`.
+    /// The hook's [`ExtraCount::EyeData`] of every vertex of the eye subpath `eye`, into `out`.
+    pub(super) fn eye_data_into(&self, scene: &Scene, eye: &[Vertex], out: &mut Vec<H::EyeData>) {
+        out.clear();
+        out.extend(eye.iter().map(|z| self.hook.eye_data(scene, z)));
+    }
+
+    /// c (β applied) of the techniques with eye endpoint `eye[j]` (j ≥ 0; hook data `ed[j]`) and
+    /// light endpoint `eye[j+1]` at light index `y_index`, delta if `y_delta`; `fwd_light` is p→
+    /// of `eye[j]`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(super) fn eye_endpoint_count(
         &self,
-        scene: &Scene,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         j: usize,
         y_delta: bool,
         y_index: u32,
         fwd_light: f32,
         c: &Counts,
     ) -> f32 {
-        let (z, y) = (&eye[j], &eye[j + 1]);
-        // z's lobe toward y in the weighted path is the one its eye subpath sampled.
+        let y = &eye[j + 1];
+        // z's lobe toward y in the weighted path is the one its eye subpath sampled (z.wo).
         super::vertex::eye_endpoint_count(eye, j, y_delta, fwd_light, c, || {
             self.hook
-                .extra_count_at(scene, z, z.wo, y.p(), y.no_extra_light_end(), Some(y_index))
+                .extra_count_eye(&ed[j], y.p(), y.no_extra_light_end(), Some(y_index))
         })
     }
 
@@ -287,8 +307,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Weight of NEE at eye vertex `eye[i]` (s = 1).
     pub(super) fn nee_weight(
         &self,
-        scene: &Scene,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         i: usize,
         n: &Nee,
         c: &Counts,
@@ -302,7 +322,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         };
         let light = h.apply(ratio(n.y_rev, n.y0.fwd)) * c0;
         let c1 = c.nee(n.nee_ratio);
-        let c2 = self.eye_endpoint_count(scene, eye, i - 1, z.delta(), 1, n.z_prev_rev, c);
+        let c2 = self.eye_endpoint_count(eye, ed, i - 1, z.delta(), 1, n.z_prev_rev, c);
         let eye_s = eye_sum(
             z.partial,
             c2,
@@ -316,8 +336,8 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// Weight of the emitter hit at eye vertex `eye[i]` (s = 0).
     pub(super) fn hit_weight(
         &self,
-        scene: &Scene,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         i: usize,
         hit: &Hit,
         c: &Counts,
@@ -339,7 +359,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let u1 = h.apply(ratio(hit.fwd1, z.fwd_prev));
             // W_0 = c_2 + u_2·W_1, recomputed: technique 2's light endpoint has index 1.
             let zpp = &eye[i - 2];
-            let c2 = self.eye_endpoint_count(scene, eye, i - 2, zp_delta, 1, zpp.rev, c);
+            let c2 = self.eye_endpoint_count(eye, ed, i - 2, zp_delta, 1, zpp.rev, c);
             let u2 = h.apply(ratio(zpp.rev, zpp.fwd));
             let w0 = c2 + u2 * zp.partial;
             eye_sum(w0, c1, u0, u1)
@@ -347,27 +367,23 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         weight_from_sums(h.apply(1.0), 0.0, eye_s)
     }
 
-    /// Weight w_s of the connection technique of cache vertex `y` with eye vertex `eye[i]`
-    /// (combined count c_s = n_VC + n_extra) and the raw n_extra of technique s.
-    /// Extra count n_extra of connecting cache vertex `y` to eye vertex `z` (exact y: the value
-    /// the hook's own selection used, bit for bit).
+    /// Extra count n_extra of connecting cache vertex `y` to the eye vertex whose hook data is
+    /// `z_data` (exact y: the value the hook's own selection used, bit for bit).
     #[inline]
-    pub(super) fn conn_extra_count(&self, scene: &Scene, y: &Vertex, z: &Vertex) -> f32 {
-        self.hook.extra_count_at(
-            scene,
-            z,
-            z.wo,
-            y.p(),
-            y.no_extra_light_end(),
-            Some(y.index as u32),
-        )
+    pub(super) fn conn_extra_count(&self, y: &Vertex, z_data: &H::EyeData) -> f32 {
+        self.hook
+            .extra_count_eye(z_data, y.p(), y.no_extra_light_end(), Some(y.index as u32))
     }
 
+    /// Weight w_s of the connection technique of cache vertex `y` with eye vertex `eye[i]`
+    /// (combined count c_s = n_VC + n_extra) and the raw n_extra of technique s.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn conn_weight(
         &self,
         scene: &Scene,
         y: &Vertex,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         i: usize,
         cn: &Connection,
         c: &Counts,
@@ -382,10 +398,9 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             h.apply(ratio(cn.y_rev, y.fwd)),
             h.apply(ratio(cn.y_prev_rev, y.fwd_prev)),
         );
-        let extra_s = self.conn_extra_count(scene, y, z);
+        let extra_s = self.conn_extra_count(y, &ed[i]);
         let cs = c.connection(extra_s);
-        let c_next =
-            self.eye_endpoint_count(scene, eye, i - 1, eye[i].delta(), s, cn.z_prev_rev, c);
+        let c_next = self.eye_endpoint_count(eye, ed, i - 1, eye[i].delta(), s, cn.z_prev_rev, c);
         let eye_s = eye_sum(
             z.partial,
             c_next,
@@ -398,7 +413,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
 }
 
 impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
-    type Scratch = LvcScratch<H::Scratch>;
+    type Scratch = LvcScratch<H::Scratch, H::EyeData>;
 
     fn name(&self) -> &'static str {
         if self.merge.is_some() {
@@ -576,18 +591,22 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         scene: &Scene,
         cam_ray: &CameraRay,
         ctx: &mut SampleContext,
-        sc: &mut LvcScratch<H::Scratch>,
+        sc: &mut LvcScratch<H::Scratch, H::EyeData>,
     ) -> Rgb {
         let set = &self.set;
         let c = self.counts();
         let LvcScratch {
             eye,
+            eye_data,
             stats,
             hook: hook_scratch,
         } = sc;
         let sampler = &mut ctx.sampler;
         let nf = &mut *ctx.non_finite;
         let escape = trace_eye_subpath(scene, sampler, set, &self.hook, cam_ray, eye);
+        self.eye_data_into(scene, eye, eye_data);
+        let ed: &[H::EyeData] = eye_data;
+        eye_extras(&self.hook, eye, ed);
         eye_partials(eye, &c);
         stats.samples += 1;
         let cache = &self.state.cache;
@@ -600,14 +619,14 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
             let t = i + 1;
             stats.eye_vertices += 1;
             if all {
-                let w = |hit: &Hit| self.hit_weight(scene, eye, i, hit, &c);
+                let w = |hit: &Hit| self.hit_weight(eye, ed, i, hit, &c);
                 add_emitter_hit(scene, set, eye, i, &mut l, stats, nf, ctx.aovs, w);
             }
             if z.delta() {
                 continue;
             }
             if c.eta > 0.0 && all {
-                self.merge_at(scene, eye, i, &c, &mut l, stats, nf);
+                self.merge_at(scene, eye, ed, i, &c, &mut l, stats, nf);
             }
             if all && set.depth_ok(i + 1) && !scene.lights.is_empty() {
                 if let Some(pol) = set.policy(1, t) {
@@ -619,7 +638,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                             // ones included, starts light subpaths that merging reaches).
                             0.0
                         } else {
-                            self.nee_weight(scene, eye, i, &n, &c)
+                            self.nee_weight(eye, ed, i, &n, &c)
                         };
                         if accumulate(&mut l, stats, nf, Technique::Nee, n.contrib * w) {
                             record_aov(set, ctx.aovs, 1, t, n.contrib, w);
@@ -638,7 +657,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     let s = y.index as usize + 1;
                     if !set.depth_ok(s + i)
                         || set.policy(s, t).is_none()
-                        || !(self.conn_extra_count(scene, y, &z) > 0.0)
+                        || !(self.conn_extra_count(y, &ed[i]) > 0.0)
                     {
                         continue;
                     }
@@ -661,7 +680,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     continue;
                 }
                 if self.techniques == Techniques::RegularInExtraClass {
-                    if !(self.conn_extra_count(scene, y, &z) > 0.0) || set.policy(s, t).is_none() {
+                    if !(self.conn_extra_count(y, &ed[i]) > 0.0) || set.policy(s, t).is_none() {
                         continue;
                     }
                     if let Some(cn) = connect(scene, y, &z) {
@@ -682,7 +701,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                     continue;
                 };
                 let w = if pol {
-                    let (w, extra_s) = self.conn_weight(scene, y, eye, i, &cn, &c);
+                    let (w, extra_s) = self.conn_weight(scene, y, eye, ed, i, &cn, &c);
                     if extra_s > 0.0 {
                         w * (c.n_vc / (c.n_vc + extra_s))
                     } else {
@@ -712,7 +731,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 let aovs = &mut *ctx.aovs;
                 let eye_ref: &[Vertex] = eye;
                 self.hook
-                    .extra_connections(scene, &z, id, hook_scratch, |ci, p| {
+                    .extra_connections(scene, &z, &ed[i], id, hook_scratch, |ci, p| {
                         let Some(y) = cache.get(ci as usize) else {
                             return;
                         };
@@ -732,7 +751,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                         };
                         if !all {
                             // Culling alone, weight 1: contrib / n_extra (= contrib/(N_L·P)).
-                            let extra = self.conn_extra_count(scene, y, &z);
+                            let extra = self.conn_extra_count(y, &ed[i]);
                             if !(extra > 0.0) {
                                 return;
                             }
@@ -742,7 +761,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                             }
                             return;
                         }
-                        let (w, extra_s) = self.conn_weight(scene, y, eye_ref, i, &cn, &c);
+                        let (w, extra_s) = self.conn_weight(scene, y, eye_ref, ed, i, &cn, &c);
                         if !(extra_s > 0.0) || !(p > 0.0) {
                             // Cannot happen when the hook is consistent: its selection implies
                             // n_extra > 0 for this technique.
@@ -762,7 +781,9 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
         }
         if let (true, Some(esc), Some(env)) = (all, escape, scene.environment) {
             add_env_hit(scene, set, eye, &esc, env, &mut l, stats, nf, |eye, hit| {
-                self.hit_weight(scene, eye, eye.len() - 1, hit, &c)
+                // `eye` holds the escape's pseudo vertex too: `ed` covers the vertices before
+                // it, the only eye endpoints the hit's counts use.
+                self.hit_weight(eye, ed, eye.len() - 1, hit, &c)
             });
         }
         if last_in_tile(scene, ctx.pixel) {

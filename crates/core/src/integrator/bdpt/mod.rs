@@ -108,8 +108,28 @@ pub trait ExtraCount: Send + Sync {
     /// Per-tile scratch of the hook's extra connections (statistics, buffers).
     type Scratch: Default + Send;
 
+    /// What the hook precomputes once per eye-subpath vertex z for its counts with z as eye
+    /// endpoint viewing z's own predecessor (`bslc`: the culling lobe). An eye vertex takes part
+    /// in about seven counts per path (its traversal, its connections, the eye-endpoint counts of
+    /// the next vertex's NEE and connections); building it once serves them all.
+    type EyeData: Send;
+
+    /// The [`ExtraCount::EyeData`] of eye-subpath vertex `z` (view `z.wo`).
+    fn eye_data(&self, scene: &Scene, z: &Vertex) -> Self::EyeData;
+
+    /// [`ExtraCount::extra_count_at`] for an eye-subpath vertex z viewing `z.wo`, from its
+    /// precomputed `eye` data: the same value bit for bit.
+    fn extra_count_eye(
+        &self,
+        eye: &Self::EyeData,
+        y: Vec3,
+        y_excluded: bool,
+        y_index: Option<u32>,
+    ) -> f32;
+
     /// Extension point for the extra technique's own connections at the non-delta eye vertex `z`
-    /// (index ≥ 1): calls `on_accept(cache_index, p)` for every light-cache vertex it selects,
+    /// (index ≥ 1) with its precomputed data `eye` ([`ExtraCount::eye_data`]): calls
+    /// `on_accept(cache_index, p)` for every light-cache vertex it selects,
     /// where the caller connects and weights it (see `lvc`). `id` is unique per eye vertex within
     /// a pass. Must not consume the eye sampler's random numbers. The default selects nothing.
     #[inline]
@@ -117,6 +137,7 @@ pub trait ExtraCount: Send + Sync {
         &self,
         _scene: &Scene,
         _z: &Vertex,
+        _eye: &Self::EyeData,
         _id: u64,
         _scratch: &mut Self::Scratch,
         _on_accept: impl FnMut(u32, f32),
@@ -134,6 +155,13 @@ pub struct NoExtra;
 
 impl ExtraCount for NoExtra {
     type Scratch = ();
+    type EyeData = ();
+    #[inline]
+    fn eye_data(&self, _: &Scene, _: &Vertex) {}
+    #[inline]
+    fn extra_count_eye(&self, _: &(), _: Vec3, _: bool, _: Option<u32>) -> f32 {
+        0.0
+    }
     #[inline]
     fn extra_count_at(
         &self,

@@ -279,11 +279,13 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
     /// (η·p→_m)^β over the sum of all techniques relative to p_m. Light side r_{m−1}·Q_m (y's
     /// stored Q is c_{m−1} + r_{m−2}·Q_{m−1}); at index m the connection (or NEE) count of eye
     /// endpoint z with y's predecessor as light endpoint; eye side u_m·(c_{m+1} + u_{m+1}·W).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn merge_weight(
         &self,
         scene: &Scene,
         y: &Vertex,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         i: usize,
         mg: &Merge,
         c: &Counts,
@@ -294,7 +296,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         let light = h.apply(ratio(mg.y_prev_rev, y.fwd_prev)) * y.partial;
         let conn = self.endpoint_connection_count(scene, y, z, z.wo, c);
         let c_next =
-            self.eye_endpoint_count(scene, eye, i - 1, false, y.index as u32, mg.z_prev_rev, c);
+            self.eye_endpoint_count(eye, ed, i - 1, false, y.index as u32, mg.z_prev_rev, c);
         let eye_s = eye_sum(
             z.partial,
             c_next,
@@ -311,6 +313,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
         &self,
         scene: &Scene,
         eye: &[Vertex],
+        ed: &[H::EyeData],
         i: usize,
         c: &Counts,
         l: &mut Rgb,
@@ -333,7 +336,7 @@ impl<H: ExtraCount> LvcBptIntegrator<H> {
             let Some(mg) = merge(&bz, y, z) else {
                 return;
             };
-            let w = self.merge_weight(scene, y, eye, i, &mg, c);
+            let w = self.merge_weight(scene, y, eye, ed, i, &mg, c);
             if accumulate(l, stats, nf, Technique::Merge, mg.contrib * (w * inv_eta)) {
                 stats.merges += 1;
             }

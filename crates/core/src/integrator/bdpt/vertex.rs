@@ -17,8 +17,9 @@
 //!
 //! `extra` holds the raw extra count factor (the culling hook's n^cull) of the technique whose eye
 //! endpoint is this vertex: on light subpaths with the lobe viewing the light-path successor and the
-//! predecessor as light endpoint, on eye subpaths with the lobe viewing the eye predecessor and the
-//! eye successor as light endpoint. `partial` is Q (light) or W (eye) of the recursive MIS form.
+//! predecessor as light endpoint (set by the walk), on eye subpaths with the lobe viewing the eye
+//! predecessor and the eye successor as light endpoint (set after the walk by [`eye_extras`] from
+//! the hook's per-vertex data, which the other counts of the eye vertex reuse). `partial` is Q (light) or W (eye) of the recursive MIS form.
 
 use super::mis::{ratio, Heuristic};
 use super::ExtraCount;
@@ -255,8 +256,8 @@ pub fn random_walk<H: ExtraCount>(
 
 /// Appends the surface vertex `its` to the subpath `path[base..]`, reached from its last vertex
 /// along the unit ray direction `d` sampled there with solid-angle density `pdf_dir` (`dir_delta`:
-/// from a delta lobe), with throughput `beta`: its densities, flags, NEE ratio (light y_1) and, on
-/// eye subpaths, the predecessor's extra count. Returns the vertex's BSDF, or None for a
+/// from a delta lobe), with throughput `beta`: its densities, flags and NEE ratio (light y_1).
+/// Returns the vertex's BSDF, or None for a
 /// degenerate segment. Shared by [`random_walk`] and [`replay_walk`], so the MIS records checked
 /// on replayed paths are the ones rendering stores.
 #[allow(clippy::too_many_arguments)]
@@ -332,15 +333,22 @@ fn push_vertex<H: ExtraCount>(
     if ws.mode == TransportMode::Importance && n == 1 {
         v.nee_ratio = nee_ratio(scene, &path[base], v.p());
     }
-    // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
-    // endpoint (the predecessor's lobe views its own predecessor), at the exact light endpoint.
-    if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
-        path[base + n - 1].extra =
-            ws.hook
-                .extra_count_at(scene, &prev, prev.wo, v.p(), v.no_extra_light_end(), None);
-    }
     path.push(v);
     Some(bsdf)
+}
+
+/// Eye side: the extra count of every surface vertex `eye[j]` of an eye subpath as eye endpoint
+/// with its successor as light endpoint (exact position; z's lobe views its own predecessor), from
+/// the hook's data `ed[j]` of [`ExtraCount::eye_data`]. Called after the walk (and its replay), before
+/// the partial sums.
+pub fn eye_extras<H: ExtraCount>(hook: &H, eye: &mut [Vertex], ed: &[H::EyeData]) {
+    for j in 1..eye.len().saturating_sub(1) {
+        if eye[j].kind != VertexKind::Surface {
+            continue;
+        }
+        let y = &eye[j + 1];
+        eye[j].extra = hook.extra_count_eye(&ed[j], y.p(), y.no_extra_light_end(), None);
+    }
 }
 
 /// Records the direction `wi` sampled at the last vertex of `path[base..]`, whose BSDF samples the
