@@ -65,8 +65,10 @@ pub use lvc::LvcBptIntegrator;
 pub trait ExtraCount: Send + Sync {
     /// Raw (not β-powered) extra count of the technique whose eye endpoint is `z` = x_j, with the
     /// "view" direction `view` (unit, from z toward x_{j+1}, its eye-side neighbour) and light
-    /// endpoint y = x_{j−1} at position `y`. `y_delta`: y is delta (then the technique is invalid
-    /// anyway). `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
+    /// endpoint y = x_{j−1} at position `y`. `y_excluded`: y cannot be this technique's light
+    /// endpoint — it is delta (then the technique is invalid anyway) or the hook excluded it
+    /// ([`ExtraCount::excludes_light_endpoint`], the vertex flag `NO_EXTRA_LIGHT_END`); the count
+    /// must then be 0. `y_index` = j−1, the light-subpath index of y, when known; `None` for terms
     /// stored on eye subpaths, whose use guarantees j−1 ≥ 2. At connection time y's exact
     /// position is known, so a hook whose count depends on it reproduces the value its own
     /// sampling used bit for bit.
@@ -77,9 +79,18 @@ pub trait ExtraCount: Send + Sync {
         z: &Vertex,
         view: Vec3,
         y: Vec3,
-        y_delta: bool,
+        y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32;
+
+    /// Whether the extra technique never takes a vertex with BSDF `bsdf` as its light endpoint
+    /// (called once when a subpath vertex is created; the answer is kept in the vertex's flags,
+    /// so it must depend on the BSDF alone). The technique must then never select such a vertex,
+    /// and every count with it as light endpoint is 0 (`y_excluded`). Default: none excluded.
+    #[inline]
+    fn excludes_light_endpoint(&self, _bsdf: &bslc_bsdf::SurfaceBsdf) -> bool {
+        false
+    }
 
     /// As [`ExtraCount::extra_count_at`] with the light endpoint given by its unit direction
     /// `to_y` from z and its distance `dist_y` (the records stored along subpaths).
@@ -92,17 +103,37 @@ pub trait ExtraCount: Send + Sync {
         view: Vec3,
         to_y: Vec3,
         dist_y: f32,
-        y_delta: bool,
+        y_excluded: bool,
         y_index: Option<u32>,
     ) -> f32 {
-        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_delta, y_index)
+        self.extra_count_at(scene, z, view, z.p() + to_y * dist_y, y_excluded, y_index)
     }
 
     /// Per-tile scratch of the hook's extra connections (statistics, buffers).
     type Scratch: Default + Send;
 
+    /// What the hook precomputes once per eye-subpath vertex z for its counts with z as eye
+    /// endpoint viewing z's own predecessor (`bslc`: the culling lobe). An eye vertex takes part
+    /// in about seven counts per path (its traversal, its connections, the eye-endpoint counts of
+    /// the next vertex's NEE and connections); building it once serves them all.
+    type EyeData: Send;
+
+    /// The [`ExtraCount::EyeData`] of eye-subpath vertex `z` (view `z.wo`).
+    fn eye_data(&self, scene: &Scene, z: &Vertex) -> Self::EyeData;
+
+    /// [`ExtraCount::extra_count_at`] for an eye-subpath vertex z viewing `z.wo`, from its
+    /// precomputed `eye` data: the same value bit for bit.
+    fn extra_count_eye(
+        &self,
+        eye: &Self::EyeData,
+        y: Vec3,
+        y_excluded: bool,
+        y_index: Option<u32>,
+    ) -> f32;
+
     /// Extension point for the extra technique's own connections at the non-delta eye vertex `z`
-    /// (index ≥ 1): calls `on_accept(cache_index, p)` for every light-cache vertex it selects,
+    /// (index ≥ 1) with its precomputed data `eye` ([`ExtraCount::eye_data`]): calls
+    /// `on_accept(cache_index, p)` for every light-cache vertex it selects,
     /// where the caller connects and weights it (see `lvc`). `id` is unique per eye vertex within
     /// a pass. Must not consume the eye sampler's random numbers. The default selects nothing.
     #[inline]
@@ -110,6 +141,7 @@ pub trait ExtraCount: Send + Sync {
         &self,
         _scene: &Scene,
         _z: &Vertex,
+        _eye: &Self::EyeData,
         _id: u64,
         _scratch: &mut Self::Scratch,
         _on_accept: impl FnMut(u32, f32),
@@ -127,6 +159,13 @@ pub struct NoExtra;
 
 impl ExtraCount for NoExtra {
     type Scratch = ();
+    type EyeData = ();
+    #[inline]
+    fn eye_data(&self, _: &Scene, _: &Vertex) {}
+    #[inline]
+    fn extra_count_eye(&self, _: &(), _: Vec3, _: bool, _: Option<u32>) -> f32 {
+        0.0
+    }
     #[inline]
     fn extra_count_at(
         &self,

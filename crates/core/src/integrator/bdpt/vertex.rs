@@ -17,8 +17,9 @@
 //!
 //! `extra` holds the raw extra count factor (the culling hook's n^cull) of the technique whose eye
 //! endpoint is this vertex: on light subpaths with the lobe viewing the light-path successor and the
-//! predecessor as light endpoint, on eye subpaths with the lobe viewing the eye predecessor and the
-//! eye successor as light endpoint. `partial` is Q (light) or W (eye) of the recursive MIS form.
+//! predecessor as light endpoint (set by the walk), on eye subpaths with the lobe viewing the eye
+//! predecessor and the eye successor as light endpoint (set after the walk by [`eye_extras`] from
+//! the hook's per-vertex data, which the other counts of the eye vertex reuse). `partial` is Q (light) or W (eye) of the recursive MIS form.
 
 use super::mis::{ratio, Heuristic};
 use super::ExtraCount;
@@ -50,6 +51,14 @@ pub const POINT_LIGHT: u8 = 8;
 /// direction, the successor's `fwd` is the disk density projected onto it (p_pos·|cos|, no 1/d²)
 /// and the successor's `g_prev` is 1 (docs/algorithm.md §c, "Infinite emitters").
 pub const INFINITE_LIGHT: u8 = 16;
+/// Vertex flag: the hook's extra technique never takes this vertex as its light endpoint
+/// ([`ExtraCount::excludes_light_endpoint`], decided once from the BSDF when the vertex is
+/// created; `bslc`: near-specular light vertices, left out of V_B). Every extra count whose light
+/// endpoint is this vertex is then 0.
+pub const NO_EXTRA_LIGHT_END: u8 = 32;
+/// Vertex flag: the predecessor on the own subpath has [`NO_EXTRA_LIGHT_END`] (the light endpoint
+/// of the techniques that end a light subpath here and connect from the predecessor).
+pub const PREV_NO_EXTRA_LIGHT_END: u8 = 64;
 
 /// One subpath vertex (≈150 bytes; the BSDF is re-evaluated from the material when needed).
 #[derive(Clone, Copy, Debug)]
@@ -94,6 +103,12 @@ impl Vertex {
     #[inline]
     pub fn delta(&self) -> bool {
         self.flags & DELTA != 0
+    }
+    /// This vertex cannot be the light endpoint of the extra technique: delta, or excluded by
+    /// the hook ([`NO_EXTRA_LIGHT_END`]).
+    #[inline]
+    pub fn no_extra_light_end(&self) -> bool {
+        self.flags & (DELTA | NO_EXTRA_LIGHT_END) != 0
     }
     #[inline]
     pub fn p(&self) -> Vec3 {
@@ -241,8 +256,8 @@ pub fn random_walk<H: ExtraCount>(
 
 /// Appends the surface vertex `its` to the subpath `path[base..]`, reached from its last vertex
 /// along the unit ray direction `d` sampled there with solid-angle density `pdf_dir` (`dir_delta`:
-/// from a delta lobe), with throughput `beta`: its densities, flags, NEE ratio (light y_1) and, on
-/// eye subpaths, the predecessor's extra count. Returns the vertex's BSDF, or None for a
+/// from a delta lobe), with throughput `beta`: its densities, flags and NEE ratio (light y_1).
+/// Returns the vertex's BSDF, or None for a
 /// degenerate segment. Shared by [`random_walk`] and [`replay_walk`], so the MIS records checked
 /// on replayed paths are the ones rendering stores.
 #[allow(clippy::too_many_arguments)]
@@ -289,6 +304,14 @@ fn push_vertex<H: ExtraCount>(
     if dir_delta {
         flags |= PREV_DELTA;
     }
+    // Decided once per vertex (not per count evaluation): every count with this vertex or its
+    // predecessor as the extra technique's light endpoint reads the flags.
+    if ws.hook.excludes_light_endpoint(&bsdf) {
+        flags |= NO_EXTRA_LIGHT_END;
+    }
+    if prev.flags & NO_EXTRA_LIGHT_END != 0 {
+        flags |= PREV_NO_EXTRA_LIGHT_END;
+    }
     let mut v = Vertex {
         its,
         wo: -d,
@@ -310,15 +333,22 @@ fn push_vertex<H: ExtraCount>(
     if ws.mode == TransportMode::Importance && n == 1 {
         v.nee_ratio = nee_ratio(scene, &path[base], v.p());
     }
-    // Eye side: the extra count of the predecessor as eye endpoint with this vertex as light
-    // endpoint (the predecessor's lobe views its own predecessor), at the exact light endpoint.
-    if ws.mode == TransportMode::Radiance && prev.kind == VertexKind::Surface {
-        path[base + n - 1].extra =
-            ws.hook
-                .extra_count_at(scene, &prev, prev.wo, v.p(), v.delta(), None);
-    }
     path.push(v);
     Some(bsdf)
+}
+
+/// Eye side: the extra count of every surface vertex `eye[j]` of an eye subpath as eye endpoint
+/// with its successor as light endpoint (exact position; z's lobe views its own predecessor), from
+/// the hook's data `ed[j]` of [`ExtraCount::eye_data`]. Called after the walk (and its replay), before
+/// the partial sums.
+pub fn eye_extras<H: ExtraCount>(hook: &H, eye: &mut [Vertex], ed: &[H::EyeData]) {
+    for j in 1..eye.len().saturating_sub(1) {
+        if eye[j].kind != VertexKind::Surface {
+            continue;
+        }
+        let y = &eye[j + 1];
+        eye[j].extra = hook.extra_count_eye(&ed[j], y.p(), y.no_extra_light_end(), None);
+    }
 }
 
 /// Records the direction `wi` sampled at the last vertex of `path[base..]`, whose BSDF samples the
@@ -340,9 +370,14 @@ fn record_direction<H: ExtraCount>(
     }
     if ws.mode == TransportMode::Importance && n >= 2 {
         let prev = path[base + n - 1];
-        path[base + n].extra =
-            ws.hook
-                .extra_count_at(scene, &v, wi, prev.p(), prev.delta(), Some((n - 1) as u32));
+        path[base + n].extra = ws.hook.extra_count_at(
+            scene,
+            &v,
+            wi,
+            prev.p(),
+            prev.no_extra_light_end(),
+            Some((n - 1) as u32),
+        );
     }
 }
 
