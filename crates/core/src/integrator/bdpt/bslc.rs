@@ -14,11 +14,14 @@
 //! c_s = n_VC + N_L·P split by the share N_L·P/c_s (module docs of `lvc`).
 //!
 //! MIS count factor (the [`ExtraCount`] implementation): n^cull_s = N_L·P(x_s, x_{s−1}) when x_s
-//! is culling-eligible for its view direction toward x_{s+1} and x_{s−1} is non-delta with light
-//! index ≥ 2, else 0. The lobe comes from the one helper [`eye_lobe`] everywhere, so the count at
-//! connection time ([`ExtraCount::extra_count_at`], exact y) reproduces the traversal's P bit for
-//! bit. Terms stored along subpaths and recomputed at other connections use the exact vertex
-//! position too (`Vertex::prev_p`; z + d·ω from the offset ray was off by up to 2 % of P at α = 1e-4).
+//! is culling-eligible for its view direction toward x_{s+1} and x_{s−1} is non-delta, not
+//! near-specular (below) and has light index ≥ 2, else 0. The lobe comes from the one helper
+//! [`eye_lobe`] everywhere, so the count at connection time ([`ExtraCount::extra_count_at`],
+//! exact y) reproduces the traversal's P bit for bit; for an eye-subpath vertex (view = its `wo`)
+//! the lobe is built once per eye subpath ([`ExtraCount::eye_data`]) and shared by the traversal
+//! and all its eye-side counts, which is the same value. Terms stored along subpaths and
+//! recomputed at other connections use the exact vertex position too (`Vertex::prev_p`; z + d·ω
+//! from the offset ray was off by up to 2 % of P at α = 1e-4).
 //!
 //! Near-specular light vertices are left out of V_B (option `light_alpha_min`, default
 //! [`DEFAULT_LIGHT_ALPHA_MIN`]): a light vertex whose BSDF is a GGX conductor or rough dielectric
