@@ -15,10 +15,10 @@
 //! core) and C calibrated per N for ≈ 4 accepted vertices per query (a constant output size: the
 //! cost of the search itself).
 //!
-//! Printed per α and N: the number of tree nodes whose box contains the eye vertex (N = 1e4 and
-//! 1e5 only; see [`nodes_containing_z`]), boxes tested, P evaluations and accepted vertices per query
-//! (deterministic), and CPU µs per query (the thread's CPU clock, best of 3, one thread), with
-//! the growth 1e4 → 1e6.
+//! Printed per α and N: the number of tree nodes whose box contains the eye vertex (N = 1e4 and 1e5
+//! only; see [`nodes_containing_z`]), boxes tested, P evaluations and accepted vertices per query
+//! (deterministic), and CPU µs per query (the thread's CPU clock, best of 3, one thread), with the
+//! growth 1e4 → 1e6.
 //!
 //! Run: `cargo run --release -p bslc-core --example cullreal -- [QUERIES]` (default 4000).
 

@@ -407,9 +407,10 @@ fn near_specular_at(scene: &Scene, its: &Interaction, alpha_min: f32) -> bool {
 /// Near-specular light vertices left out of V_B (`light_alpha_min`, docs/algorithm.md §c count
 /// factors), on the real paths of scene `rel`: with the exclusion (the default) every culling
 /// technique whose light endpoint x_{s−1} is near-specular has count 0 (no culling share, no
-/// non-zero count check) while the weights still sum to 1 on every path (exact origins), as they
-/// do without it (`light_alpha_min` = 0). `alpha_min`: the `light_alpha_min` tested. Returns (paths checked, culling shares and non-zero
-/// connection counts with a near-specular light endpoint without the exclusion).
+/// non-zero count check) while the weights still sum to 1 on every path (exact origins), as they do
+/// without it (`light_alpha_min` = 0). `alpha_min`: the `light_alpha_min` tested. Returns (paths
+/// checked, culling shares and non-zero connection counts with a near-specular light endpoint
+/// without the exclusion).
 fn near_specular_case(
     rel: &str,
     params: &[(&str, &str)],

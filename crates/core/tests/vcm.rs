@@ -1,11 +1,11 @@
 //! `vcm` and `bslcvcm` (vertex connection and merging, integrator::bdpt::vcm): `mode = vc` is
 //! `lvcbpt` bit for bit (η = 0 leaves every count and weight unchanged, merging draws no random
-//! numbers); `bslcvcm` is `vcm` bit for bit on a diffuse-only scene (no culling-eligible vertex);
-//! 1 vs 2 threads bit-identical; merging only (`mode = vm`, progressive photon mapping) against
-//! the Mitsuba 3 reference of the Cornell-box caustic scene; the bias at a fixed radius shrinks
-//! ∝ r² (consistency); merging with infinite emitters (constant sky, envmap sun) is unbiased on
-//! an unoccluded plane, where the kernel has no bias. The partition of unity with merging is in bdpt_mis.rs (synthetic) and
-//! bdpt_mis_real.rs (real paths).
+//! numbers); `bslcvcm` is `vcm` bit for bit on a diffuse-only scene (no culling-eligible vertex); 1
+//! vs 2 threads bit-identical; merging only (`mode = vm`, progressive photon mapping) against the
+//! Mitsuba 3 reference of the Cornell-box caustic scene; the bias at a fixed radius shrinks ∝ r²
+//! (consistency); merging with infinite emitters (constant sky, envmap sun) is unbiased on an
+//! unoccluded plane, where the kernel has no bias. The partition of unity with merging is in
+//! bdpt_mis.rs (synthetic) and bdpt_mis_real.rs (real paths).
 
 mod common;
 

@@ -1,17 +1,17 @@
 //! `bslc`: light-vertex-cache BPT with backward stochastic light culling (Tokuyoshi & Harada 2018;
 //! docs/algorithm.md §b.3, §b.7, §c, §e).
 //!
-//! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass, after
-//! the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built over
-//! V_B = {y ∈ V : light index ≥ 2, y not near-specular} (V holds only non-delta surface vertices;
-//! near-specular: below). At every glossy eye
-//! vertex z — its BSDF's GGX reflection lobe exists with max(α_u, α_v) ≤ `alpha_max` (anisotropic
-//! lobes: docs/algorithm.md §b.8), or its rough-dielectric GGX transmission lobe with
-//! α ≤ `alpha_max` (culled over the transmitted lobe only, §b.9), z non-delta — the lobe
-//! ([`eye_lobe`]: n = shading normal, flipped for two-sided BSDFs seen from below or toward v for
-//! a dielectric, v = z's `wo`, k_s or k_t of the lobe) runs the hierarchical roulette; each accepted y (probability
-//! P = [`bslc_cull::accept_prob`]) is connected by `lvc`, which weights it with the combined count
-//! c_s = n_VC + N_L·P split by the share N_L·P/c_s (module docs of `lvc`).
+//! [`BslcIntegrator`] is [`LvcBptIntegrator`] with the [`CullHook`] extra technique. Per pass,
+//! after the LVC light pass has built the cache V, a culling BVH ([`bslc_cull::CullBvh`]) is built
+//! over V_B = {y ∈ V : light index ≥ 2, y not near-specular} (V holds only non-delta surface
+//! vertices; near-specular: below). At every glossy eye vertex z — its BSDF's GGX reflection lobe
+//! exists with max(α_u, α_v) ≤ `alpha_max` (anisotropic lobes: docs/algorithm.md §b.8), or its
+//! rough-dielectric GGX transmission lobe with α ≤ `alpha_max` (culled over the transmitted lobe
+//! only, §b.9), z non-delta — the lobe ([`eye_lobe`]: n = shading normal, flipped for two-sided
+//! BSDFs seen from below or toward v for a dielectric, v = z's `wo`, k_s or k_t of the lobe) runs
+//! the hierarchical roulette; each accepted y (probability P = [`bslc_cull::accept_prob`]) is
+//! connected by `lvc`, which weights it with the combined count c_s = n_VC + N_L·P split by the
+//! share N_L·P/c_s (module docs of `lvc`).
 //!
 //! MIS count factor (the [`ExtraCount`] implementation): n^cull_s = N_L·P(x_s, x_{s−1}) when x_s
 //! is culling-eligible for its view direction toward x_{s+1} and x_{s−1} is non-delta, not
@@ -43,17 +43,17 @@
 //! touched, so a scene without eligible vertices renders bit-identically to `lvcbpt`.
 //!
 //! Consistency of the counts with the technique actually performed: the culling technique samples
-//! only V_B of the pass, so every count uses the same eligibility (light index ≥ 2, non-delta,
-//! not near-specular, finite position; a non-finite y counts 0). If the pass's BVH cannot be built (more than 2³¹ − 1
-//! points, more cache vertices than u32 indices, failed allocation of the point list, any
-//! [`bslc_cull::CullBuildError`], or the test hook [`BslcIntegrator::fail_build_on`]), the hook is
-//! disabled for that pass (every extra count 0, no traversal) and the light pass is traced again —
-//! from the same counter-based samplers, so the same light paths — so that the stored Q partials
-//! and the t = 1 splats lose the culling term too: the pass renders exactly as `lvcbpt` and its
-//! weights still sum to 1. Such passes are reported in the statistics with the first reason. An
-//! empty V_B needs nothing: the technique was performed and selected nothing. (An allocation
-//! failure inside the BVH builder itself aborts the process with the allocator's message: not
-//! silent.)
+//! only V_B of the pass, so every count uses the same eligibility (light index ≥ 2, non-delta, not
+//! near-specular, finite position; a non-finite y counts 0). If the pass's BVH cannot be built
+//! (more than 2³¹ − 1 points, more cache vertices than u32 indices, failed allocation of the point
+//! list, any [`bslc_cull::CullBuildError`], or the test hook [`BslcIntegrator::fail_build_on`]),
+//! the hook is disabled for that pass (every extra count 0, no traversal) and the light pass is
+//! traced again — from the same counter-based samplers, so the same light paths — so that the
+//! stored Q partials and the t = 1 splats lose the culling term too: the pass renders exactly as
+//! `lvcbpt` and its weights still sum to 1. Such passes are reported in the statistics with the
+//! first reason. An empty V_B needs nothing: the technique was performed and selected nothing. (An
+//! allocation failure inside the BVH builder itself aborts the process with the allocator's
+//! message: not silent.)
 //!
 //! Each pass is unbiased whichever way it goes. A failure decided by the pass's own light paths
 //! (its size) selects passes by their content, which in principle can correlate the choice of
@@ -379,8 +379,6 @@ impl ExtraCount for CullHook {
 
     fn extra_connections(
         &self,
-        _scene: &Scene,
-        _z: &Vertex,
         eye: &Option<EyeLobe>,
         id: u64,
         scratch: &mut CullScratch,

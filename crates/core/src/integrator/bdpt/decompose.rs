@@ -12,16 +12,17 @@
 //! combined count) and `dec_cull` (the backward-culling technique's own connections, the
 //! n_extra/c_s share; zero in `lvcbpt`).
 //!
-//! Path classes: the path's vertices from the eye, E, then one label per interior vertex, then L:
-//! S for a delta (specular) vertex, G for a culling-eligible glossy vertex (a GGX reflection lobe
+//! Path classes: the path's vertices from the eye, E, then one label per interior vertex, then L: S
+//! for a delta (specular) vertex, G for a culling-eligible glossy vertex (a GGX reflection lobe
 //! with max(α_u, α_v) ≤ α_max, or a rough-dielectric GGX transmission lobe with α ≤ α_max — the
 //! eligibility of `bslc`'s `eye_lobe`, docs/algorithm.md §b.3, with `bslc`'s `alpha_max`, or its
-//! default 0.15 in `lvcbpt`), D otherwise. One channel `cls_<signature>` per signature of
-//! k ≤ `decompose_depth` segments (3^(k−1) of length k: E L, E D L, E G L, E S L, …) and
-//! `cls_other` for longer paths. `decompose_prefix` (e.g. "EG") enumerates only the signatures
-//! that start with it (the others go to `cls_other`), so that longer paths fit in the channel
-//! budget where every visible path starts the same way (sdg: the camera sees only the mirror). The class is a label of the *path*, the same for every technique
-//! that samples it, so a class channel is the whole MIS-combined estimate of that path space.
+//! default 0.15 in `lvcbpt`), D otherwise. One channel `cls_<signature>` per signature of k ≤
+//! `decompose_depth` segments (3^(k−1) of length k: E L, E D L, E G L, E S L, …) and `cls_other`
+//! for longer paths. `decompose_prefix` (e.g. "EG") enumerates only the signatures that start with
+//! it (the others go to `cls_other`), so that longer paths fit in the channel budget where every
+//! visible path starts the same way (sdg: the camera sees only the mirror). The class is a label of
+//! the *path*, the same for every technique that samples it, so a class channel is the whole
+//! MIS-combined estimate of that path space.
 //!
 //! Cost when off: the settings hold `None`, no channel exists, and every hook below is behind one
 //! `Option` test (the default render stays bit-identical; tools/bit_identity.sh).

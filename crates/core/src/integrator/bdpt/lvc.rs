@@ -760,7 +760,7 @@ impl<H: ExtraCount> Integrator for LvcBptIntegrator<H> {
                 let eye_ref: &[Vertex] = eye;
                 let cache_code = &self.state.cache_code;
                 self.hook
-                    .extra_connections(scene, &z, &ed[i], id, hook_scratch, |ci, p| {
+                    .extra_connections(&ed[i], id, hook_scratch, |ci, p| {
                         let Some(y) = cache.get(ci as usize) else {
                             return;
                         };

@@ -30,10 +30,11 @@
 //! and k ≤ strategy_max_depth (t = 1 goes through splats and cannot be an AOV: use `strategy`).
 //! `lvcbpt` adds `light_paths` (N_L per pass, 0 = pixel count) and `connections` (n_C, 0 = the
 //! average number of cached vertices per light path, rounded, at least 1).
-//! `lvcbpt` and `bslc` (not `bdpt`, `vcm`, `bslcvcm`: a clear error) take `decompose` (bool) +
-//! `decompose_depth` (1..=5, default 4): error-decomposition AOVs by technique and path class,
-//! after the strategy images (module [`decompose`]). `bslc` takes every
-//! `lvcbpt` option plus `c`, `alpha_max`, `rng` and `culling` (see [`bslc`]).
+//! `lvcbpt` and `bslc` (not `bdpt`, `vcm`, `bslcvcm`: a clear error) take `decompose` (bool),
+//! `decompose_depth` (1..=12, default 4) and `decompose_prefix` (e.g. "EG"; at most 5 labels
+//! after it): error-decomposition AOVs by technique and path class, after the strategy images
+//! (module [`decompose`]). `bslc` takes every `lvcbpt` option plus `c`, `alpha_max`,
+//! `light_alpha_min`, `rng` and `culling` (see [`bslc`]).
 
 pub mod bslc;
 #[doc(hidden)]
@@ -131,16 +132,14 @@ pub trait ExtraCount: Send + Sync {
         y_index: Option<u32>,
     ) -> f32;
 
-    /// Extension point for the extra technique's own connections at the non-delta eye vertex `z`
-    /// (index ≥ 1) with its precomputed data `eye` ([`ExtraCount::eye_data`]): calls
-    /// `on_accept(cache_index, p)` for every light-cache vertex it selects,
-    /// where the caller connects and weights it (see `lvc`). `id` is unique per eye vertex within
-    /// a pass. Must not consume the eye sampler's random numbers. The default selects nothing.
+    /// Extension point for the extra technique's own connections at a non-delta eye vertex z
+    /// (index ≥ 1), given by its precomputed data `eye` ([`ExtraCount::eye_data`]): calls
+    /// `on_accept(cache_index, p)` for every light-cache vertex it selects, where the caller
+    /// connects and weights it (see `lvc`). `id` is unique per eye vertex within a pass. Must not
+    /// consume the eye sampler's random numbers. The default selects nothing.
     #[inline]
     fn extra_connections(
         &self,
-        _scene: &Scene,
-        _z: &Vertex,
         _eye: &Self::EyeData,
         _id: u64,
         _scratch: &mut Self::Scratch,

@@ -19,7 +19,8 @@
 //! endpoint is this vertex: on light subpaths with the lobe viewing the light-path successor and the
 //! predecessor as light endpoint (set by the walk), on eye subpaths with the lobe viewing the eye
 //! predecessor and the eye successor as light endpoint (set after the walk by [`eye_extras`] from
-//! the hook's per-vertex data, which the other counts of the eye vertex reuse). `partial` is Q (light) or W (eye) of the recursive MIS form.
+//! the hook's per-vertex data, which the other counts of the eye vertex reuse). `partial` is Q
+//! (light) or W (eye) of the recursive MIS form.
 
 use super::mis::{ratio, Heuristic};
 use super::ExtraCount;
@@ -257,9 +258,8 @@ pub fn random_walk<H: ExtraCount>(
 /// Appends the surface vertex `its` to the subpath `path[base..]`, reached from its last vertex
 /// along the unit ray direction `d` sampled there with solid-angle density `pdf_dir` (`dir_delta`:
 /// from a delta lobe), with throughput `beta`: its densities, flags and NEE ratio (light y_1).
-/// Returns the vertex's BSDF, or None for a
-/// degenerate segment. Shared by [`random_walk`] and [`replay_walk`], so the MIS records checked
-/// on replayed paths are the ones rendering stores.
+/// Returns the vertex's BSDF, or None for a degenerate segment. Shared by [`random_walk`] and
+/// [`replay_walk`], so the MIS records checked on replayed paths are the ones rendering stores.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn push_vertex<H: ExtraCount>(
@@ -339,8 +339,8 @@ fn push_vertex<H: ExtraCount>(
 
 /// Eye side: the extra count of every surface vertex `eye[j]` of an eye subpath as eye endpoint
 /// with its successor as light endpoint (exact position; z's lobe views its own predecessor), from
-/// the hook's data `ed[j]` of [`ExtraCount::eye_data`]. Called after the walk (and its replay), before
-/// the partial sums.
+/// the hook's data `ed[j]` of [`ExtraCount::eye_data`]. Called after the walk (and its replay),
+/// before the partial sums.
 pub fn eye_extras<H: ExtraCount>(hook: &H, eye: &mut [Vertex], ed: &[H::EyeData]) {
     for j in 1..eye.len().saturating_sub(1) {
         if eye[j].kind != VertexKind::Surface {
